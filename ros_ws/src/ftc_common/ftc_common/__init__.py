@@ -1,0 +1,1 @@
+"""Plumbing shared by the FTC nodes; no math lives here."""

@@ -1,0 +1,42 @@
+"""Building /diagnostics messages from counters."""
+from __future__ import annotations
+
+from typing import Mapping
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+# Levels as DiagnosticStatus defines them (single bytes).
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE
+
+
+def status(name: str, level: bytes, message: str, values: Mapping[str, object],
+           hardware_id: str = '') -> DiagnosticStatus:
+    return DiagnosticStatus(
+        level=level if isinstance(level, bytes) else bytes([level]), name=name, message=message, hardware_id=hardware_id,
+        values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return f'{v:.6g}'
+    return str(v)
+
+
+class DiagnosticsPublisher:
+    """Publishes the statuses returned by `collect()` on /diagnostics every `period` seconds."""
+
+    def __init__(self, node: Node, collect, period: float = 1.0) -> None:
+        self._node = node
+        self._collect = collect
+        self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._timer = node.create_timer(period, self.publish)
+
+    def publish(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.status = list(self._collect())
+        self._pub.publish(msg)

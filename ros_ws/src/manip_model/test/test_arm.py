@@ -1,0 +1,132 @@
+"""Properties of the arm model: Property 2.1 and 2.2 of the paper, energy, consistency."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manip_model import (NonFiniteError, ParameterError, ShapeError, SinusoidalTrajectory,
+                         TwoLinkArm, rk4_step)
+
+ARM = TwoLinkArm()
+RNG = np.random.default_rng(20261212)
+STATES = [(RNG.uniform(-np.pi, np.pi, 2), RNG.uniform(-5.0, 5.0, 2)) for _ in range(200)]
+
+
+@pytest.mark.parametrize('q,qd', STATES[:50])
+def test_mdot_minus_2c_is_skew_symmetric(q, qd):
+    S = ARM.mass_matrix_dot(q, qd) - 2.0 * ARM.coriolis_matrix(q, qd)
+    assert np.allclose(S, -S.T, atol=1e-12)
+    kappa = RNG.normal(size=2)
+    assert abs(kappa @ S @ kappa) < 1e-10
+
+
+@pytest.mark.parametrize('q,qd', STATES[:50])
+def test_mass_matrix_dot_matches_finite_difference(q, qd):
+    eps = 1e-6
+    fd = (ARM.mass_matrix(q + eps * qd) - ARM.mass_matrix(q - eps * qd)) / (2 * eps)
+    assert np.allclose(ARM.mass_matrix_dot(q, qd), fd, atol=1e-6)
+
+
+@pytest.mark.parametrize('q,qd', STATES[:50])
+def test_coriolis_torque_matches_lagrangian(q, qd):
+    # Independent of C: C qd = Mdot qd - 0.5 d/dq (qd' M(q) qd), by finite differences.
+    eps = 1e-6
+    grad = np.array([
+        (qd @ ARM.mass_matrix(q + eps * e) @ qd - qd @ ARM.mass_matrix(q - eps * e) @ qd) / (2 * eps)
+        for e in np.eye(2)
+    ])
+    expected = ARM.mass_matrix_dot(q, qd) @ qd - 0.5 * grad
+    assert np.allclose(ARM.coriolis_matrix(q, qd) @ qd, expected, atol=1e-6)
+    # and the corrected second row of section 5: m2 l1 l2 sin(q2) qd1^2
+    h = ARM.m2 * ARM.l1 * ARM.l2 * np.sin(q[1])
+    assert np.isclose((ARM.coriolis_matrix(q, qd) @ qd)[1], h * qd[0] ** 2)
+
+
+@pytest.mark.parametrize('q,qd', STATES[:50])
+def test_gravity_is_gradient_of_potential(q, qd):
+    eps = 1e-6
+    zero = np.zeros(2)
+    grad = np.array([(ARM.energy(q + eps * e, zero) - ARM.energy(q - eps * e, zero)) / (2 * eps)
+                     for e in np.eye(2)])
+    assert np.allclose(ARM.gravity(q), grad, atol=1e-6)
+
+
+def test_mass_matrix_spd_within_property_2_1_bounds():
+    m_lo, m_hi = ARM.inertia_bounds()
+    assert 0.0 < m_lo < m_hi
+    for q, _ in STATES:
+        M = ARM.mass_matrix(q)
+        assert np.allclose(M, M.T)
+        eig = np.linalg.eigvalsh(M)
+        assert eig.min() >= m_lo - 1e-9 and eig.max() <= m_hi + 1e-9
+
+
+@pytest.mark.parametrize('q,qd', STATES[:50])
+def test_forward_and_inverse_dynamics_agree(q, qd):
+    tau = RNG.normal(scale=20.0, size=2)
+    qdd = ARM.forward_dynamics(q, qd, tau)
+    assert np.allclose(ARM.inverse_dynamics(q, qd, qdd), tau, atol=1e-9)
+
+
+def _free_motion(t, x):
+    return np.concatenate([x[2:], ARM.forward_dynamics(x[:2], x[2:], np.zeros(2))])
+
+
+def test_energy_conserved_without_torque_rk4_1ms_10s():
+    x = np.array([0.3, -0.7, 1.0, -0.5])
+    e0 = ARM.energy(x[:2], x[2:])
+    h = 1e-3
+    worst = 0.0
+    for k in range(10_000):
+        x = rk4_step(_free_motion, k * h, x, h)
+        worst = max(worst, abs(ARM.energy(x[:2], x[2:]) - e0))
+    assert worst / abs(e0) < 1e-6
+
+
+def test_printed_coriolis_row_does_not_conserve_energy():
+    # The misprint of section 5 (qd2^2 in row 2) is distinguishable: with it, energy drifts.
+    def printed(t, x):
+        q, qd = x[:2], x[2:]
+        h = ARM.m2 * ARM.l1 * ARM.l2 * np.sin(q[1])
+        cqd = np.array([-2 * h * qd[0] * qd[1] - h * qd[1] ** 2, h * qd[1] ** 2])
+        qdd = np.linalg.solve(ARM.mass_matrix(q), -cqd - ARM.gravity(q))
+        return np.concatenate([qd, qdd])
+    x = np.array([0.3, -0.7, 1.0, -0.5])
+    e0 = ARM.energy(x[:2], x[2:])
+    for k in range(2000):
+        x = rk4_step(printed, k * 1e-3, x, 1e-3)
+    assert abs(ARM.energy(x[:2], x[2:]) - e0) / abs(e0) > 1e-4
+
+
+def test_power_balance_with_torque():
+    # dE/dt = qd' tau for the rigid body (no dissipation).
+    q, qd = np.array([0.4, 1.1]), np.array([0.7, -1.3])
+    tau = np.array([5.0, -3.0])
+    qdd = ARM.forward_dynamics(q, qd, tau)
+    eps = 1e-6
+    e_plus = ARM.energy(q + eps * qd, qd + eps * qdd)
+    e_minus = ARM.energy(q - eps * qd, qd - eps * qdd)
+    assert np.isclose((e_plus - e_minus) / (2 * eps), qd @ tau, rtol=1e-6)
+
+
+def test_bad_shapes_and_values_raise_typed_errors():
+    with pytest.raises(ShapeError):
+        ARM.mass_matrix(np.zeros(3))
+    with pytest.raises(NonFiniteError):
+        ARM.forward_dynamics([0.0, np.nan], [0.0, 0.0], [0.0, 0.0])
+    with pytest.raises(ParameterError):
+        TwoLinkArm(l1=-1.0)
+    with pytest.raises(ParameterError):
+        TwoLinkArm(m2=0.0)
+
+
+def test_trajectory_derivatives_match_finite_differences():
+    traj = SinusoidalTrajectory()
+    for t in np.linspace(0.0, 100.0, 37):
+        qd, qdd_, qddd = traj.sample(t)
+        eps = 1e-5
+        assert np.allclose((traj.sample(t + eps)[0] - traj.sample(t - eps)[0]) / (2 * eps), qdd_,
+                           atol=1e-6)
+        assert np.allclose((traj.sample(t + eps)[1] - traj.sample(t - eps)[1]) / (2 * eps), qddd,
+                           atol=1e-6)
+    assert np.allclose(traj.sample(np.pi / 0.6)[0][0], 5.4)

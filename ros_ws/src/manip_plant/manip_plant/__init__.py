@@ -1,0 +1,1 @@
+"""Plant side of the networked arm: fault and disturbance profiles, the simulator, the node."""

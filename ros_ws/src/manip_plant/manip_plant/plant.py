@@ -1,0 +1,138 @@
+"""The plant: eq. (1) with an actuator fault N f(t) and a disturbance D d(t), integrated by RK4
+at a fixed physics step under a zero-order-held command. Pure: seconds, N*m, ndarrays.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from manip_model import ParameterError, TwoLinkArm, as_vector, rk4_arm_step
+
+from .faults import Profile, ZeroDisturbance, ZeroFault
+
+TIMEOUT_POLICIES = ('gravity_damping', 'zero_torque')
+
+
+def command_error(data, n: int = 2) -> str | None:
+    """Why a command vector cannot be applied, or None if it can (ros2_control's rule)."""
+    if len(data) != n:
+        return f'wrong length {len(data)} (expected {n})'
+    if not all(math.isfinite(v) for v in data):
+        return 'non-finite value'
+    return None
+
+
+@dataclass
+class PlantCounters:
+    """What the plant did that an operator should know about."""
+
+    steps: int = 0
+    commands_accepted: int = 0
+    commands_rejected: int = 0
+    saturated_steps: int = 0
+    timeout_steps: int = 0
+    last_reject_reason: str = ''
+
+
+@dataclass
+class PlantSimulator:
+    """Fixed-step simulation of the faulty arm.
+
+    t = steps * h exactly (no accumulated float drift). The command is held between updates;
+    if none arrived within `command_timeout` seconds of plant time (or none ever), the
+    timeout policy applies instead: 'gravity_damping' (tau = g(q) - timeout_damping * qd) or
+    'zero_torque'. Applied torques saturate at +/- effort_limit per joint.
+    """
+
+    arm: TwoLinkArm = field(default_factory=TwoLinkArm)
+    fault: Profile = field(default_factory=ZeroFault)
+    disturbance: Profile = field(default_factory=ZeroDisturbance)
+    N: np.ndarray = field(default_factory=lambda: np.ones((2, 1)))
+    D: np.ndarray = field(default_factory=lambda: np.eye(2))
+    physics_rate: float = 1000.0
+    x0: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    effort_limit: float = 300.0
+    command_timeout: float = 0.1
+    timeout_policy: str = 'gravity_damping'
+    timeout_damping: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.physics_rate) and self.physics_rate > 0.0):
+            raise ParameterError(f'physics_rate must be > 0, got {self.physics_rate}')
+        if not (math.isfinite(self.effort_limit) and self.effort_limit > 0.0):
+            raise ParameterError(f'effort_limit must be > 0, got {self.effort_limit}')
+        if not (math.isfinite(self.command_timeout) and self.command_timeout > 0.0):
+            raise ParameterError(f'command_timeout must be > 0, got {self.command_timeout}')
+        if self.timeout_policy not in TIMEOUT_POLICIES:
+            raise ParameterError(f'timeout_policy must be one of {TIMEOUT_POLICIES}')
+        if not (math.isfinite(self.timeout_damping) and self.timeout_damping >= 0.0):
+            raise ParameterError('timeout_damping must be >= 0')
+        self.N = np.asarray(self.N, dtype=float).reshape(2, -1)
+        self.D = np.asarray(self.D, dtype=float).reshape(2, -1)
+        if self.N.shape[1] != self.fault.dim:
+            raise ParameterError(f'N is 2x{self.N.shape[1]} but the fault has {self.fault.dim} '
+                                 'component(s)')
+        if self.D.shape[1] != self.disturbance.dim:
+            raise ParameterError(f'D is 2x{self.D.shape[1]} but the disturbance has '
+                                 f'{self.disturbance.dim} component(s)')
+        self.h = 1.0 / self.physics_rate
+        self.x = as_vector(self.x0, 4, 'x0').copy()
+        self.counters = PlantCounters()
+        self._command = np.zeros(2)
+        self._command_time: float | None = None
+        self.applied = np.zeros(2)
+        self.in_timeout = True
+
+    @property
+    def t(self) -> float:
+        """Plant time [s] of the current state."""
+        return self.counters.steps * self.h
+
+    def set_command(self, tau) -> str | None:
+        """Hold `tau` [N m] from now on; returns the reason it was rejected, or None."""
+        reason = command_error(tau)
+        if reason is not None:
+            self.counters.commands_rejected += 1
+            self.counters.last_reject_reason = reason
+            return reason
+        self._command = np.array(tau, dtype=float)
+        self._command_time = self.t
+        self.counters.commands_accepted += 1
+        return None
+
+    def fault_torque(self, t: float) -> np.ndarray:
+        """N f(t) [N m per joint]."""
+        return self.N @ self.fault(t)
+
+    def disturbance_torque(self, t: float) -> np.ndarray:
+        """D d(t) [N m per joint]."""
+        return self.D @ self.disturbance(t)
+
+    def _commanded(self) -> np.ndarray:
+        stale = (self._command_time is None
+                 or self.t - self._command_time > self.command_timeout + 1e-12)
+        self.in_timeout = stale
+        if not stale:
+            return self._command
+        self.counters.timeout_steps += 1
+        if self.timeout_policy == 'zero_torque':
+            return np.zeros(2)
+        return self.arm.gravity(self.x[:2]) - self.timeout_damping * self.x[2:]
+
+    def step(self) -> np.ndarray:
+        """Advance one physics step; returns the applied (saturated, fault-free) torque."""
+        tau = self._commanded()
+        applied = np.clip(tau, -self.effort_limit, self.effort_limit)
+        if np.any(applied != tau):
+            self.counters.saturated_steps += 1
+        t, h = self.t, self.h
+        # Fault and disturbance vary within the step: evaluate them at the RK4 stage times.
+        ext = [applied + self.fault_torque(s) + self.disturbance_torque(s)
+               for s in (t, t + 0.5 * h, t + h)]
+        self.x = rk4_arm_step(self.arm, self.x, ext[0], ext[1], ext[2], h)
+        self.applied = applied
+        self.counters.steps += 1
+        return applied
+
