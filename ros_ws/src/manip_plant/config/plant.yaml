@@ -2,6 +2,7 @@ plant:
   ros__parameters:
     physics_rate: 1000.0
     publish_rate: 1000.0
+    truth_rate: 100.0
     initial_position: [0.0, 0.0]
     initial_velocity: [0.0, 0.0]
     fault_case: 3

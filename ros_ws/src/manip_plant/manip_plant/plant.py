@@ -78,6 +78,7 @@ class PlantSimulator:
             raise ParameterError(f'D is 2x{self.D.shape[1]} but the disturbance has '
                                  f'{self.disturbance.dim} component(s)')
         self.h = 1.0 / self.physics_rate
+        self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
         self.x = as_vector(self.x0, 4, 'x0').copy()
         self.counters = PlantCounters()
         self._command = np.zeros(2)
@@ -110,6 +111,13 @@ class PlantSimulator:
         """D d(t) [N m per joint]."""
         return self.D @ self.disturbance(t)
 
+    def external_torque(self, t: float) -> np.ndarray:
+        """N f(t) + D d(t) [N m per joint]; skips the disturbance when there is none."""
+        tau = self.N @ self.fault(t)
+        if self._has_disturbance:
+            tau = tau + self.D @ self.disturbance(t)
+        return tau
+
     def _commanded(self) -> np.ndarray:
         stale = (self._command_time is None
                  or self.t - self._command_time > self.command_timeout + 1e-12)
@@ -129,9 +137,8 @@ class PlantSimulator:
             self.counters.saturated_steps += 1
         t, h = self.t, self.h
         # Fault and disturbance vary within the step: evaluate them at the RK4 stage times.
-        ext = [applied + self.fault_torque(s) + self.disturbance_torque(s)
-               for s in (t, t + 0.5 * h, t + h)]
-        self.x = rk4_arm_step(self.arm, self.x, ext[0], ext[1], ext[2], h)
+        stages = [applied + self.external_torque(s) for s in (t, t + 0.5 * h, t + h)]
+        self.x = rk4_arm_step(self.arm, self.x, stages[0], stages[1], stages[2], h)
         self.applied = applied
         self.counters.steps += 1
         return applied

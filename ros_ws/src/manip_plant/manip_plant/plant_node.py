@@ -52,6 +52,11 @@ class PlantNode(Node):
             raise ValueError(f"publish_rate {p['publish_rate']} must divide physics_rate "
                              f"{p['physics_rate']}")
         self._decimation = int(round(decimation))
+        truth_decimation = p['physics_rate'] / p['truth_rate']
+        if abs(truth_decimation - round(truth_decimation)) > 1e-9 or round(truth_decimation) < 1:
+            raise ValueError(f"truth_rate {p['truth_rate']} must divide physics_rate "
+                             f"{p['physics_rate']}")
+        self._truth_decimation = int(round(truth_decimation))
         try:
             arm = TwoLinkArm(l1=p['l1'], l2=p['l2'], m1=p['m1'], m2=p['m2'], g=p['gravity'])
             fault = fault_case(p['fault_case'], p['fault_case3_form'], p['fault_scale'],
@@ -83,7 +88,11 @@ class PlantNode(Node):
 
         self._pub_state = self.create_publisher(JointState, 'joint_states', STATE_QOS)
         self._pub_fault = self.create_publisher(JointState, '~/true_fault', STATE_QOS)
-        self._pub_dist = self.create_publisher(JointState, '~/true_disturbance', STATE_QOS)
+        self._pub_dist = (self.create_publisher(JointState, '~/true_disturbance', STATE_QOS)
+                          if p['disturbance_bound'] > 0.0 else None)
+        # Reused messages: rclpy serialises at publish(), so this is safe and saves allocations.
+        self._state_msg = JointState(name=self._names)
+        self._truth_msg = JointState(name=self._names)
         self._pub_clock = (self.create_publisher(ClockMsg, '/clock', 10) if self._sim_time
                            else None)
         self.create_subscription(Float64MultiArray, '/ftc_controller/commands',
@@ -123,6 +132,10 @@ class PlantNode(Node):
         d['publish_rate'] = declare(self, 'publish_rate', 1000.0,
                                     'joint_states rate [Hz]; must divide physics_rate',
                                     read_only=True, min_value=1.0, max_value=1e6)
+        d['truth_rate'] = declare(self, 'truth_rate', 100.0,
+                                  'rate of ~/true_fault and ~/true_disturbance [Hz]; must '
+                                  'divide physics_rate', read_only=True, min_value=1.0,
+                                  max_value=1e6)
         d['initial_position'] = declare(self, 'initial_position', [0.0, 0.0],
                                         'q(0) [rad], from the horizontal', read_only=True)
         d['initial_velocity'] = declare(self, 'initial_velocity', [0.0, 0.0], 'qd(0) [rad/s]',
@@ -259,26 +272,27 @@ class PlantNode(Node):
             if self._pub_clock is not None:
                 self._pub_clock.publish(ClockMsg(clock=stamp))
             self._publish_state(stamp, x, applied)
-            self._publish_truth(stamp, sim.fault_torque(t), sim.disturbance_torque(t))
+        if k % self._truth_decimation == 0:
+            stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
+            self._publish_truth(self._pub_fault, stamp, sim.fault_torque(t))
+            if self._pub_dist is not None:
+                self._publish_truth(self._pub_dist, stamp, sim.disturbance_torque(t))
         if self._duration > 0.0 and sim.t >= self._duration - 0.5 * sim.h:
             self._finish()
 
     def _publish_state(self, stamp, x: np.ndarray, applied: np.ndarray) -> None:
-        msg = JointState()
+        msg = self._state_msg
         msg.header.stamp = stamp
-        msg.name = self._names
         msg.position = [float(x[0]), float(x[1])]
         msg.velocity = [float(x[2]), float(x[3])]
         msg.effort = [float(applied[0]), float(applied[1])]
         self._pub_state.publish(msg)
 
-    def _publish_truth(self, stamp, fault_torque: np.ndarray, dist_torque: np.ndarray) -> None:
-        for pub, value in ((self._pub_fault, fault_torque), (self._pub_dist, dist_torque)):
-            msg = JointState()
-            msg.header.stamp = stamp
-            msg.name = self._names
-            msg.effort = [float(v) for v in value]
-            pub.publish(msg)
+    def _publish_truth(self, pub, stamp, value: np.ndarray) -> None:
+        msg = self._truth_msg
+        msg.header.stamp = stamp
+        msg.effort = [float(v) for v in value]
+        pub.publish(msg)
 
     def _finish(self) -> None:
         self._diag.publish()

@@ -1,0 +1,27 @@
+"""Baseline for bench/plant.py: an rclpy node whose 1 kHz timer does nothing but note the time."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+
+
+def main() -> None:
+    duration = float(sys.argv[1])
+    rclpy.init()
+    node = Node('bare_timer')
+    times: list[float] = []
+    node.create_timer(0.001, lambda: times.append(time.monotonic()))
+    end = time.monotonic() + duration
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    json.dump({'times': times}, sys.stdout)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
