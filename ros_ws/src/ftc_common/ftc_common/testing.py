@@ -35,3 +35,58 @@ def spin_until(executor, predicate: Callable[[], bool], timeout: float) -> bool:
             return True
         executor.spin_once(timeout_sec=0.01)
     return predicate()
+
+
+def node_executable(package: str, executable: str) -> str:
+    """The installed console script, where `ros2 run` looks: <prefix>/lib/<package>/<exe>."""
+    from ament_index_python.packages import get_package_prefix
+    return os.path.join(get_package_prefix(package), 'lib', package, executable)
+
+
+def _ros_value(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ','.join(_ros_value(v) for v in value) + ']'
+    return str(value)
+
+
+class NodeProcess:
+    """A node started from the install space in its own process, stopped with SIGINT."""
+
+    def __init__(self, package: str, executable: str, params: dict | None = None,
+                 name: str | None = None, params_file: str | None = None) -> None:
+        import subprocess
+        import tempfile
+        cmd = [node_executable(package, executable), '--ros-args']
+        if name:
+            cmd += ['-r', f'__node:={name}']
+        if params_file:
+            cmd += ['--params-file', params_file]
+        for key, value in (params or {}).items():
+            cmd += ['-p', f'{key}:={_ros_value(value)}']
+        self.cmd = cmd
+        self._log = tempfile.TemporaryFile(mode='w+')
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, text=True)
+
+    def output(self) -> str:
+        self._log.seek(0)
+        return self._log.read()
+
+    def stop(self, timeout: float = 10.0) -> int:
+        import signal
+        import subprocess
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        return self.proc.returncode
+
+    def __enter__(self) -> 'NodeProcess':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()

@@ -1,0 +1,1 @@
+"""The network between the arm and its controller: a delay line and the relay node."""

@@ -1,0 +1,122 @@
+"""A time-ordered release queue modelling a network link: fixed delay, bounded jitter, loss.
+
+Pure: times are float seconds on any one clock (wall or sim), items are opaque. A message that
+arrives at time a is released at a + delay + j, where j is the jitter sample:
+
+* j ~ Uniform[-jitter, +jitter] (seeded), so the mean delay stays `delay` and the delay is
+  always within [delay - jitter, delay + jitter]; jitter may not exceed delay.
+* preserve_order (default): a release time is never earlier than the previous one, so jitter
+  delays but never reorders (release = max(a + delay + j, previous release)).
+* drop_probability: each message is lost with this probability (seeded), before queueing.
+* max_queue: at most this many messages wait; beyond it the oldest (earliest due) is dropped.
+* A time that goes backwards (a sim-time reset) clears the queue and returns what it dropped.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+class DelayLineError(ValueError):
+    """Invalid delay-line parameter."""
+
+
+def default_max_queue(delay: float, jitter: float, expected_rate: float) -> int:
+    """Room for twice the messages in flight at the expected rate, plus 100."""
+    return int(math.ceil(2.0 * (delay + jitter) * expected_rate)) + 100
+
+
+@dataclass
+class DelayLineCounters:
+    received: int = 0
+    released: int = 0
+    dropped_by_model: int = 0
+    dropped_by_bound: int = 0
+    cleared_by_time_reset: int = 0
+    time_resets: int = 0
+
+
+@dataclass
+class DelayLine:
+    delay: float = 0.5
+    jitter: float = 0.0
+    drop_probability: float = 0.0
+    preserve_order: bool = True
+    max_queue: int = 1100
+    seed: int = 0
+    counters: DelayLineCounters = field(default_factory=DelayLineCounters)
+
+    def __post_init__(self) -> None:
+        validate_delay_model(self.delay, self.jitter, self.drop_probability, self.max_queue)
+        self._rng = np.random.default_rng(self.seed)
+        self._heap: list[tuple[float, int, Any]] = []
+        self._seq = 0
+        self._last_release = -math.inf
+        self._last_time = -math.inf
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def next_release(self) -> float | None:
+        """Release time [s] of the next message due, or None when empty."""
+        return self._heap[0][0] if self._heap else None
+
+    def push(self, item: Any, arrival_time: float) -> float | None:
+        """Queue `item` that arrived at `arrival_time` [s]; returns its release time, or None
+        if the model dropped it."""
+        self._check_time(arrival_time)
+        self.counters.received += 1
+        if self.drop_probability > 0.0 and self._rng.random() < self.drop_probability:
+            self.counters.dropped_by_model += 1
+            return None
+        release = arrival_time + self.delay
+        if self.jitter > 0.0:
+            release += self._rng.uniform(-self.jitter, self.jitter)
+        if self.preserve_order:
+            release = max(release, self._last_release)
+            self._last_release = release
+        heapq.heappush(self._heap, (release, self._seq, item))
+        self._seq += 1
+        while len(self._heap) > self.max_queue:
+            heapq.heappop(self._heap)
+            self.counters.dropped_by_bound += 1
+        return release
+
+    def pop_due(self, now: float) -> list[Any]:
+        """Every item whose release time is <= now, in release order."""
+        self._check_time(now)
+        out = []
+        heap = self._heap
+        while heap and heap[0][0] <= now:
+            out.append(heapq.heappop(heap)[2])
+        self.counters.released += len(out)
+        return out
+
+    def clear(self) -> int:
+        n = len(self._heap)
+        self._heap.clear()
+        self._last_release = -math.inf
+        return n
+
+    def _check_time(self, t: float) -> None:
+        if t < self._last_time:
+            self.counters.time_resets += 1
+            self.counters.cleared_by_time_reset += self.clear()
+        self._last_time = t
+
+
+def validate_delay_model(delay: float, jitter: float, drop_probability: float,
+                         max_queue: int) -> None:
+    """Raise DelayLineError with the reason if the parameters do not make a delay model."""
+    if not (math.isfinite(delay) and delay >= 0.0):
+        raise DelayLineError(f'delay must be finite and >= 0 s, got {delay}')
+    if not (math.isfinite(jitter) and 0.0 <= jitter <= delay):
+        raise DelayLineError(f'jitter must be in [0, delay] = [0, {delay}] s, got {jitter}')
+    if not 0.0 <= drop_probability <= 1.0:
+        raise DelayLineError(f'drop_probability must be in [0, 1], got {drop_probability}')
+    if int(max_queue) < 1:
+        raise DelayLineError(f'max_queue must be >= 1, got {max_queue}')

@@ -1,0 +1,200 @@
+"""relay_node in an rclpy executor with the plant or a test publisher, over DDS."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ftc_common.stamps import ns_to_stamp, stamp_to_ns
+from ftc_common.testing import ros_context, spin_until
+from manip_plant.plant_node import PlantNode
+from netdelay_relay.relay_node import RelayNode, cdr_header_stamp
+
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _params(**kw):
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+class Sink(Node):
+    """Records (receive time on its own clock [ns], message) for a topic."""
+
+    def __init__(self, context, topic, msg_type=JointState, name='sink', sim_time=False):
+        super().__init__(name, context=context, parameter_overrides=_params(
+            use_sim_time=sim_time))
+        self.got: list[tuple[int, object]] = []
+        self.create_subscription(msg_type, topic, lambda m: self.got.append(
+            (self.get_clock().now().nanoseconds, m)), QOS)
+
+
+def test_plant_through_relay_in_sim_time_delay_is_td_and_content_unchanged():
+    with ros_context() as (ctx, ex):
+        plant = PlantNode(context=ctx, parameter_overrides=_params(
+            sim_time=True, real_time_factor=1.0, initial_velocity=[0.3, -0.2]))
+        relay = RelayNode(context=ctx, parameter_overrides=_params(
+            use_sim_time=True, delay=0.5, message_type='sensor_msgs/msg/JointState'))
+        raw = Sink(ctx, '/joint_states', name='raw', sim_time=True)
+        delayed = Sink(ctx, '/joint_states_delayed', name='delayed', sim_time=True)
+        for n in (plant, relay, raw, delayed):
+            ex.add_node(n)
+        assert spin_until(ex, lambda: len(delayed.got) >= 2000, 60.0)
+        by_stamp = {stamp_to_ns(m.header.stamp): m for _, m in raw.got}
+        delays = []
+        for recv_ns, m in delayed.got:
+            stamp = stamp_to_ns(m.header.stamp)
+            original = by_stamp[stamp]  # the stamp is the original one
+            assert (m.name, m.position, m.velocity, m.effort) == (
+                original.name, original.position, original.velocity, original.effort)
+            delays.append((recv_ns - stamp) * 1e-9)
+        # One executor runs plant, relay and sinks here, so a sink may read its clock a few
+        # steps late; the exact per-message bound is checked in lockstep below.
+        assert abs(np.median(delays) - 0.5) <= 1e-3 + 1e-9
+        assert min(delays) >= 0.5 - 1e-9
+        stamps = [stamp_to_ns(m.header.stamp) for _, m in delayed.got]
+        assert np.all(np.diff(stamps) == 1_000_000), 'lost or reordered'
+
+
+def test_delay_equals_td_within_one_sample_in_lockstep_sim_time():
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    with ros_context() as (ctx, ex):
+        relay = RelayNode(context=ctx, parameter_overrides=_params(
+            use_sim_time=True, delay=0.5, input_topic='/a', output_topic='/a_delayed',
+            message_type='sensor_msgs/msg/JointState'))
+        src = Node('clock_source', context=ctx)
+        clock_pub = src.create_publisher(ClockMsg, '/clock', 10)
+        js_pub = src.create_publisher(JointState, '/a', QOS)
+        sink = Sink(ctx, '/a_delayed', sim_time=True)
+        for n in (relay, src, sink):
+            ex.add_node(n)
+        assert spin_until(ex, lambda: js_pub.get_subscription_count() > 0
+                          and relay._pub.get_subscription_count() > 0
+                          and clock_pub.get_subscription_count() >= 2, 10.0)
+        h = 1_000_000
+        t0 = 10_000_000_000
+        for k in range(1500):
+            t = t0 + k * h
+            clock_pub.publish(ClockMsg(clock=ns_to_stamp(t)))
+            msg = JointState(position=[float(k)])
+            msg.header.stamp = ns_to_stamp(t)
+            js_pub.publish(msg)
+            # sim time stands still until the relay and the sink have caught up with step k
+            assert spin_until(ex, lambda: relay.line.counters.received == k + 1
+                              and relay.get_clock().now().nanoseconds == t
+                              and sink.get_clock().now().nanoseconds == t
+                              and relay.line.counters.released == len(sink.got), 5.0), k
+        assert len(sink.got) >= 1500 - 501
+        delays = np.array([(recv - stamp_to_ns(m.header.stamp)) for recv, m in sink.got])
+        assert np.all(np.abs(delays - 500 * h) <= h), (delays.min(), delays.max())
+        assert [m.position[0] for _, m in sink.got] == list(range(len(sink.got)))
+
+
+class Source(Node):
+    def __init__(self, context):
+        super().__init__('source', context=context)
+        self.js = self.create_publisher(JointState, '/a', QOS)
+        self.arr = self.create_publisher(Float64MultiArray, '/b', QOS)
+
+
+def test_nothing_lost_over_thousands_and_stamp_kept():
+    with ros_context() as (ctx, ex):
+        relay = RelayNode(context=ctx, parameter_overrides=_params(
+            input_topic='/a', output_topic='/a_delayed', delay=0.2, diagnostics_period=0.2))
+        src = Source(ctx)
+        sink = Sink(ctx, '/a_delayed')
+        diag = []
+        src.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
+        for n in (relay, src, sink):
+            ex.add_node(n)
+        # the type comes from the graph once /a has a publisher
+        assert spin_until(ex, lambda: relay.connected, 10.0)
+        assert spin_until(ex, lambda: src.js.get_subscription_count() > 0
+                          and relay._pub.get_subscription_count() > 0, 10.0)
+        n = 5000
+        sent = [0]
+
+        def burst():  # 2 messages per 1 ms tick: twice the plant's rate
+            for _ in range(2):
+                k = sent[0]
+                if k < n:
+                    msg = JointState(position=[float(k)])
+                    msg.header.stamp = ns_to_stamp(1_000_000 * k + 7)
+                    src.js.publish(msg)
+                    sent[0] += 1
+        src.create_timer(0.001, burst)
+        assert spin_until(ex, lambda: len(sink.got) == n, 30.0), len(sink.got)
+        assert [m.position[0] for _, m in sink.got] == list(range(n))
+        assert all(stamp_to_ns(m.header.stamp) == 1_000_000 * k + 7
+                   for k, (_, m) in enumerate(sink.got))
+        c = relay.line.counters
+        assert (c.received, c.released, c.dropped_by_model, c.dropped_by_bound) == (n, n, 0, 0)
+        assert spin_until(ex, lambda: any(kv.key == 'released' and kv.value == str(n)
+                                          for d in diag for s in d.status for kv in s.values),
+                          5.0)
+
+
+def test_two_relays_two_topics_two_types():
+    with ros_context() as (ctx, ex):
+        ra = RelayNode(context=ctx, parameter_overrides=_params(
+            input_topic='/a', output_topic='/a_delayed', delay=0.1,
+            message_type='sensor_msgs/msg/JointState'))
+        rb = Node.__new__(RelayNode)
+        RelayNode.__init__(rb, context=ctx, cli_args=['--ros-args', '-r', '__node:=relay_b'],
+                           parameter_overrides=_params(
+                               input_topic='/b', output_topic='/b_delayed', delay=0.3))
+        src = Source(ctx)
+        sa = Sink(ctx, '/a_delayed', name='sa')
+        sb = Sink(ctx, '/b_delayed', Float64MultiArray, name='sb')
+        for n in (ra, rb, src, sa, sb):
+            ex.add_node(n)
+        assert rb.get_name() == 'relay_b'
+        assert spin_until(ex, lambda: rb.connected and ra._pub.get_subscription_count() > 0
+                          and rb._pub.get_subscription_count() > 0
+                          and src.arr.get_subscription_count() > 0, 10.0)
+        sent_a, sent_b = {}, {}
+        clock = src.get_clock()
+
+        def tick():
+            k = len(sent_a)
+            sent_a[k] = clock.now().nanoseconds
+            src.js.publish(JointState(position=[float(k)]))
+            sent_b[k] = clock.now().nanoseconds
+            src.arr.publish(Float64MultiArray(data=[float(k), -1.0]))
+        timer = src.create_timer(0.005, tick)
+        assert spin_until(ex, lambda: len(sb.got) >= 200, 20.0)
+        timer.cancel()
+        da = np.array([(t - sent_a[int(m.position[0])]) * 1e-9 for t, m in sa.got])
+        db = np.array([(t - sent_b[int(m.data[0])]) * 1e-9 for t, m in sb.got])
+        # wall clock, one process: the floor is executor latency, a few ms at worst here
+        assert np.median(da) == pytest.approx(0.1, abs=0.005)
+        assert np.median(db) == pytest.approx(0.3, abs=0.005)
+        assert da.min() >= 0.1 and db.min() >= 0.3
+        assert [list(m.data) for _, m in sb.got[:3]] == [[0.0, -1.0], [1.0, -1.0], [2.0, -1.0]]
+
+
+def test_invalid_and_runtime_parameters():
+    with ros_context() as (ctx, _):
+        with pytest.raises(ValueError, match='jitter'):
+            RelayNode(context=ctx, parameter_overrides=_params(delay=0.1, jitter=0.2))
+        with pytest.raises(ValueError, match='message type'):
+            RelayNode(context=ctx, parameter_overrides=_params(message_type='nope/msg/Nope'))
+        relay = RelayNode(context=ctx, parameter_overrides=_params(
+            message_type='sensor_msgs/msg/JointState'))
+        r = relay.set_parameters([Parameter('jitter', value=0.9)])[0]
+        assert not r.successful and 'jitter' in r.reason and relay.line.jitter == 0.0
+        assert relay.set_parameters([Parameter('delay', value=0.25)])[0].successful
+        assert relay.line.delay == 0.25
+
+
+def test_cdr_header_stamp_parse_matches_serialization():
+    from rclpy.serialization import serialize_message
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(1_797_000_123_456_789_012)
+    assert cdr_header_stamp(serialize_message(msg)) == pytest.approx(1_797_000_123.456789012)
+    with pytest.raises(ValueError):
+        cdr_header_stamp(b'\x00\x01')

@@ -1,0 +1,40 @@
+"""Plant and relay as separate processes from the install space; a subscriber in this one."""
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from ftc_common.stamps import stamp_to_ns
+from ftc_common.testing import NodeProcess, ros_context, spin_until
+
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def test_plant_and_relay_processes_sim_time():
+    with ros_context() as (ctx, ex), \
+            NodeProcess('manip_plant', 'plant_node', {'sim_time': True, 'real_time_factor': 1.0,
+                                                      'initial_velocity': [0.2, 0.1]}) as plant, \
+            NodeProcess('netdelay_relay', 'relay_node', {'use_sim_time': True, 'delay': 0.25,
+                                                         'message_type':
+                                                         'sensor_msgs/msg/JointState'}) as relay:
+        node = Node('probe', context=ctx,
+                    parameter_overrides=[Parameter('use_sim_time', value=True)])
+        raw, delayed = {}, []
+        node.create_subscription(JointState, '/joint_states', lambda m: raw.__setitem__(
+            stamp_to_ns(m.header.stamp), m), QOS)
+        node.create_subscription(JointState, '/joint_states_delayed', lambda m: delayed.append(
+            (node.get_clock().now().nanoseconds, m)), QOS)
+        ex.add_node(node)
+        ok = spin_until(ex, lambda: len(delayed) >= 1500, 60.0)
+        assert ok, f'{len(delayed)} delayed samples\n{plant.output()}\n{relay.output()}'
+        stamps = np.array([stamp_to_ns(m.header.stamp) for _, m in delayed])
+        assert np.all(np.diff(stamps) == 1_000_000), 'a delayed sample was lost or reordered'
+        for _, m in delayed[::50]:
+            o = raw[stamp_to_ns(m.header.stamp)]
+            assert (m.position, m.velocity, m.effort) == (o.position, o.velocity, o.effort)
+        d = np.array([recv - stamp_to_ns(m.header.stamp) for recv, m in delayed[100:]]) * 1e-9
+        # three processes on two cores: the probe's clock is read when its callback runs
+        assert abs(np.median(d) - 0.25) < 2e-3 and d.min() >= 0.25 - 1e-3
