@@ -8,6 +8,8 @@ import time
 import rclpy
 from rclpy.node import Node
 
+from ftc_common.spin import make_executor
+
 
 def main() -> None:
     duration = float(sys.argv[1])
@@ -15,9 +17,11 @@ def main() -> None:
     node = Node('bare_timer')
     times: list[float] = []
     node.create_timer(0.001, lambda: times.append(time.monotonic()))
+    executor = make_executor()
+    executor.add_node(node)
     end = time.monotonic() + duration
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        executor.spin_once(timeout_sec=0.1)
     json.dump({'times': times}, sys.stdout)
     node.destroy_node()
     rclpy.try_shutdown()

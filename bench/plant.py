@@ -1,6 +1,7 @@
 """Benchmark of plant_node at 1 kHz against a bare rclpy 1 kHz timer, in the same run.
 
 Run: source scripts/env.sh && python bench/plant.py [--seconds 20]
+(FTC_EXECUTOR=events runs both the plant and the bare timer on rclpy's EventsExecutor.)
 Prints, for the plant (wall clock, its own process, observed by this process over DDS) and for
 the baseline timer: achieved rate, period error (median, p99, max), the plant's worst lag of
 simulated time behind wall time, CPU share of one core; then the real-time factor of the plant in
@@ -108,7 +109,8 @@ def main() -> None:
     base = measure_baseline(a.seconds)
     plant = measure_plant(a.seconds)
     rtf = measure_fast(a.seconds)
-    print(f'bench/plant.py: {a.seconds:g} s at 1 kHz, wall clock')
+    print(f'bench/plant.py: {a.seconds:g} s at 1 kHz, wall clock, executor '
+          f"{os.environ.get('FTC_EXECUTOR', 'single_threaded')}")
     print(f"{'':10s} {'rate [Hz]':>10s} {'period error [ms]':>40s} {'CPU':>6s}")
     for name, r in (('bare timer', base), ('plant', plant)):
         print(f"{name:10s} {r['rate_hz']:10.1f}   {fmt(r['period_error_ms'])}  "

@@ -32,8 +32,11 @@ def test_plant_and_relay_processes_sim_time():
         assert ok, f'{len(delayed)} delayed samples\n{plant.output()}\n{relay.output()}'
         stamps = np.array([stamp_to_ns(m.header.stamp) for _, m in delayed])
         assert np.all(np.diff(stamps) == 1_000_000), 'a delayed sample was lost or reordered'
-        for _, m in delayed[::50]:
-            o = raw[stamp_to_ns(m.header.stamp)]
+        # the probe may have joined /joint_states a little after the relay did
+        both = [(m, raw[stamp_to_ns(m.header.stamp)]) for _, m in delayed
+                if stamp_to_ns(m.header.stamp) in raw]
+        assert len(both) > 1000
+        for m, o in both:
             assert (m.position, m.velocity, m.effort) == (o.position, o.velocity, o.effort)
         d = np.array([recv - stamp_to_ns(m.header.stamp) for recv, m in delayed[100:]]) * 1e-9
         # three processes on two cores: the probe's clock is read when its callback runs

@@ -1,13 +1,33 @@
 """The main() of every node: init, spin, clean shutdown (ros2/examples jazzy pattern)."""
 from __future__ import annotations
 
+import os
 import sys
 from typing import Callable
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+
+
+EXECUTORS = ('single_threaded', 'events')
+
+
+def make_executor():
+    """The executor named by FTC_EXECUTOR: 'single_threaded' (default) or 'events'.
+
+    rclpy's experimental EventsExecutor costs about a third of the CPU per wake-up here (see
+    bench/relay.py); its spin() busy-loops in this rclpy release, so it is driven by
+    spin_once().
+    """
+    kind = os.environ.get('FTC_EXECUTOR', 'single_threaded')
+    if kind not in EXECUTORS:
+        raise ValueError(f'FTC_EXECUTOR must be one of {EXECUTORS}, got {kind!r}')
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
 
 
 def run_node(make_node: Callable[[], Node], args=None) -> int:
@@ -24,11 +44,11 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
         except (ValueError, ParameterException, InvalidParameterTypeException) as exc:
             print(f'error: {exc}', file=sys.stderr)
             return 2
+        executor = make_executor()
+        executor.add_node(node)
         finished = getattr(node, 'finished', None)
-        if finished is None:
-            rclpy.spin(node)
-        else:
-            rclpy.spin_until_future_complete(node, finished)
+        while rclpy.ok() and not (finished is not None and finished.done()):
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
