@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip_model import ParameterError, TwoLinkArm, as_vector, rk4_arm_step
+from manip_model import ParameterError, TwoLinkArm, as_vector
+from manip_model.kernels import arm_params, rk4_step_jit
 
 from .faults import Profile, ZeroDisturbance, ZeroFault
 
@@ -79,6 +80,7 @@ class PlantSimulator:
                                  f'{self.disturbance.dim} component(s)')
         self.h = 1.0 / self.physics_rate
         self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
+        self._params = arm_params(self.arm)
         self.x = as_vector(self.x0, 4, 'x0').copy()
         self.counters = PlantCounters()
         self._command = np.zeros(2)
@@ -118,27 +120,33 @@ class PlantSimulator:
             tau = tau + self.D @ self.disturbance(t)
         return tau
 
-    def _commanded(self) -> np.ndarray:
-        stale = (self._command_time is None
-                 or self.t - self._command_time > self.command_timeout + 1e-12)
-        self.in_timeout = stale
-        if not stale:
-            return self._command
-        self.counters.timeout_steps += 1
-        if self.timeout_policy == 'zero_torque':
-            return np.zeros(2)
-        return self.arm.gravity(self.x[:2]) - self.timeout_damping * self.x[2:]
+    def _is_stale(self) -> bool:
+        return (self._command_time is None
+                or self.t - self._command_time > self.command_timeout + 1e-12)
+
+    def held_torque(self) -> np.ndarray:
+        """The torque [N m] the next step() applies: the held command, or the timeout policy,
+        saturated. (What the plant reports as the effort of the sample at self.t.)"""
+        if not self._is_stale():
+            tau = self._command
+        elif self.timeout_policy == 'zero_torque':
+            tau = np.zeros(2)
+        else:
+            tau = self.arm.gravity(self.x[:2]) - self.timeout_damping * self.x[2:]
+        return np.clip(tau, -self.effort_limit, self.effort_limit)
 
     def step(self) -> np.ndarray:
         """Advance one physics step; returns the applied (saturated, fault-free) torque."""
-        tau = self._commanded()
-        applied = np.clip(tau, -self.effort_limit, self.effort_limit)
-        if np.any(applied != tau):
+        self.in_timeout = self._is_stale()
+        if self.in_timeout:
+            self.counters.timeout_steps += 1
+        applied = self.held_torque()
+        if not self.in_timeout and np.any(applied != self._command):
             self.counters.saturated_steps += 1
         t, h = self.t, self.h
         # Fault and disturbance vary within the step: evaluate them at the RK4 stage times.
         stages = [applied + self.external_torque(s) for s in (t, t + 0.5 * h, t + h)]
-        self.x = rk4_arm_step(self.arm, self.x, stages[0], stages[1], stages[2], h)
+        self.x = rk4_step_jit(self._params, self.x, stages[0], stages[1], stages[2], h)
         self.applied = applied
         self.counters.steps += 1
         return applied

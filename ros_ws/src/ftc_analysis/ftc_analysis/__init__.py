@@ -1,0 +1,1 @@
+"""ROS-free analysis of the FTC experiments: scenarios, reference simulation, metrics."""

@@ -1,0 +1,159 @@
+"""ftc-sim: the reference simulation from the command line.
+
+    ftc-sim SCENARIO.yaml [--out DIR] [--set key=value ...]
+    ftc-sim sweep-delay [--duration 100] [--grid 0,0.01,...] [--out FILE]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import yaml
+
+from .metrics import divergence_summary, tracking_metrics
+from .scenario import ScenarioError, from_dict, load
+from .sim import simulate
+
+SWEEP_GRID = (0.0, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0,
+              1.1, 1.2, 1.3, 1.4, 1.5)
+
+
+def _progress(label: str):
+    def report(fraction: float) -> None:
+        print(f'\r{label}: {100 * fraction:3.0f} %', end='', file=sys.stderr, flush=True)
+    return report
+
+
+def run_summary(result) -> dict:
+    scn = result.scenario
+    return {
+        'scenario': scn.name,
+        'controller': scn['controller'], 'network': scn['network'],
+        'fault_case': scn['plant']['fault_case'],
+        'fault_case3_form': scn['plant']['fault_case3_form'],
+        'fault_estimate': scn['fault_estimate'],
+        'tracking': tracking_metrics(result.t, result.q, result.qd),
+        'stability': divergence_summary(result.diverged_at, scn['duration']),
+        'real_time_factor': result.real_time_factor,
+        'wall_time_s': result.wall_time,
+    }
+
+
+def _parse_set(pairs) -> dict:
+    out = {}
+    for pair in pairs or []:
+        key, _, value = pair.partition('=')
+        if not _:
+            raise ScenarioError(f'--set takes key=value, got {pair!r}')
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def cmd_run(args) -> int:
+    scn = load(args.scenario)
+    if args.set:
+        scn = scn.with_changes(**_parse_set(args.set))
+    result = simulate(scn, progress=None if args.quiet else _progress(scn.name))
+    if not args.quiet:
+        print(file=sys.stderr)
+    summary = run_summary(result)
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        result.save_npz(os.path.join(args.out, 'timeseries.npz'))
+        with open(os.path.join(args.out, 'metrics.json'), 'w') as f:
+            json.dump(summary, f, indent=2)
+    tr = summary['tracking']
+    st = summary['stability']
+    c = scn['controller']
+    print(f"{scn.name}: {c['type']} ({c['feedforward']} feed-forward), delay compensation "
+          f"{c['delay_compensation']}, td = {scn['network']['delay']:g} s, fault case "
+          f"{scn['plant']['fault_case']} ({scn['plant']['fault_case3_form']}), f_hat "
+          f"{scn['fault_estimate']}")
+    print(f"  tracking error at {tr['sample_rate_hz']:.0f} Hz: mean {tr['mean_abs_error']:.4f} "
+          f"rad, norm {tr['norm_error']:.3f} rad, RMS {tr['rms_error'][0]:.4f} / "
+          f"{tr['rms_error'][1]:.4f}, max {tr['max_abs_error'][0]:.4f} / "
+          f"{tr['max_abs_error'][1]:.4f} rad")
+    print('  bounded over the run' if st['bounded'] else
+          f"  DIVERGED at t = {st['diverged_at']:.3f} s (tracking error above "
+          f"{scn['divergence']['tracking_error']:g} rad)")
+    print(f"  real-time factor {summary['real_time_factor']:.1f} "
+          f"({summary['wall_time_s']:.2f} s wall)")
+    return 0
+
+
+def sweep_delay(duration: float, grid, base: dict | None = None, progress=None) -> list[dict]:
+    """For each controller, with and without prediction: the largest td on the grid such that
+    it and every smaller grid value stay bounded, and the first unbounded td."""
+    rows = []
+    configs = [('pd_comp', 'corrected'), ('pd_comp', 'printed'), ('pdsmc', 'corrected')]
+    for kind, ff in configs:
+        for comp in ('none', 'predictor'):
+            largest, first_bad = None, None
+            for td in grid:
+                scn = from_dict(base).with_changes(**{
+                    'duration': duration, 'controller.type': kind, 'controller.feedforward': ff,
+                    'controller.delay_compensation': comp, 'network.delay': float(td),
+                    'name': f'{kind}-{ff}-{comp}-td{td:g}'})
+                res = simulate(scn)
+                if progress:
+                    progress(f'{kind} {ff} {comp} td={td:g}: '
+                             f"{'bounded' if res.diverged_at is None else 'diverged'}")
+                if res.diverged_at is None:
+                    largest = td
+                else:
+                    first_bad = td
+                    break
+            rows.append({'controller': kind, 'feedforward': ff, 'delay_compensation': comp,
+                         'largest_bounded_td': largest, 'first_unbounded_td': first_bad})
+    return rows
+
+
+def cmd_sweep(args) -> int:
+    grid = [float(v) for v in args.grid.split(',')] if args.grid else list(SWEEP_GRID)
+    base = load(args.scenario).data if args.scenario else None
+    rows = sweep_delay(args.duration, grid, base,
+                       progress=None if args.quiet else lambda s: print(s, file=sys.stderr))
+    print(f'largest td [s] on the grid {grid} staying bounded over {args.duration:g} s '
+          '(fault case 3, oracle fault estimate):')
+    print(f"{'controller':10s} {'feed-forward':12s} {'compensation':12s} {'bounded up to':>14s}"
+          f" {'diverges at':>12s}")
+    for r in rows:
+        lb = '-' if r['largest_bounded_td'] is None else f"{r['largest_bounded_td']:g}"
+        fb = '-' if r['first_unbounded_td'] is None else f"{r['first_unbounded_td']:g}"
+        print(f"{r['controller']:10s} {r['feedforward']:12s} {r['delay_compensation']:12s} "
+              f'{lb:>14s} {fb:>12s}')
+    if args.out:
+        with open(args.out, 'w') as f:
+            json.dump(rows, f, indent=2)
+    return 0
+
+
+def sim_main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == 'sweep-delay':
+        ap = argparse.ArgumentParser(prog='ftc-sim sweep-delay')
+        ap.add_argument('--scenario', help='base scenario (default: the paper defaults)')
+        ap.add_argument('--duration', type=float, default=100.0)
+        ap.add_argument('--grid', help='comma-separated td values [s]')
+        ap.add_argument('--out', help='write the table as JSON')
+        ap.add_argument('--quiet', action='store_true')
+        handler, args = cmd_sweep, ap.parse_args(argv[1:])
+    else:
+        ap = argparse.ArgumentParser(prog='ftc-sim', description='reference simulation')
+        ap.add_argument('scenario')
+        ap.add_argument('--out', help='directory for timeseries.npz and metrics.json')
+        ap.add_argument('--set', action='append', metavar='KEY=VALUE',
+                        help='override a scenario key, e.g. --set network.delay=0.2')
+        ap.add_argument('--quiet', action='store_true')
+        handler, args = cmd_run, ap.parse_args(argv)
+    try:
+        return handler(args)
+    except ScenarioError as exc:
+        print(f'ftc-sim: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    raise SystemExit(sim_main())

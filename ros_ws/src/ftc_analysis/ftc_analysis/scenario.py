@@ -1,0 +1,151 @@
+"""Scenario files: one YAML describing an experiment, read by ftc-sim and the ROS runner alike.
+
+    name: case3_pdsmc_predictor
+    duration: 100.0            # s of plant time
+    seed: 0
+    rates: {physics: 1000.0, publish: 1000.0, control: 1000.0}   # Hz
+    plant: {fault_case: 3, fault_case3_form: printed, fault_scale: 1.0,
+            fault_time_shift: 0.0, initial_position: [0, 0], initial_velocity: [0, 0],
+            disturbance_bound: 0.0, effort_limit: 300.0}
+    network: {delay: 0.5, jitter: 0.0, drop_probability: 0.0}
+    controller: {type: pdsmc, feedforward: corrected, fault_compensation: true,
+                 delay_compensation: predictor, predictor: incremental,
+                 command_latency: 0.001, gains: {KP: [20, 30], ...}}
+    fault_estimate: oracle     # oracle (the plant's true fault) | zero | observer
+    divergence: {tracking_error: 10.0}   # rad; beyond it the run is stopped as diverged
+
+Every key is optional (the paper's defaults); an unknown key is an error.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+
+from ftc_controller.laws import CONTROLLERS, FEEDFORWARDS
+from ftc_controller.predictor import PREDICTORS
+from manip_plant.faults import CASE3_FORMS
+
+DELAY_COMPENSATIONS = ('none', 'predictor')
+FAULT_ESTIMATES = ('oracle', 'zero', 'observer')
+
+DEFAULTS: dict[str, Any] = {
+    'name': 'scenario',
+    'duration': 100.0,
+    'seed': 0,
+    'rates': {'physics': 1000.0, 'publish': 1000.0, 'control': 1000.0},
+    'plant': {'fault_case': 3, 'fault_case3_form': 'printed', 'fault_scale': 1.0,
+              'fault_time_shift': 0.0, 'initial_position': [0.0, 0.0],
+              'initial_velocity': [0.0, 0.0], 'disturbance_bound': 0.0,
+              'effort_limit': 300.0},
+    'network': {'delay': 0.5, 'jitter': 0.0, 'drop_probability': 0.0},
+    'controller': {'type': 'pdsmc', 'feedforward': 'corrected', 'fault_compensation': True,
+                   'delay_compensation': 'predictor', 'predictor': 'incremental',
+                   'command_latency': 0.001, 'gains': {}},
+    'fault_estimate': 'oracle',
+    'observer': {},
+    'divergence': {'tracking_error': 10.0},
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run, with the reason."""
+
+
+def _merge(base: dict, over: dict, path: str) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if key not in base:
+            raise ScenarioError(f'unknown key {path}{key}')
+        if isinstance(base[key], dict) and key not in ('gains', 'observer'):
+            if not isinstance(value, dict):
+                raise ScenarioError(f'{path}{key} must be a mapping')
+            out[key] = _merge(base[key], value, f'{path}{key}.')
+        else:
+            out[key] = value
+    return out
+
+
+@dataclass(frozen=True)
+class Scenario:
+    data: dict
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
+
+    @property
+    def name(self) -> str:
+        return self.data['name']
+
+    def with_changes(self, **changes) -> 'Scenario':
+        """A copy with dotted keys replaced, e.g. with_changes(**{'network.delay': 0.2})."""
+        data = copy.deepcopy(self.data)
+        for dotted, value in changes.items():
+            node = data
+            *parents, last = dotted.split('.')
+            for p in parents:
+                node = node[p]
+            if last not in node:
+                raise ScenarioError(f'unknown key {dotted}')
+            node[last] = value
+        return from_dict(data)
+
+
+def from_dict(raw: dict | None) -> Scenario:
+    data = _merge(DEFAULTS, raw or {}, '')
+    _validate(data)
+    return Scenario(data)
+
+
+def load(path: str) -> Scenario:
+    try:
+        with open(path) as f:
+            raw = yaml.safe_load(f)
+    except OSError as exc:
+        raise ScenarioError(f'cannot read {path}: {exc.strerror}') from exc
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{path} is not valid YAML: {exc}') from exc
+    if raw is not None and not isinstance(raw, dict):
+        raise ScenarioError(f'{path}: a scenario is a mapping')
+    return from_dict(raw)
+
+
+def _positive(value, name: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ScenarioError(f'{name} must be a positive number, got {value!r}')
+
+
+def _validate(d: dict) -> None:
+    _positive(d['duration'], 'duration')
+    for k in ('physics', 'publish', 'control'):
+        _positive(d['rates'][k], f'rates.{k}')
+    for k in ('publish', 'control'):
+        ratio = d['rates']['physics'] / d['rates'][k]
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ScenarioError(f'rates.{k} must divide rates.physics')
+    p = d['plant']
+    if p['fault_case'] not in (0, 1, 2, 3):
+        raise ScenarioError('plant.fault_case must be 0, 1, 2 or 3')
+    if p['fault_case3_form'] not in CASE3_FORMS:
+        raise ScenarioError(f'plant.fault_case3_form must be one of {CASE3_FORMS}')
+    n = d['network']
+    if not (0.0 <= n['delay'] and 0.0 <= n['jitter'] <= n['delay']
+            and 0.0 <= n['drop_probability'] <= 1.0):
+        raise ScenarioError('network: need delay >= 0, 0 <= jitter <= delay, '
+                            '0 <= drop_probability <= 1')
+    c = d['controller']
+    if c['type'] not in CONTROLLERS:
+        raise ScenarioError(f'controller.type must be one of {CONTROLLERS}')
+    if c['feedforward'] not in FEEDFORWARDS:
+        raise ScenarioError(f'controller.feedforward must be one of {FEEDFORWARDS}')
+    if c['delay_compensation'] not in DELAY_COMPENSATIONS:
+        raise ScenarioError(f'controller.delay_compensation must be one of '
+                            f'{DELAY_COMPENSATIONS}')
+    if c['predictor'] not in PREDICTORS:
+        raise ScenarioError(f'controller.predictor must be one of {PREDICTORS}')
+    if d['fault_estimate'] not in FAULT_ESTIMATES:
+        raise ScenarioError(f'fault_estimate must be one of {FAULT_ESTIMATES}')
+    _positive(d['divergence']['tracking_error'], 'divergence.tracking_error')

@@ -1,0 +1,159 @@
+"""The reference simulation: plant, network delay line, fault estimate and controller, built
+from the same pure modules as the ROS nodes, on one fixed time grid (no middleware).
+
+Timing, as in the ROS graph: at each physics step t_k the plant publishes its sample (state
+and the torque it holds for [t_k, t_k+1)); the delay line releases what is due by t_k; the
+controller (every control period) computes a command from the latest released sample, which
+the plant applies from the next step on (one physics step of actuation latency, as a command
+published after the sample can at best act from the next step).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ftc_controller.laws import make_law
+from ftc_controller.predictor import make_predictor
+from manip_model import SinusoidalTrajectory, TwoLinkArm
+from manip_plant.faults import BoundedDisturbance, ZeroDisturbance, fault_case
+from manip_plant.plant import PlantSimulator
+from netdelay_relay.delay_line import DelayLine, default_max_queue
+
+from .scenario import Scenario, ScenarioError
+
+
+@dataclass
+class SimResult:
+    """Time series at the publish rate. Units: s, rad, rad/s, N m."""
+
+    scenario: Scenario
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+    fault_torque: np.ndarray
+    f_hat: np.ndarray
+    diverged_at: float | None
+    wall_time: float
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def real_time_factor(self) -> float:
+        simulated = self.t[-1] + (self.t[1] - self.t[0] if len(self.t) > 1 else 0.0)
+        return simulated / self.wall_time if self.wall_time > 0 else math.inf
+
+    def save_npz(self, path: str) -> None:
+        np.savez_compressed(path, t=self.t, q=self.q, qdot=self.qdot, qd=self.qd, u=self.u,
+                            fault_torque=self.fault_torque, f_hat=self.f_hat,
+                            diverged_at=np.nan if self.diverged_at is None else self.diverged_at)
+
+
+def build_plant(scn: Scenario, arm: TwoLinkArm) -> PlantSimulator:
+    p = scn['plant']
+    disturbance = (BoundedDisturbance(p['disturbance_bound'], seed=scn['seed'])
+                   if p['disturbance_bound'] > 0 else ZeroDisturbance())
+    return PlantSimulator(
+        arm=arm, fault=fault_case(p['fault_case'], p['fault_case3_form'], p['fault_scale'],
+                                  p['fault_time_shift']),
+        disturbance=disturbance, physics_rate=scn['rates']['physics'],
+        x0=np.concatenate([p['initial_position'], p['initial_velocity']]).astype(float),
+        effort_limit=p['effort_limit'],
+        # the reference loop never starves the plant of commands
+        command_timeout=1e9)
+
+
+def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> SimResult:
+    """Run the scenario; `progress(fraction)` is called about every 5 % of plant time.
+
+    record_predictions: keep every predicted state with the time it is for, as
+    extras['predictions'] rows (t_act, q1, q2, qdot1, qdot2), to check against the truth.
+    """
+    if scn['fault_estimate'] == 'observer':
+        raise ScenarioError('fault_estimate: observer needs the fault observer (not built yet)')
+    arm = TwoLinkArm()
+    plant = build_plant(scn, arm)
+    rates = scn['rates']
+    h = plant.h
+    pub_every = int(round(rates['physics'] / rates['publish']))
+    ctl_every = int(round(rates['physics'] / rates['control']))
+    steps = int(round(scn['duration'] * rates['physics']))
+    net = scn['network']
+    line = DelayLine(delay=net['delay'], jitter=net['jitter'],
+                     drop_probability=net['drop_probability'], seed=scn['seed'],
+                     max_queue=default_max_queue(net['delay'], net['jitter'], rates['publish']))
+    c = scn['controller']
+    law = make_law(c['type'], arm, plant.N, c['gains'], c['feedforward'], c['fault_compensation'])
+    use_predictor = c['delay_compensation'] == 'predictor'
+    predictor = make_predictor(c['predictor'], arm, plant.N, h=h,
+                               horizon=net['delay'] + net['jitter'] + 1.0)
+    latency = c['command_latency']
+    traj = SinusoidalTrajectory()
+    p = plant.N.shape[1]
+    oracle = scn['fault_estimate'] == 'oracle'
+
+    n_out = steps // pub_every
+    out_t = np.empty(n_out)
+    out_q = np.empty((n_out, 2))
+    out_qdot = np.empty((n_out, 2))
+    out_qd = np.empty((n_out, 2))
+    out_u = np.empty((n_out, 2))
+    out_f = np.empty((n_out, 2))
+    out_fhat = np.empty((n_out, p))
+    predictions = []
+    latest = None  # (t_sample, x_sample, u_sample)
+    pending = None  # the command computed at t_k, acting from t_k+1
+    f_hat = np.zeros(p)
+    threshold = scn['divergence']['tracking_error']
+    diverged_at = None
+    next_progress = 0.05
+    wall0 = time.perf_counter()
+    j = 0
+    for k in range(steps):
+        t = k * h
+        if k % pub_every == 0:
+            u_held = plant.held_torque()
+            x = plant.x
+            qd = traj.sample(t)[0]
+            out_t[j], out_q[j], out_qdot[j], out_qd[j] = t, x[:2], x[2:], qd
+            out_u[j], out_f[j], out_fhat[j] = u_held, plant.fault_torque(t), f_hat
+            j += 1
+            if not (np.all(np.isfinite(x)) and np.max(np.abs(qd - x[:2])) <= threshold):
+                diverged_at = t
+                break
+            line.push((t, x.copy(), u_held), t)
+        for sample in line.pop_due(t):
+            latest = sample
+        if k % ctl_every == 0 and latest is not None:
+            if oracle:
+                # the true fault in the frame of the state the law acts on
+                f_hat = plant.fault(t + latency if use_predictor else latest[0])
+            t_s, x_s, u_s = latest
+            if use_predictor:
+                t_act = t + latency
+                x_m = predictor.predict(t_s, x_s, u_s, t_act, f_hat)
+                if record_predictions:
+                    predictions.append((t_act, *x_m))
+                desired = traj.sample(t_act)
+            else:
+                x_m = x_s
+                desired = traj.sample(t)  # eq. (20): qd(t) against q(t - td)
+            u = law.torque_unchecked(x_m[:2], x_m[2:], desired, f_hat)
+            predictor.record(t + latency, u, f_hat)
+            pending = u
+        plant.step()
+        if pending is not None:
+            plant.set_command(pending)
+            pending = None
+        if progress is not None and k >= next_progress * steps:
+            progress(k / steps)
+            next_progress += 0.05
+    wall = time.perf_counter() - wall0
+    sl = slice(0, j)
+    return SimResult(scn, out_t[sl], out_q[sl], out_qdot[sl], out_qd[sl], out_u[sl], out_f[sl],
+                     out_fhat[sl], diverged_at, wall,
+                     extras={'reanchors': getattr(predictor, 'reanchors', 0),
+                             'predictions': np.array(predictions).reshape(-1, 5)})

@@ -1,0 +1,1 @@
+"""Fault-tolerant control of the networked arm: the laws of section 4, delay compensation, node."""

@@ -1,0 +1,192 @@
+"""Delay compensation: predict the arm's state at the time a command will act, from the last
+delayed sample and the commands issued since. Pure: seconds, rad, N m.
+
+Two predictors with one interface, `predict(t_sample, x_sample, u_sample, t_target, f_hat)`:
+
+* ExactPredictor re-integrates the model (RK4, step h) from the sample over the command history
+  every call: the reference, but hundreds of model steps per call at td = 0.5 s, 1 kHz.
+* IncrementalPredictor keeps a running model trajectory advanced by one control interval per
+  call, shifted by the mismatch between the model and each new sample at the sample's time (a
+  Smith-predictor correction carried as one offset), and replaced every few tens of calls by a
+  shadow trajectory integrated exactly from a recent sample a chunk of steps per call. With an
+  exact model it equals ExactPredictor to round-off; with a mismatch, its error is what the
+  offset does not propagate through the dynamics between replacements (bench/predictor.py
+  and the tests measure it). A sample outside its buffer, or a gap, re-anchors it.
+
+Commands are held from the time they act (`record(t, u, f_hat)`) until the next one, each
+with the fault estimate the controller held when it issued it: the model's torque on that
+piece is u + N f_hat. (Holding one f_hat over the whole horizon instead costs 0.1 rad of
+joint-2 prediction error at td = 0.5 s on the 0.7 N m/s ramp of case 3.) Before the first
+recorded command, the torque the plant reported in the sample (`u_sample`) and the `f_hat`
+of the call are assumed held.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from manip_model import ParameterError, TwoLinkArm
+from manip_model.kernels import arm_params, rk4_hold_jit
+
+PREDICTORS = ('exact', 'incremental')
+
+
+class CommandHistory:
+    """(t_i, tau_i): the model torque tau_i = u_i + N f_hat_i acts from t_i until t_{i+1}.
+    Times strictly increasing."""
+
+    def __init__(self, horizon: float) -> None:
+        self.horizon = horizon
+        self.t: list[float] = []
+        self.u: list[np.ndarray] = []
+
+    def record(self, t: float, tau) -> None:
+        if self.t and t <= self.t[-1]:
+            # a re-issued command for the same instant replaces the old one
+            while self.t and t <= self.t[-1]:
+                self.t.pop()
+                self.u.pop()
+        self.t.append(float(t))
+        self.u.append(np.asarray(tau, dtype=float))
+        # keep the horizon plus the command active at its start
+        cut = bisect.bisect_left(self.t, t - self.horizon) - 1
+        if cut > 64:
+            del self.t[:cut]
+            del self.u[:cut]
+
+    def segments(self, t0: float, t1: float, u_before: np.ndarray):
+        """Yield (a, b, u) covering [t0, t1) with the command held on each piece."""
+        i = bisect.bisect_right(self.t, t0) - 1
+        a = t0
+        u = self.u[i] if i >= 0 else u_before
+        j = i + 1
+        while a < t1:
+            b = min(self.t[j], t1) if j < len(self.t) else t1
+            if b > a:
+                yield a, b, u
+            a = b
+            if j < len(self.t):
+                u = self.u[j]
+            j += 1
+
+
+def _integrate(params: np.ndarray, x: np.ndarray, a: float, b: float, tau: np.ndarray,
+               h: float) -> np.ndarray:
+    """RK4 from a to b under constant tau, in ceil((b - a) / h) equal steps (compiled)."""
+    n = max(1, math.ceil((b - a) / h - 1e-9))
+    return rk4_hold_jit(params, x, tau, (b - a) / n, n)
+
+
+class ExactPredictor:
+    """Re-integrates from the sample to the target over the command history at step h."""
+
+    def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0) -> None:
+        if not h > 0.0:
+            raise ParameterError(f'prediction step must be > 0, got {h}')
+        self.arm = arm
+        self._params = arm_params(arm)
+        self.N = np.asarray(N, dtype=float).reshape(2, -1)
+        self.h = h
+        self.history = CommandHistory(horizon)
+
+    def record(self, t_act: float, u, f_hat) -> None:
+        """Command u [N m] acts from t_act [s]; the controller's fault estimate then: f_hat."""
+        self.history.record(t_act, np.asarray(u, float) + self.N @ np.asarray(f_hat, float))
+
+    def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
+        x = np.asarray(x_sample, dtype=float)
+        if t_target <= t_sample:
+            return x.copy()
+        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float)
+        for a, b, tau in self.history.segments(t_sample, t_target, before):
+            x = _integrate(self._params, x, a, b, tau, self.h)
+        return x
+
+
+class IncrementalPredictor(ExactPredictor):
+    """A running model trajectory with an additive correction, re-anchored continually.
+
+    The additive (Smith) correction alone is not enough: the offset fed back at the sample
+    time is not propagated through the dynamics, and over a 0.5 s horizon that loop amplifies
+    round-off until the prediction runs away (seen in the reference simulation at t ~ 20 s).
+    So a shadow model is integrated exactly from a recent sample, `chunk` steps per call, and
+    replaces the running model when it has caught up with the present: the running model is
+    never more than about horizon / (chunk - 1) calls old. Cost per call: about chunk + 1
+    model steps instead of horizon / h.
+    """
+
+    def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
+                 chunk: int = 20, correct: bool = True) -> None:
+        super().__init__(arm, N, h, horizon)
+        self.correct = correct
+        if chunk < 2:
+            raise ParameterError(f'chunk must be >= 2, got {chunk}')
+        self.chunk = chunk
+        self._t: list[float] = []       # running model times
+        self._x: list[np.ndarray] = []  # running model states minus the offset
+        self._offset = np.zeros(4)
+        self._shadow: tuple[list[float], list[np.ndarray], np.ndarray] | None = None
+        self.reanchors = 0
+        self.swaps = 0
+
+    def _run(self, ts: list[float], xs: list[np.ndarray], t_end: float, before: np.ndarray,
+             offset: np.ndarray | None = None) -> None:
+        """Extend the trajectory (ts, xs) to t_end over the command history."""
+        x = xs[-1] if offset is None else xs[-1] + offset
+        for a, b, tau in self.history.segments(ts[-1], t_end, before):
+            x = _integrate(self._params, x, a, b, tau, self.h)
+            ts.append(b)
+            xs.append(x if offset is None else x - offset)
+
+    def _model_at(self, ts: list[float], xs: list[np.ndarray], t: float) -> np.ndarray | None:
+        """State on (ts, xs) at t by linear interpolation, or None if outside."""
+        if not ts or t < ts[0] - 1e-12 or t > ts[-1] + 1e-12:
+            return None
+        i = bisect.bisect_left(ts, t)
+        if i == len(ts):
+            return xs[-1]
+        if abs(ts[i] - t) <= 1e-12 or i == 0:
+            return xs[i]
+        w = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
+        return (1.0 - w) * xs[i - 1] + w * xs[i]
+
+    def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
+        x_sample = np.asarray(x_sample, dtype=float)
+        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float)
+        if (not self._t or t_target < self._t[-1] or t_target - self._t[-1] > 0.1
+                or self._model_at(self._t, self._x, t_sample) is None):
+            self.reanchors += 1
+            self._t, self._x, self._offset = [t_sample], [x_sample.copy()], np.zeros(4)
+            self._shadow = None
+        if t_target > self._t[-1]:
+            self._run(self._t, self._x, t_target, before, self._offset)
+        self._advance_shadow(t_sample, x_sample, before, t_target)
+        if self.correct:
+            self._offset = x_sample - self._model_at(self._t, self._x, t_sample)
+        cut = bisect.bisect_left(self._t, t_sample) - 1
+        if cut > 256:
+            del self._t[:cut]
+            del self._x[:cut]
+        return self._x[-1] + self._offset
+
+    def _advance_shadow(self, t_sample, x_sample, before, t_target) -> None:
+        if self._shadow is None:
+            self._shadow = ([t_sample], [x_sample.copy()], before)
+        ts, xs, before0 = self._shadow
+        self._run(ts, xs, min(t_target, ts[-1] + self.chunk * self.h), before0)
+        if ts[-1] >= t_target - 1e-12:
+            # caught up: the exactly integrated shadow becomes the running model
+            self._t, self._x, self._offset = ts, xs, np.zeros(4)
+            self._shadow = None
+            self.swaps += 1
+
+
+def make_predictor(kind: str, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
+                   chunk: int = 20):
+    if kind == 'exact':
+        return ExactPredictor(arm, N, h, horizon)
+    if kind == 'incremental':
+        return IncrementalPredictor(arm, N, h, horizon, chunk)
+    raise ParameterError(f'predictor must be one of {PREDICTORS}, got {kind!r}')

@@ -1,0 +1,129 @@
+"""The control laws of section 4 along simulated trajectories (f_hat = f, d = 0, no delay)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ftc_controller.laws import PDSMC, PDCompensation, gain_matrix, make_law
+from manip_model import ParameterError, ShapeError, SinusoidalTrajectory, TwoLinkArm
+from manip_plant.faults import fault_case
+from manip_plant.plant import PlantSimulator
+
+TRAJ = SinusoidalTrajectory()
+FAULT = fault_case(1, time_shift=-29.0)  # 13.5 N m on [1, 31] s
+
+
+def _closed_loop(law, seconds: float, fault=FAULT):
+    """Zero-latency loop: the law acts on the current state with f_hat = f, held 1 ms."""
+    plant = PlantSimulator(fault=fault, command_timeout=1e9)
+    rows = []
+    for _ in range(int(seconds * plant.physics_rate)):
+        t = plant.t
+        x = plant.x.copy()
+        desired = TRAJ.sample(t)
+        f = fault(t)
+        u = law.torque(x[:2], x[2:], desired, f)
+        plant.set_command(u)
+        rows.append((t, x, desired, f, u))
+        plant.step()
+    return rows
+
+
+def test_pdsmc_sliding_variable_decays_as_exp_minus_ks_t():
+    law = PDSMC()
+    rows = _closed_loop(law, 3.0)
+    t = np.array([r[0] for r in rows])
+    s = np.array([law.sliding_surface(r[1][:2], r[1][2:], r[2]) for r in rows])
+    ks = np.diag(law.Ks)
+    expected = s[0] * np.exp(-np.outer(t, ks))
+    # The command is held for h = 1 ms between updates (ZOH), so s follows the exponential
+    # only to O(h): 1.5e-2 of |s(0)| over 3 s (measured worst 7.5e-3), through the fault
+    # onset at t = 1 s too. Halving h halves it (the law itself is exact).
+    assert np.max(np.abs(s - expected)) < 1.5e-2 * np.max(np.abs(s[0]))
+    assert np.all(np.abs(s[-1]) < 1e-3 * np.abs(s[0]))
+
+
+def test_pdsmc_s_is_eq_28():
+    law = PDSMC()
+    q, qdot = np.array([0.3, -0.2]), np.array([0.5, 1.0])
+    desired = TRAJ.sample(2.0)
+    z1 = desired[0] - q
+    z1_dot = desired[1] - qdot
+    z2 = z1_dot + law.c @ z1
+    assert np.allclose(law.sliding_surface(q, qdot, desired),
+                       law.KP @ z1 + law.KD @ z1_dot + z2)
+
+
+@pytest.mark.parametrize('feedforward', ['corrected'])
+def test_pd_comp_closed_loop_is_eq_23_up_to_the_gravity_mismatch(feedforward):
+    # With u of (22), f_hat = f, d = 0: M th'' + C th' + KP th + KD th' + Kk tanh(th')
+    # = g(q) - g(qd), which (23) leaves out. Exact at each instant the law is evaluated.
+    arm = TwoLinkArm()
+    law = PDCompensation(feedforward=feedforward)
+    rows = _closed_loop(law, 5.0)
+    worst, gap = 0.0, 0.0
+    for t, x, (qd, qd_dot, qd_ddot), f, u in rows[::50]:
+        q, qdot = x[:2], x[2:]
+        qddot = arm.forward_dynamics(q, qdot, u + law.N @ f)
+        th, th_dot, th_ddot = qd - q, qd_dot - qdot, qd_ddot - qddot
+        lhs = (arm.mass_matrix(q) @ th_ddot + arm.coriolis_matrix(q, qdot) @ th_dot
+               + law.KP @ th + law.KD @ th_dot + law.Kk @ np.tanh(th_dot))
+        residual = lhs - (arm.gravity(q) - arm.gravity(qd))
+        worst = max(worst, np.max(np.abs(residual)))
+        gap = max(gap, np.max(np.abs(arm.gravity(q) - arm.gravity(qd))))
+    assert worst < 1e-9
+    assert gap > 1e-3  # (23) itself is not exact while th != 0
+
+
+@pytest.mark.parametrize('kind', ['pd_comp', 'pdsmc'])
+def test_tracking_error_converges_with_fault_compensated(kind):
+    rows = _closed_loop(make_law(kind), 20.0)
+    e = np.array([r[2][0] - r[1][:2] for r in rows])
+    early = np.sqrt(np.mean(e[:500] ** 2))
+    late = np.sqrt(np.mean(e[-5000:] ** 2))
+    assert late < 0.05 * early and late < 5e-3
+
+
+def test_without_fault_compensation_the_fault_shows():
+    with_comp = _closed_loop(make_law('pd_comp'), 10.0)
+    without = _closed_loop(make_law('pd_comp', compensate_fault=False), 10.0)
+    e_with = np.mean([np.abs(r[2][0] - r[1][:2]).max() for r in with_comp[-3000:]])
+    e_without = np.mean([np.abs(r[2][0] - r[1][:2]).max() for r in without[-3000:]])
+    assert e_without > 5 * e_with
+
+
+def test_printed_feedforward_differs_and_still_tracks_worse():
+    rows_c = _closed_loop(make_law('pd_comp', feedforward='corrected'), 10.0)
+    rows_p = _closed_loop(make_law('pd_comp', feedforward='printed'), 10.0)
+    rms = [np.sqrt(np.mean([(r[2][0] - r[1][:2]) ** 2 for r in rows[-5000:]]))
+           for rows in (rows_c, rows_p)]
+    assert rms[1] > rms[0]
+
+
+def test_invalid_gains_and_shapes_raise():
+    with pytest.raises(ParameterError, match='positive definite'):
+        PDCompensation(KP=[30.0, -1.0])
+    with pytest.raises(ParameterError, match='symmetric'):
+        PDSMC(Ks=[[3.0, 1.0], [0.0, 5.0]])
+    with pytest.raises(ShapeError):
+        gain_matrix(np.ones(3), 'KP')
+    with pytest.raises(ParameterError, match='no gains'):
+        make_law('pdsmc', gains={'Kk': 1.0})
+    with pytest.raises(ParameterError):
+        make_law('lqr')
+    law = PDSMC()
+    with pytest.raises(ShapeError):
+        law.torque(np.zeros(3), np.zeros(2), TRAJ.sample(0.0), np.zeros(1))
+    with pytest.raises(ShapeError):
+        law.torque(np.zeros(2), np.zeros(2), TRAJ.sample(0.0), np.zeros(2))
+    with pytest.raises(ValueError):
+        law.torque(np.array([np.nan, 0.0]), np.zeros(2), TRAJ.sample(0.0), np.zeros(1))
+
+
+def test_unchecked_path_equals_checked():
+    for law in (PDSMC(), PDCompensation(), PDCompensation(feedforward='printed')):
+        q, qdot = np.array([0.4, -1.1]), np.array([0.2, 0.9])
+        d = TRAJ.sample(3.3)
+        f = np.array([4.0])
+        assert np.allclose(law.torque(q, qdot, d, f), law.torque_unchecked(q, qdot, d, f),
+                           rtol=0, atol=1e-12)

@@ -1,0 +1,86 @@
+"""Delay compensation: the prediction against the truth, and the fast predictor against the
+exact one, in the reference loop (plant + delay line + controller)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ftc_analysis.scenario import from_dict
+from ftc_analysis.sim import simulate
+import ftc_analysis.sim as sim_module
+from ftc_controller.predictor import CommandHistory, ExactPredictor, IncrementalPredictor
+
+
+def _prediction_error(scn) -> float:
+    """Largest |q_predicted(t_act) - q_true(t_act)| [rad] over the run."""
+    r = simulate(scn, record_predictions=True)
+    pred = r.extras['predictions']
+    idx = np.rint(pred[:, 0] / (r.t[1] - r.t[0])).astype(int)
+    ok = idx < len(r.t)
+    return float(np.max(np.abs(pred[ok, 1:3] - r.q[idx[ok]])))
+
+
+@pytest.mark.parametrize('predictor', ['incremental', 'exact'])
+def test_prediction_equals_true_state_with_exact_model_no_fault(predictor):
+    scn = from_dict({'duration': 3.0, 'plant': {'fault_case': 0},
+                     'network': {'delay': 0.5}, 'controller': {'predictor': predictor}})
+    assert _prediction_error(scn) < 1e-6
+
+
+def test_with_jitter_the_horizon_follows_the_stamps():
+    # jitter moves the sample times the predictor starts from; only using the stamps (not
+    # an assumed td) keeps the prediction exact
+    scn = from_dict({'duration': 3.0, 'plant': {'fault_case': 0},
+                     'network': {'delay': 0.5, 'jitter': 0.05}, 'seed': 4})
+    assert _prediction_error(scn) < 1e-6
+
+
+class _Checked(IncrementalPredictor):
+    """The fast predictor, compared with the exact re-integration every 50th call."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.exact = ExactPredictor(*args[:4])
+        self.calls = 0
+        self.worst = 0.0
+
+    def record(self, t_act, u, f_hat):
+        super().record(t_act, u, f_hat)
+        self.exact.record(t_act, u, f_hat)
+
+    def predict(self, *args):
+        x = super().predict(*args)
+        self.calls += 1
+        if self.calls % 50 == 0:
+            self.worst = max(self.worst, float(np.max(np.abs(x[:2] - self.exact.predict(*args)[:2]))))
+        return x
+
+
+def test_incremental_stays_close_to_exact_in_the_loop(monkeypatch):
+    # The case 3 ramp varies within each held step, which the model does not: a small,
+    # persistent mismatch. (An unmodelled 2 N m disturbance makes the two differ by ~1 rad:
+    # the additive correction is not propagated through the dynamics; see the issue note.)
+    checked = []
+
+    def make(kind, arm, N, h, horizon):
+        checked.append(_Checked(arm, N, h, horizon))
+        return checked[-1]
+    monkeypatch.setattr(sim_module, 'make_predictor', make)
+    scn = from_dict({'duration': 30.0, 'network': {'delay': 0.5},
+                     'fault_estimate': 'oracle', 'controller': {'type': 'pdsmc'},
+                     'plant': {'fault_case': 3, 'fault_time_shift': -15.0}})
+    simulate(scn)
+    # the running model is replaced every horizon / (chunk - 1) calls, so what its additive
+    # correction does not propagate through the dynamics stays small (measured 1.2e-4 rad)
+    assert checked[0].worst < 1e-3, checked[0].worst
+
+
+def test_command_history_segments_cover_the_interval():
+    hist = CommandHistory(horizon=1.0)
+    for k in range(5):
+        hist.record(0.1 * k, np.full(2, float(k)))
+    segs = list(hist.segments(0.05, 0.35, np.full(2, -1.0)))
+    assert [(round(a, 9), round(b, 9), u[0]) for a, b, u in segs] == [
+        (0.05, 0.1, 0.0), (0.1, 0.2, 1.0), (0.2, 0.3, 2.0), (0.3, 0.35, 3.0)]
+    segs = list(hist.segments(-0.2, -0.1, np.full(2, -1.0)))
+    assert segs[0][2][0] == -1.0
