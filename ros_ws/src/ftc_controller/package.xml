@@ -16,6 +16,7 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>manip_plant</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -21,6 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'controller_node = ftc_controller.controller_node:main',
         ],
     },
 )

@@ -1,0 +1,100 @@
+"""controller_node in an rclpy executor: silence without samples, bad samples, parameters."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ftc_common.stamps import ns_to_stamp
+from ftc_common.testing import ros_context, spin_until
+from ftc_controller.controller_node import STATE_QOS, ControllerNode
+
+
+def _params(**kw):
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+class Rig(Node):
+    def __init__(self, context):
+        super().__init__('rig', context=context)
+        self.cmds: list[list[float]] = []
+        self.diag: list[DiagnosticArray] = []
+        self.create_subscription(Float64MultiArray, '/ftc_controller/commands',
+                                 lambda m: self.cmds.append(list(m.data)), 100)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
+        self.pub = self.create_publisher(JointState, '/joint_states_delayed', STATE_QOS)
+
+    def sample(self, t_ns, q, qd, effort=(0.0, 0.0), names=('joint1', 'joint2')):
+        msg = JointState(name=list(names), position=list(q), velocity=list(qd),
+                         effort=list(effort))
+        msg.header.stamp = ns_to_stamp(t_ns)
+        self.pub.publish(msg)
+
+
+def test_no_sample_no_command_and_says_so():
+    with ros_context() as (ctx, ex):
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(diagnostics_period=0.1))
+        rig = Rig(ctx)
+        ex.add_node(ctl)
+        ex.add_node(rig)
+        assert spin_until(ex, lambda: any('no delayed sample' in s.message
+                                          for d in rig.diag for s in d.status), 5.0)
+        assert rig.cmds == [] and ctl.counters['stale_ticks'] > 10
+
+
+def test_commands_follow_samples_and_stop_when_they_go_stale():
+    with ros_context() as (ctx, ex):
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(
+            delay_compensation='none', time_origin=-1.0, stale_timeout=0.05))
+        rig = Rig(ctx)
+        ex.add_node(ctl)
+        ex.add_node(rig)
+        assert spin_until(ex, lambda: rig.pub.get_subscription_count() > 0
+                          and ctl._pub.get_subscription_count() > 0, 10.0)
+        clock = rig.get_clock()
+        timer = rig.create_timer(0.002, lambda: rig.sample(clock.now().nanoseconds,
+                                                           (0.1, 0.2), (0.0, 0.0)))
+        assert spin_until(ex, lambda: len(rig.cmds) > 50, 10.0)
+        timer.cancel()
+        # with q = (0.1, 0.2), qd(0+) ~ 0 the torque is about gravity plus PD on -q
+        assert all(len(c) == 2 and all(math.isfinite(v) for v in c) for c in rig.cmds)
+        spin_until(ex, lambda: False, 0.2)
+        n = len(rig.cmds)
+        spin_until(ex, lambda: False, 0.3)
+        assert len(rig.cmds) == n, 'still commanding on a stale sample'
+
+
+def test_bad_samples_dropped_and_counted():
+    with ros_context() as (ctx, ex):
+        ctl = ControllerNode(context=ctx)
+        rig = Rig(ctx)
+        ex.add_node(ctl)
+        ex.add_node(rig)
+        assert spin_until(ex, lambda: rig.pub.get_subscription_count() > 0, 10.0)
+        rig.sample(2_000_000_000, (0.1, math.nan), (0.0, 0.0))
+        rig.sample(2_000_000_000, (0.1, 0.2), (0.0,))
+        rig.sample(2_000_000_000, (0.1, 0.2), (0.0, 0.0), names=('a', 'b'))
+        rig.sample(3_000_000_000, (0.1, 0.2), (0.0, 0.0))
+        rig.sample(2_500_000_000, (0.1, 0.2), (0.0, 0.0))  # older than the last one
+        assert spin_until(ex, lambda: ctl.counters['samples_dropped'] == 4
+                          and ctl.counters['samples'] == 1, 5.0)
+        assert np.allclose(ctl.latest[1], [0.1, 0.2, 0.0, 0.0])
+
+
+@pytest.mark.parametrize('overrides,reason', [
+    ({'controller': 'pdsmc', 'pdsmc.Ks': [3.0, -5.0]}, 'positive definite'),
+    ({'controller': 'pd_comp', 'pd_comp.KP': [30.0, 0.0]}, 'positive definite'),
+    ({'controller': 'mpc'}, 'controller must be one of'),
+    ({'delay_compensation': 'smith'}, 'delay_compensation'),
+    ({'control_rate': 0.0}, 'out of range'),
+])
+def test_invalid_parameters_rejected_with_reason(overrides, reason):
+    with ros_context() as (ctx, _):
+        with pytest.raises(Exception, match=reason):
+            ControllerNode(context=ctx, parameter_overrides=_params(**overrides))
