@@ -11,4 +11,6 @@ source "$_ftc_root/ros_ws/install/setup.bash"
 [ -n "$_ftc_nounset" ] && set -u
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export FTC_ROOT=$_ftc_root
+# the analysis command-line tools (ftc-sim, ...) as plain commands
+export PATH="$_ftc_root/ros_ws/install/ftc_analysis/lib/ftc_analysis:$PATH"
 unset _ftc_root _ftc_nounset

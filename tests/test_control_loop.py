@@ -16,14 +16,18 @@ from manip_model import SinusoidalTrajectory
 
 
 # td = 0: the reference simulation's RMS after 3 s is ~5e-4 rad and the graph stays close.
-# td = 0.5 s: the same loop in the reference simulation also gives ~5e-4 rad, but in the graph
-# each command lands 1-3 ms after the time the predictor assumes (wall-clock jitter of three
-# processes at real-time speed), and the 0.5 s open-loop prediction amplifies that mismatch:
-# RMS 0.02-0.46 rad over repeated runs here. The bound checks the loop stays bounded and
-# tracks; the gap to the reference simulation is an open problem (see the issue note).
-@pytest.mark.parametrize('td,rms_bound,max_bound', [(0.0, 0.02, 0.1), (0.5, 0.6, 2.0)])
-def test_pdsmc_with_predictor_tracks_through_the_delay(td, rms_bound, max_bound):
-    plant_params = {'sim_time': True, 'real_time_factor': 1.0, 'fault_case': 3,
+# td = 0.5 s, no compensation (the printed scheme): the loop diverges within 2 s, in the
+# reference simulation and here.
+# td = 0.5 s with the predictor: the reference simulation gives ~5e-4 rad. In the graph each
+# command lands some wall-clock latency (0.3-3 ms) after the time the predictor assumes, and
+# the 0.5 s open-loop prediction amplifies that mismatch: at real-time speed RMS ranged from
+# 0.02 to 1.1 rad over repeated runs; at a quarter of real time (latencies a quarter in sim
+# time) it measured 0.006 / 0.008 rad, max 0.03 rad. Hence real_time_factor 0.25 below.
+@pytest.mark.parametrize('td,compensation,rms_bound,max_bound', [
+    (0.0, 'predictor', 0.02, 0.1), (0.5, 'predictor', 0.05, 0.2), (0.5, 'none', None, None)])
+def test_pdsmc_through_the_delay(td, compensation, rms_bound, max_bound):
+    # at a quarter of real time the graph's wall-clock latencies are a quarter in sim time
+    plant_params = {'sim_time': True, 'real_time_factor': 0.25, 'fault_case': 3,
                     'fault_time_shift': -17.0}  # the ramp starts at t = 3 s
     with ros_context() as (ctx, ex), \
             NodeProcess('manip_plant', 'plant_node', plant_params) as plant, \
@@ -31,7 +35,7 @@ def test_pdsmc_with_predictor_tracks_through_the_delay(td, rms_bound, max_bound)
                 'use_sim_time': True, 'delay': td,
                 'message_type': 'sensor_msgs/msg/JointState'}) as relay, \
             NodeProcess('ftc_controller', 'controller_node', {
-                'use_sim_time': True, 'controller': 'pdsmc', 'delay_compensation': 'predictor',
+                'use_sim_time': True, 'controller': 'pdsmc', 'delay_compensation': compensation,
                 'fault_estimate_source': 'oracle'}) as ctl:
         node = Node('probe', context=ctx, parameter_overrides=[
             Parameter('use_sim_time', value=True)])
@@ -39,7 +43,7 @@ def test_pdsmc_with_predictor_tracks_through_the_delay(td, rms_bound, max_bound)
         node.create_subscription(JointState, '/joint_states', states.append, STATE_QOS)
         ex.add_node(node)
         done = spin_until(ex, lambda: states and stamp_to_ns(states[-1].header.stamp) > 9e9,
-                          60.0)
+                          90.0)
         logs = f'{plant.output()}\n{relay.output()}\n{ctl.output()}'
         assert done, logs
         t = np.array([stamp_to_ns(m.header.stamp) * 1e-9 for m in states])
@@ -48,5 +52,10 @@ def test_pdsmc_with_predictor_tracks_through_the_delay(td, rms_bound, max_bound)
         late = t > 3.0
         e = qd[late] - q[late]
         rms = np.sqrt(np.mean(e ** 2, axis=0))
-        assert np.all(rms < rms_bound), (rms, logs)
-        assert np.max(np.abs(e)) < max_bound, (np.max(np.abs(e)), logs)
+        worst = np.max(np.abs(e))
+        if max_bound is None:
+            assert worst > 5.0, 'the uncompensated loop should lose the trajectory'
+            return
+        assert worst < max_bound, (worst, logs)
+        if rms_bound is not None:
+            assert np.all(rms < rms_bound), (rms, logs)

@@ -22,7 +22,7 @@ from ftc_common.stamps import stamp_to_ns
 from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
 
 from .laws import CONTROLLERS, FEEDFORWARDS, make_law
-from .predictor import PREDICTORS, make_predictor
+from .predictor import PREDICTORS, HorizonError, make_predictor
 
 STATE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 DELAY_COMPENSATIONS = ('none', 'predictor')
@@ -66,6 +66,10 @@ class ControllerNode(Node):
                                 read_only=True, min_value=0.0, max_value=1.0)
         rate = declare(self, 'control_rate', 1000.0, 'command rate [Hz]', read_only=True,
                        min_value=1.0, max_value=1e5)
+        max_horizon = declare(self, 'max_horizon', 2.0,
+                              'longest prediction [s]; a sample older than this (or from the '
+                              'future) is not used', read_only=True, min_value=1e-3,
+                              max_value=60.0)
         self._stale = declare(self, 'stale_timeout', 0.1,
                               'no delayed sample for this long [s] -> publish nothing',
                               min_value=1e-4, max_value=3600.0)
@@ -103,7 +107,8 @@ class ControllerNode(Node):
             self.law = make_law(kind, arm, self.N, {k: list(v) for k, v in gains.items()}, ff,
                                 comp)
             self.traj = SinusoidalTrajectory(tuple(amplitude), tuple(omega))
-            self.predictor = make_predictor(pred_kind, arm, self.N, h=1.0 / rate)
+            self.predictor = make_predictor(pred_kind, arm, self.N, h=1.0 / rate,
+                                            horizon=max_horizon)
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
 
@@ -112,7 +117,7 @@ class ControllerNode(Node):
         self._last_stamp = -math.inf
         self.f_hat = np.zeros(self.N.shape[1])
         self.counters = {'samples': 0, 'samples_dropped': 0, 'ticks': 0, 'commands': 0,
-                         'stale_ticks': 0, 'last_drop_reason': ''}
+                         'stale_ticks': 0, 'horizon_rejected': 0, 'last_drop_reason': ''}
         self._tick_cost = []
         self._horizon = float('nan')
         self.create_subscription(JointState, declare(
@@ -160,7 +165,12 @@ class ControllerNode(Node):
         f_hat = self.f_hat
         if self._delay_comp == 'predictor':
             t_act = t + self._latency
-            x_m = self.predictor.predict(t_s, x_s, u_s, t_act, f_hat)
+            try:
+                x_m = self.predictor.predict(t_s, x_s, u_s, t_act, f_hat)
+            except HorizonError as exc:
+                self.counters['horizon_rejected'] += 1
+                self.get_logger().warn(f'no command: {exc}', throttle_duration_sec=1.0)
+                return
             desired = self.traj.sample(t_act)
             self._horizon = t_act - t_s
         else:

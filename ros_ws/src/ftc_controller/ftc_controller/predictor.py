@@ -79,8 +79,22 @@ def _integrate(params: np.ndarray, x: np.ndarray, a: float, b: float, tau: np.nd
     return rk4_hold_jit(params, x, tau, (b - a) / n, n)
 
 
+class HorizonError(ValueError):
+    """The prediction horizon (target - sample time) is outside [0, max_horizon]."""
+
+
+def check_horizon(t_sample: float, t_target: float, max_horizon: float) -> None:
+    horizon = t_target - t_sample
+    if not 0.0 <= horizon <= max_horizon:
+        raise HorizonError(f'prediction horizon {horizon:.6g} s outside [0, {max_horizon:g}] s '
+                           '(sample stamp and clock disagree)')
+
+
 class ExactPredictor:
-    """Re-integrates from the sample to the target over the command history at step h."""
+    """Re-integrates from the sample to the target over the command history at step h.
+
+    `horizon` [s] is the longest prediction accepted (and the command history kept).
+    """
 
     def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0) -> None:
         if not h > 0.0:
@@ -96,6 +110,7 @@ class ExactPredictor:
         self.history.record(t_act, np.asarray(u, float) + self.N @ np.asarray(f_hat, float))
 
     def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
+        check_horizon(t_sample, t_target, self.history.horizon)
         x = np.asarray(x_sample, dtype=float)
         if t_target <= t_sample:
             return x.copy()
@@ -153,6 +168,7 @@ class IncrementalPredictor(ExactPredictor):
         return (1.0 - w) * xs[i - 1] + w * xs[i]
 
     def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
+        check_horizon(t_sample, t_target, self.history.horizon)
         x_sample = np.asarray(x_sample, dtype=float)
         before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float)
         if (not self._t or t_target < self._t[-1] or t_target - self._t[-1] > 0.1

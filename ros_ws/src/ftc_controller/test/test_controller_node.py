@@ -98,3 +98,15 @@ def test_invalid_parameters_rejected_with_reason(overrides, reason):
     with ros_context() as (ctx, _):
         with pytest.raises(Exception, match=reason):
             ControllerNode(context=ctx, parameter_overrides=_params(**overrides))
+
+
+def test_sample_far_from_the_clock_is_not_predicted_from():
+    with ros_context() as (ctx, ex):
+        ctl = ControllerNode(context=ctx)  # wall clock: a stamp of 3 s is decades old
+        rig = Rig(ctx)
+        ex.add_node(ctl)
+        ex.add_node(rig)
+        assert spin_until(ex, lambda: rig.pub.get_subscription_count() > 0, 10.0)
+        rig.sample(3_000_000_000, (0.1, 0.2), (0.0, 0.0))
+        assert spin_until(ex, lambda: ctl.counters['horizon_rejected'] > 5, 5.0)
+        assert rig.cmds == []
