@@ -28,11 +28,12 @@ def test_plant_and_relay_processes_sim_time():
         node.create_subscription(JointState, '/joint_states_delayed', lambda m: delayed.append(
             (node.get_clock().now().nanoseconds, m)), QOS)
         ex.add_node(node)
-        ok = spin_until(ex, lambda: len(delayed) >= 1500, 60.0)
+        # the probe may join /joint_states after the relay did: count only what it saw twice
+        ok = spin_until(ex, lambda: len(delayed) >= 1500 and raw and stamp_to_ns(
+            delayed[-1][1].header.stamp) - min(raw) > 1_200_000_000, 90.0)
         assert ok, f'{len(delayed)} delayed samples\n{plant.output()}\n{relay.output()}'
         stamps = np.array([stamp_to_ns(m.header.stamp) for _, m in delayed])
         assert np.all(np.diff(stamps) == 1_000_000), 'a delayed sample was lost or reordered'
-        # the probe may have joined /joint_states a little after the relay did
         both = [(m, raw[stamp_to_ns(m.header.stamp)]) for _, m in delayed
                 if stamp_to_ns(m.header.stamp) in raw]
         assert len(both) > 1000

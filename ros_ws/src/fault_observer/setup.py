@@ -21,6 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'observer_node = fault_observer.observer_node:main',
+            'design-gains = fault_observer.design_gains:main',
         ],
     },
 )

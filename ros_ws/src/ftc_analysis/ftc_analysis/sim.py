@@ -66,14 +66,37 @@ def build_plant(scn: Scenario, arm: TwoLinkArm) -> PlantSimulator:
         command_timeout=1e9)
 
 
+def make_observer(scn: Scenario, arm: TwoLinkArm, N):
+    """The fault observer of the scenario's `observer` section: gains 'paper' (default),
+    'lmi' (solved now) or a design-gains file; gamma_a, fmax, threshold, hold_time."""
+    from fault_observer.design_gains import load_gains
+    from fault_observer.lmi import LMIInputs, design
+    from fault_observer.observer import FaultObserver, ObserverGains
+    o = dict(scn['observer'])
+    unknown = set(o) - {'gains', 'gamma_a', 'fmax', 'threshold', 'hold_time', 'lmi_gamma'}
+    if unknown:
+        raise ScenarioError(f'unknown observer keys {sorted(unknown)}')
+    source = o.get('gains', 'paper')
+    gamma_a = float(o.get('gamma_a', 1000.0))
+    if source == 'paper':
+        gains = ObserverGains(gamma_a=gamma_a)
+    elif source == 'lmi':
+        d = design(LMIInputs.for_arm(arm, N, gamma=float(o.get('lmi_gamma', 0.5))))
+        gains = ObserverGains(L=d.L, Ra=d.Ra, gamma_a=gamma_a)
+    else:
+        L, Ra = load_gains(source)
+        gains = ObserverGains(L=L, Ra=Ra, gamma_a=gamma_a)
+    return FaultObserver(arm, N, gains, fmax=float(o.get('fmax', 50.0)),
+                         threshold=float(o.get('threshold', 1.0)),
+                         hold_time=float(o.get('hold_time', 0.1)))
+
+
 def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> SimResult:
     """Run the scenario; `progress(fraction)` is called about every 5 % of plant time.
 
     record_predictions: keep every predicted state with the time it is for, as
     extras['predictions'] rows (t_act, q1, q2, qdot1, qdot2), to check against the truth.
     """
-    if scn['fault_estimate'] == 'observer':
-        raise ScenarioError('fault_estimate: observer needs the fault observer (not built yet)')
     arm = TwoLinkArm()
     plant = build_plant(scn, arm)
     rates = scn['rates']
@@ -94,6 +117,8 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
     traj = SinusoidalTrajectory()
     p = plant.N.shape[1]
     oracle = scn['fault_estimate'] == 'oracle'
+    observer = make_observer(scn, arm, plant.N) if scn['fault_estimate'] == 'observer' else None
+    est_t, est_f = [], []
 
     n_out = steps // pub_every
     out_t = np.empty(n_out)
@@ -127,6 +152,11 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
             line.push((t, x.copy(), u_held), t)
         for sample in line.pop_due(t):
             latest = sample
+            if observer is not None:
+                # the observer runs in the delayed frame: its estimate refers to the sample
+                f_hat = observer.update(sample[0], sample[1][:2], sample[2]).copy()
+                est_t.append(sample[0])
+                est_f.append(f_hat)
         if k % ctl_every == 0 and latest is not None:
             if oracle:
                 # the true fault in the frame of the state the law acts on
@@ -156,4 +186,8 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
     return SimResult(scn, out_t[sl], out_q[sl], out_qdot[sl], out_qd[sl], out_u[sl], out_f[sl],
                      out_fhat[sl], diverged_at, wall,
                      extras={'reanchors': getattr(predictor, 'reanchors', 0),
+                             'estimate_t': np.array(est_t),
+                             'estimate_f': np.array(est_f).reshape(-1, p),
+                             'fault_onset': None if observer is None
+                             else observer.detection.first_onset,
                              'predictions': np.array(predictions).reshape(-1, 5)})

@@ -18,7 +18,7 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare
 from ftc_common.spin import run_node
-from ftc_common.stamps import stamp_to_ns
+from ftc_common.joint_state import parse_joint_state
 from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
 
 from .laws import CONTROLLERS, FEEDFORWARDS, make_law
@@ -26,27 +26,9 @@ from .predictor import PREDICTORS, HorizonError, make_predictor
 
 STATE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 DELAY_COMPENSATIONS = ('none', 'predictor')
-FAULT_SOURCES = ('zero', 'oracle')
+FAULT_SOURCES = ('zero', 'oracle', 'observer')
 GAINS = {'pd_comp': {'KP': [30.0, 30.0], 'KD': [20.0, 20.0], 'Kk': [15.0, 15.0]},
          'pdsmc': {'KP': [20.0, 30.0], 'KD': [5.0, 10.0], 'c': [3.0, 3.0], 'Ks': [3.0, 5.0]}}
-
-
-def parse_joint_state(msg: JointState, names: list[str]):
-    """(t [s], x (4,), u (2,)) from a JointState, or the reason it cannot be used."""
-    try:
-        idx = [msg.name.index(n) for n in names] if msg.name else [0, 1]
-    except ValueError:
-        return f'joint names {list(msg.name)} lack {names}'
-    if len(msg.position) < 2 or len(msg.velocity) < 2 or max(idx) >= min(
-            len(msg.position), len(msg.velocity)):
-        return 'position or velocity missing'
-    x = np.array([msg.position[idx[0]], msg.position[idx[1]],
-                  msg.velocity[idx[0]], msg.velocity[idx[1]]], dtype=float)
-    u = (np.array([msg.effort[idx[0]], msg.effort[idx[1]]], dtype=float)
-         if len(msg.effort) > max(idx) else np.zeros(2))
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
-        return 'non-finite value'
-    return stamp_to_ns(msg.header.stamp) * 1e-9, x, u
 
 
 class ControllerNode(Node):
@@ -74,8 +56,9 @@ class ControllerNode(Node):
                               'no delayed sample for this long [s] -> publish nothing',
                               min_value=1e-4, max_value=3600.0)
         self._fault_source = declare(self, 'fault_estimate_source', 'zero',
-                                     "'zero', or 'oracle' (the plant's true fault; labelled "
-                                     'as such in diagnostics)', read_only=True)
+                                     "'observer' (/fault_observer/fault_estimate), 'zero', or "
+                                     "'oracle' (the plant's true fault; labelled as such in "
+                                     'diagnostics)', read_only=True)
         self._origin = declare(self, 'time_origin', 0.0,
                                'ROS time [s] of plant time 0 (sim time: 0); < 0: the stamp '
                                'of the first sample', read_only=True, min_value=-1.0,
@@ -123,9 +106,10 @@ class ControllerNode(Node):
         self.create_subscription(JointState, declare(
             self, 'input_topic', '/joint_states_delayed', 'delayed joint states',
             read_only=True), self._on_sample, STATE_QOS)
-        if self._fault_source == 'oracle':
-            self.create_subscription(JointState, '/plant/true_fault', self._on_true_fault,
-                                     STATE_QOS)
+        if self._fault_source != 'zero':
+            topic = ('/plant/true_fault' if self._fault_source == 'oracle'
+                     else '/fault_observer/fault_estimate')
+            self.create_subscription(JointState, topic, self._on_fault_torque, STATE_QOS)
         self._pub = self.create_publisher(Float64MultiArray, '/ftc_controller/commands', 10)
         self._timer = self.create_timer(1.0 / rate, self._on_tick)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, period)
@@ -148,7 +132,8 @@ class ControllerNode(Node):
         self._last_rx = self.get_clock().now().nanoseconds * 1e-9
         self.counters['samples'] += 1
 
-    def _on_true_fault(self, msg: JointState) -> None:
+    def _on_fault_torque(self, msg: JointState) -> None:
+        """f_hat from a JointState whose effort is N f per joint (truth or estimate)."""
         if len(msg.effort) == 2 and all(math.isfinite(v) for v in msg.effort):
             self.f_hat = np.linalg.lstsq(self.N, np.asarray(msg.effort), rcond=None)[0]
 
