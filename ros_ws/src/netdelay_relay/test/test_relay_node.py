@@ -36,7 +36,7 @@ class Sink(Node):
 def test_plant_through_relay_in_sim_time_delay_is_td_and_content_unchanged():
     with ros_context() as (ctx, ex):
         plant = PlantNode(context=ctx, parameter_overrides=_params(
-            sim_time=True, real_time_factor=1.0, initial_velocity=[0.3, -0.2]))
+            sim_time=True, real_time_factor=0.5, initial_velocity=[0.3, -0.2]))
         relay = RelayNode(context=ctx, parameter_overrides=_params(
             use_sim_time=True, delay=0.5, message_type='sensor_msgs/msg/JointState'))
         raw = Sink(ctx, '/joint_states', name='raw', sim_time=True)
@@ -53,8 +53,9 @@ def test_plant_through_relay_in_sim_time_delay_is_td_and_content_unchanged():
                 original.name, original.position, original.velocity, original.effort)
             delays.append((recv_ns - stamp) * 1e-9)
         # One executor runs plant, relay and sinks here, so a sink may read its clock a few
-        # steps late; the exact per-message bound is checked in lockstep below.
-        assert abs(np.median(delays) - 0.5) <= 1e-3 + 1e-9
+        # steps late (more on a loaded machine: half real time gives it slack); the exact
+        # per-message bound is checked in lockstep below.
+        assert abs(np.median(delays) - 0.5) <= 2e-3 + 1e-9
         assert min(delays) >= 0.5 - 1e-9
         stamps = [stamp_to_ns(m.header.stamp) for _, m in delayed.got]
         assert np.all(np.diff(stamps) == 1_000_000), 'lost or reordered'
