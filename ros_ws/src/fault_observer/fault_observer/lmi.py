@@ -111,8 +111,9 @@ def _sign(inp: LMIInputs) -> float:
     return -1.0 if inp.cross_sign == 'derived' else 1.0
 
 
-def pi_matrix(P, Y, Ra, inp: LMIInputs):
-    """Pi of (9) for numeric P, Y, Ra (ndarrays), with the derived sign of Pi12."""
+def _assemble_pi(P, Y, Ra, inp: LMIInputs, bmat):
+    """Pi of (9) from P, Y, Ra: ndarrays with bmat = np.block, or cvxpy expressions with
+    bmat = cp.bmat (the same algebra serves both)."""
     A, C, Nb, Db = inp.A, inp.C, inp.N_bar, inp.D_bar
     nx, p, nd = A.shape[0], Nb.shape[1], Db.shape[1]
     P11 = A.T @ P + P @ A - C.T @ Y.T - Y @ C + 2 * inp.gamma * P + inp.Mx * np.eye(nx)
@@ -120,8 +121,22 @@ def pi_matrix(P, Y, Ra, inp: LMIInputs):
     P13 = P @ Db
     P22 = (2.0 / inp.mu - inp.rho * inp.Ma) * np.eye(p)
     P33 = -inp.rho * inp.Md * np.eye(nd)
-    return np.block([[P11, P12, P13], [P12.T, P22, np.zeros((p, nd))],
-                     [P13.T, np.zeros((nd, p)), P33]])
+    return bmat([[P11, P12, P13], [P12.T, P22, np.zeros((p, nd))],
+                 [P13.T, np.zeros((nd, p)), P33]])
+
+
+def pi_matrix(P, Y, Ra, inp: LMIInputs) -> np.ndarray:
+    """Pi of (9) for numeric P, Y = P L, Ra."""
+    return _assemble_pi(np.asarray(P), np.asarray(Y), np.asarray(Ra), inp, np.block)
+
+
+def _solve(problem, cp) -> float:
+    t0 = time.perf_counter()
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as exc:
+        raise DesignError(f'solver failed: {exc}') from exc
+    return time.perf_counter() - t0
 
 
 def certificate(P, L, Ra, inp: LMIInputs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -154,23 +169,11 @@ def design(inp: LMIInputs) -> Design:
     P = cp.Variable((nx, nx), symmetric=True)
     Y = cp.Variable((nx, ny))
     Ra = cp.Variable((p, ny))
-    A, C, Nb, Db = inp.A, inp.C, inp.N_bar, inp.D_bar
-    P11 = A.T @ P + P @ A - C.T @ Y.T - Y @ C + 2 * inp.gamma * P + inp.Mx * np.eye(nx)
-    P12 = _sign(inp) * P @ Nb + C.T @ Ra.T
-    P13 = P @ Db
-    P22 = (2.0 / inp.mu - inp.rho * inp.Ma) * np.eye(p)
-    P33 = -inp.rho * inp.Md * np.eye(nd)
-    Pi = cp.bmat([[P11, P12, P13], [P12.T, P22, np.zeros((p, nd))],
-                  [P13.T, np.zeros((nd, p)), P33]])
+    Pi = _assemble_pi(P, Y, Ra, inp, cp.bmat)
     size = nx + p + nd
     constraints = [0.5 * (Pi + Pi.T) << -inp.epsilon * np.eye(size), P >> np.eye(nx)]
     problem = cp.Problem(cp.Minimize(cp.trace(P) + cp.norm(Y, 'fro')), constraints)
-    t0 = time.perf_counter()
-    try:
-        problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError as exc:
-        raise DesignError(f'solver failed: {exc}') from exc
-    elapsed = time.perf_counter() - t0
+    elapsed = _solve(problem, cp)
     if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or P.value is None:
         raise DesignError(f'LMI (9) is {problem.status} for gamma = {inp.gamma:g}')
     Pv = 0.5 * (P.value + P.value.T)
@@ -187,21 +190,11 @@ def find_p_for_gains(L: np.ndarray, Ra: np.ndarray, inp: LMIInputs) -> Design:
     nx = inp.A.shape[0]
     p, nd = inp.N_bar.shape[1], inp.D_bar.shape[1]
     P = cp.Variable((nx, nx), symmetric=True)
-    A, C, Nb, Db = inp.A, inp.C, inp.N_bar, inp.D_bar
-    Y = P @ L
-    P11 = A.T @ P + P @ A - C.T @ Y.T - Y @ C + 2 * inp.gamma * P + inp.Mx * np.eye(nx)
-    P12 = _sign(inp) * P @ Nb + C.T @ Ra.T
-    P13 = P @ Db
-    P22 = (2.0 / inp.mu - inp.rho * inp.Ma) * np.eye(p)
-    P33 = -inp.rho * inp.Md * np.eye(nd)
-    Pi = cp.bmat([[P11, P12, P13], [P12.T, P22, np.zeros((p, nd))],
-                  [P13.T, np.zeros((nd, p)), P33]])
+    Pi = _assemble_pi(P, P @ L, Ra, inp, cp.bmat)
     size = nx + p + nd
     problem = cp.Problem(cp.Minimize(0), [0.5 * (Pi + Pi.T) << -inp.epsilon * np.eye(size),
                                           P >> 1e-6 * np.eye(nx)])
-    t0 = time.perf_counter()
-    problem.solve(solver=cp.CLARABEL)
-    elapsed = time.perf_counter() - t0
+    elapsed = _solve(problem, cp)
     if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or P.value is None:
         raise DesignError(f'no P satisfies (9) for these L, Ra: {problem.status}')
     result = Design(P=0.5 * (P.value + P.value.T), L=np.asarray(L, float),

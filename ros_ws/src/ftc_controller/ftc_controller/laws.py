@@ -73,6 +73,12 @@ class FaultCompensation:
         self.N = np.asarray(self.N, dtype=float).reshape(2, -1)
         self.D_dbar = as_vector(self.D_dbar, 2, 'D_dbar')
 
+    def torque(self, q, qdot, desired, f_hat) -> np.ndarray:
+        """The torque [N m]; inputs checked (shapes, finiteness) with typed errors."""
+        q, qdot, qd, qd_dot, qd_ddot, f_hat = _check_inputs(q, qdot, desired, f_hat,
+                                                            self.N.shape[1])
+        return self.torque_unchecked(q, qdot, (qd, qd_dot, qd_ddot), f_hat)
+
     def fault_term(self, f_hat: np.ndarray) -> np.ndarray:
         return self.N @ f_hat if self.compensate_fault else np.zeros(2)
 
@@ -103,12 +109,6 @@ class PDCompensation(FaultCompensation):
         if self.feedforward not in FEEDFORWARDS:
             raise ParameterError(f'feedforward must be one of {FEEDFORWARDS}, '
                                  f'got {self.feedforward!r}')
-
-    def torque(self, q, qdot, desired, f_hat) -> np.ndarray:
-        """The torque [N m]; inputs checked (shapes, finiteness) with typed errors."""
-        q, qdot, qd, qd_dot, qd_ddot, f_hat = _check_inputs(q, qdot, desired, f_hat,
-                                                            self.N.shape[1])
-        return self.torque_unchecked(q, qdot, (qd, qd_dot, qd_ddot), f_hat)
 
     def torque_unchecked(self, q, qdot, desired, f_hat) -> np.ndarray:
         """torque() for inputs already known to be finite (2,) arrays: the hot path."""
@@ -147,12 +147,6 @@ class PDSMC(FaultCompensation):
         th_dot = qd_dot - as_vector(qdot, 2, 'qdot')
         z2 = th_dot + self.c @ th
         return self.KP @ th + self.KD @ th_dot + z2
-
-    def torque(self, q, qdot, desired, f_hat) -> np.ndarray:
-        """The torque [N m]; inputs checked (shapes, finiteness) with typed errors."""
-        q, qdot, qd, qd_dot, qd_ddot, f_hat = _check_inputs(q, qdot, desired, f_hat,
-                                                            self.N.shape[1])
-        return self.torque_unchecked(q, qdot, (qd, qd_dot, qd_ddot), f_hat)
 
     def torque_unchecked(self, q, qdot, desired, f_hat) -> np.ndarray:
         """torque() for inputs already known to be finite (2,) arrays: the hot path."""
