@@ -23,14 +23,20 @@ def test_plant_and_relay_processes_sim_time():
         node = Node('probe', context=ctx,
                     parameter_overrides=[Parameter('use_sim_time', value=True)])
         raw, delayed = {}, []
-        node.create_subscription(JointState, '/joint_states', lambda m: raw.__setitem__(
-            stamp_to_ns(m.header.stamp), m), QOS)
+        first_raw = []
+
+        def on_raw(m):
+            ns = stamp_to_ns(m.header.stamp)
+            raw[ns] = m
+            if not first_raw:
+                first_raw.append(ns)
+        node.create_subscription(JointState, '/joint_states', on_raw, QOS)
         node.create_subscription(JointState, '/joint_states_delayed', lambda m: delayed.append(
             (node.get_clock().now().nanoseconds, m)), QOS)
         ex.add_node(node)
         # the probe may join /joint_states after the relay did: count only what it saw twice
-        ok = spin_until(ex, lambda: len(delayed) >= 1500 and raw and stamp_to_ns(
-            delayed[-1][1].header.stamp) - min(raw) > 1_200_000_000, 90.0)
+        ok = spin_until(ex, lambda: len(delayed) >= 1500 and first_raw and stamp_to_ns(
+            delayed[-1][1].header.stamp) - first_raw[0] > 1_200_000_000, 90.0)
         assert ok, f'{len(delayed)} delayed samples\n{plant.output()}\n{relay.output()}'
         stamps = np.array([stamp_to_ns(m.header.stamp) for _, m in delayed])
         assert np.all(np.diff(stamps) == 1_000_000), 'a delayed sample was lost or reordered'
@@ -39,6 +45,7 @@ def test_plant_and_relay_processes_sim_time():
         assert len(both) > 1000
         for m, o in both:
             assert (m.position, m.velocity, m.effort) == (o.position, o.velocity, o.effort)
-        d = np.array([recv - stamp_to_ns(m.header.stamp) for recv, m in delayed[100:]]) * 1e-9
+        # the last 1000: the probe's own start-up backlog is behind it
+        d = np.array([recv - stamp_to_ns(m.header.stamp) for recv, m in delayed[-1000:]]) * 1e-9
         # three processes on two cores: the probe's clock is read when its callback runs
         assert abs(np.median(d) - 0.25) < 2e-3 and d.min() >= 0.25 - 1e-3
