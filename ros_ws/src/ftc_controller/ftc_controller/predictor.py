@@ -101,6 +101,7 @@ class ExactPredictor:
             raise ParameterError(f'prediction step must be > 0, got {h}')
         self.arm = arm
         self._params = arm_params(arm)
+        rk4_hold_jit(self._params, np.zeros(4), np.zeros(2), h, 1)  # compile before the loop
         self.N = np.asarray(N, dtype=float).reshape(2, -1)
         self.h = h
         self.history = CommandHistory(horizon)

@@ -81,6 +81,8 @@ class PlantSimulator:
         self.h = 1.0 / self.physics_rate
         self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
         self._params = arm_params(self.arm)
+        # compile (or load from numba's cache) now, not in the first paced step
+        rk4_step_jit(self._params, np.zeros(4), np.zeros(2), np.zeros(2), np.zeros(2), self.h)
         self.x = as_vector(self.x0, 4, 'x0').copy()
         self.counters = PlantCounters()
         self._command = np.zeros(2)
