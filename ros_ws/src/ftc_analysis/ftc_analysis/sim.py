@@ -111,8 +111,11 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
     c = scn['controller']
     law = make_law(c['type'], arm, plant.N, c['gains'], c['feedforward'], c['fault_compensation'])
     use_predictor = c['delay_compensation'] == 'predictor'
+    # an oracle knows f as it happens; the observer's estimate is td old when it arrives
     predictor = make_predictor(c['predictor'], arm, plant.N, h=h,
-                               horizon=net['delay'] + net['jitter'] + 1.0)
+                               horizon=net['delay'] + net['jitter'] + 1.0,
+                               fault_history='latest' if scn['fault_estimate'] == 'observer'
+                               else 'recorded')
     latency = c['command_latency']
     traj = SinusoidalTrajectory()
     p = plant.N.shape[1]

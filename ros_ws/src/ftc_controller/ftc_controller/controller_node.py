@@ -90,8 +90,10 @@ class ControllerNode(Node):
             self.law = make_law(kind, arm, self.N, {k: list(v) for k, v in gains.items()}, ff,
                                 comp)
             self.traj = SinusoidalTrajectory(tuple(amplitude), tuple(omega))
-            self.predictor = make_predictor(pred_kind, arm, self.N, h=1.0 / rate,
-                                            horizon=max_horizon)
+            # an oracle knows f as it happens; the observer's estimate is td old on arrival
+            self.predictor = make_predictor(
+                pred_kind, arm, self.N, h=1.0 / rate, horizon=max_horizon,
+                fault_history='latest' if self._fault_source == 'observer' else 'recorded')
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
 

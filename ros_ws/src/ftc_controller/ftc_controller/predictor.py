@@ -18,7 +18,10 @@ with the fault estimate the controller held when it issued it: the model's torqu
 piece is u + N f_hat. (Holding one f_hat over the whole horizon instead costs 0.1 rad of
 joint-2 prediction error at td = 0.5 s on the 0.7 N m/s ramp of case 3.) Before the first
 recorded command, the torque the plant reported in the sample (`u_sample`) and the `f_hat`
-of the call are assumed held.
+of the call are assumed held. With `fault_history='latest'` the f_hat of each call replaces
+the recorded ones over the whole horizon instead: right for an estimate in the delayed frame
+(the observer's), whose newest value is the best guess for everything after its sample,
+while the recorded values are older still.
 """
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ from manip_model import ParameterError, TwoLinkArm
 from manip_model.kernels import arm_params, rk4_hold_jit
 
 PREDICTORS = ('exact', 'incremental')
+FAULT_HISTORIES = ('recorded', 'latest')
 
 
 class CommandHistory:
@@ -96,7 +100,11 @@ class ExactPredictor:
     `horizon` [s] is the longest prediction accepted (and the command history kept).
     """
 
-    def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0) -> None:
+    def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
+                 fault_history: str = 'recorded') -> None:
+        if fault_history not in FAULT_HISTORIES:
+            raise ParameterError(f'fault_history must be one of {FAULT_HISTORIES}')
+        self.fault_history = fault_history
         if not h > 0.0:
             raise ParameterError(f'prediction step must be > 0, got {h}')
         self.arm = arm
@@ -108,16 +116,24 @@ class ExactPredictor:
 
     def record(self, t_act: float, u, f_hat) -> None:
         """Command u [N m] acts from t_act [s]; the controller's fault estimate then: f_hat."""
-        self.history.record(t_act, np.asarray(u, float) + self.N @ np.asarray(f_hat, float))
+        u = np.asarray(u, float)
+        self.history.record(t_act, u if self.fault_history == 'latest'
+                            else u + self.N @ np.asarray(f_hat, float))
+
+    def _ext(self, f_hat) -> np.ndarray:
+        """Fault torque added to every recorded piece: N f_hat of the call ('latest')."""
+        return (self.N @ np.asarray(f_hat, float) if self.fault_history == 'latest'
+                else np.zeros(2))
 
     def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
         check_horizon(t_sample, t_target, self.history.horizon)
         x = np.asarray(x_sample, dtype=float)
         if t_target <= t_sample:
             return x.copy()
-        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float)
+        ext = self._ext(f_hat)
+        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float) - ext
         for a, b, tau in self.history.segments(t_sample, t_target, before):
-            x = _integrate(self._params, x, a, b, tau, self.h)
+            x = _integrate(self._params, x, a, b, tau + ext, self.h)
         return x
 
 
@@ -134,8 +150,9 @@ class IncrementalPredictor(ExactPredictor):
     """
 
     def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
-                 chunk: int = 20, correct: bool = True) -> None:
-        super().__init__(arm, N, h, horizon)
+                 chunk: int = 20, correct: bool = True,
+                 fault_history: str = 'recorded') -> None:
+        super().__init__(arm, N, h, horizon, fault_history)
         self.correct = correct
         if chunk < 2:
             raise ParameterError(f'chunk must be >= 2, got {chunk}')
@@ -148,11 +165,11 @@ class IncrementalPredictor(ExactPredictor):
         self.swaps = 0
 
     def _run(self, ts: list[float], xs: list[np.ndarray], t_end: float, before: np.ndarray,
-             offset: np.ndarray | None = None) -> None:
+             ext: np.ndarray, offset: np.ndarray | None = None) -> None:
         """Extend the trajectory (ts, xs) to t_end over the command history."""
         x = xs[-1] if offset is None else xs[-1] + offset
         for a, b, tau in self.history.segments(ts[-1], t_end, before):
-            x = _integrate(self._params, x, a, b, tau, self.h)
+            x = _integrate(self._params, x, a, b, tau + ext, self.h)
             ts.append(b)
             xs.append(x if offset is None else x - offset)
 
@@ -171,15 +188,16 @@ class IncrementalPredictor(ExactPredictor):
     def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
         check_horizon(t_sample, t_target, self.history.horizon)
         x_sample = np.asarray(x_sample, dtype=float)
-        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float)
+        ext = self._ext(f_hat)
+        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float) - ext
         if (not self._t or t_target < self._t[-1] or t_target - self._t[-1] > 0.1
                 or self._model_at(self._t, self._x, t_sample) is None):
             self.reanchors += 1
             self._t, self._x, self._offset = [t_sample], [x_sample.copy()], np.zeros(4)
             self._shadow = None
         if t_target > self._t[-1]:
-            self._run(self._t, self._x, t_target, before, self._offset)
-        self._advance_shadow(t_sample, x_sample, before, t_target)
+            self._run(self._t, self._x, t_target, before, ext, self._offset)
+        self._advance_shadow(t_sample, x_sample, before, ext, t_target)
         if self.correct:
             self._offset = x_sample - self._model_at(self._t, self._x, t_sample)
         cut = bisect.bisect_left(self._t, t_sample) - 1
@@ -188,11 +206,11 @@ class IncrementalPredictor(ExactPredictor):
             del self._x[:cut]
         return self._x[-1] + self._offset
 
-    def _advance_shadow(self, t_sample, x_sample, before, t_target) -> None:
+    def _advance_shadow(self, t_sample, x_sample, before, ext, t_target) -> None:
         if self._shadow is None:
             self._shadow = ([t_sample], [x_sample.copy()], before)
         ts, xs, before0 = self._shadow
-        self._run(ts, xs, min(t_target, ts[-1] + self.chunk * self.h), before0)
+        self._run(ts, xs, min(t_target, ts[-1] + self.chunk * self.h), before0, ext)
         if ts[-1] >= t_target - 1e-12:
             # caught up: the exactly integrated shadow becomes the running model
             self._t, self._x, self._offset = ts, xs, np.zeros(4)
@@ -201,9 +219,9 @@ class IncrementalPredictor(ExactPredictor):
 
 
 def make_predictor(kind: str, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
-                   chunk: int = 20):
+                   chunk: int = 20, fault_history: str = 'recorded'):
     if kind == 'exact':
-        return ExactPredictor(arm, N, h, horizon)
+        return ExactPredictor(arm, N, h, horizon, fault_history)
     if kind == 'incremental':
-        return IncrementalPredictor(arm, N, h, horizon, chunk)
+        return IncrementalPredictor(arm, N, h, horizon, chunk, fault_history=fault_history)
     raise ParameterError(f'predictor must be one of {PREDICTORS}, got {kind!r}')
