@@ -36,8 +36,8 @@ def timed(cls):
 def run(cls, seconds: float):
     made = []
 
-    def make(kind, arm, N, h, horizon):
-        made.append(timed(cls)(arm, N, h, horizon))
+    def make(kind, arm, N, h, horizon, fault_history):
+        made.append(timed(cls)(arm, N, h, horizon, fault_history=fault_history))
         return made[-1]
     sim.make_predictor = make
     scn = from_dict({'duration': seconds, 'network': {'delay': 0.5},

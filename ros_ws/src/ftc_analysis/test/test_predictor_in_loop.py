@@ -40,7 +40,8 @@ class _Checked(IncrementalPredictor):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self.exact = ExactPredictor(*args[:4])
+        self.exact = ExactPredictor(*args[:4], fault_history=kwargs.get('fault_history',
+                                                                        'recorded'))
         self.calls = 0
         self.worst = 0.0
 
@@ -62,8 +63,8 @@ def test_incremental_stays_close_to_exact_in_the_loop(monkeypatch):
     # the additive correction is not propagated through the dynamics; see the issue note.)
     checked = []
 
-    def make(kind, arm, N, h, horizon):
-        checked.append(_Checked(arm, N, h, horizon))
+    def make(kind, arm, N, h, horizon, fault_history):
+        checked.append(_Checked(arm, N, h, horizon, fault_history=fault_history))
         return checked[-1]
     monkeypatch.setattr(sim_module, 'make_predictor', make)
     scn = from_dict({'duration': 30.0, 'network': {'delay': 0.5},
@@ -84,3 +85,21 @@ def test_command_history_segments_cover_the_interval():
         (0.05, 0.1, 0.0), (0.1, 0.2, 1.0), (0.2, 0.3, 2.0), (0.3, 0.35, 3.0)]
     segs = list(hist.segments(-0.2, -0.1, np.full(2, -1.0)))
     assert segs[0][2][0] == -1.0
+
+
+def test_latest_fault_history_uses_the_newest_estimate_over_the_horizon():
+    from manip_model import TwoLinkArm
+    arm, N = TwoLinkArm(), np.ones((2, 1))
+    rec = ExactPredictor(arm, N, fault_history='recorded')
+    lat = ExactPredictor(arm, N, fault_history='latest')
+    for k in range(100):
+        for p in (rec, lat):
+            p.record(k * 1e-3, [5.0, 1.0], [0.1 * k])  # a growing estimate
+    x0 = np.array([0.2, 0.1, 0.0, 0.0])
+    # 'latest' equals 'recorded' with every piece's estimate replaced by the newest one
+    flat = ExactPredictor(arm, N, fault_history='recorded')
+    for k in range(100):
+        flat.record(k * 1e-3, [5.0, 1.0], [9.9])
+    a = lat.predict(0.0, x0, [5.0, 1.0], 0.1, [9.9])
+    assert np.allclose(a, flat.predict(0.0, x0, [5.0, 1.0], 0.1, [9.9]), atol=1e-12)
+    assert not np.allclose(a, rec.predict(0.0, x0, [5.0, 1.0], 0.1, [9.9]), atol=1e-6)
