@@ -2,6 +2,7 @@
 
     ftc-sim SCENARIO.yaml [--out DIR] [--set key=value ...]
     ftc-sim sweep-delay [--duration 100] [--grid 0,0.01,...] [--out FILE]
+    ftc-sim table [--duration 100] [--out FILE]
 """
 from __future__ import annotations
 
@@ -130,9 +131,64 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+TABLE_RUNS = (
+    # (label, controller, feed-forward, td, delay compensation)
+    ('PD+comp (corrected)', 'pd_comp', 'corrected', 0.0, 'none'),
+    ('PD+comp (printed)', 'pd_comp', 'printed', 0.0, 'none'),
+    ('PDSMC', 'pdsmc', 'corrected', 0.0, 'none'),
+    ('PD+comp (corrected)', 'pd_comp', 'corrected', 0.5, 'none'),
+    ('PDSMC', 'pdsmc', 'corrected', 0.5, 'none'),
+    ('PD+comp (corrected)', 'pd_comp', 'corrected', 0.5, 'predictor'),
+    ('PD+comp (printed)', 'pd_comp', 'printed', 0.5, 'predictor'),
+    ('PDSMC', 'pdsmc', 'corrected', 0.5, 'predictor'),
+)
+PAPER_TABLE1 = {'pd_comp': (0.0351, 248.306), 'pdsmc': (0.0080, 59.827)}
+
+
+def cmd_table(args) -> int:
+    """Table 1 of the paper and its delayed variants, from the reference simulation."""
+    base = load(args.scenario).data if args.scenario else None
+    rows = []
+    for label, kind, ff, td, comp in TABLE_RUNS:
+        scn = from_dict(base).with_changes(**{
+            'duration': args.duration, 'controller.type': kind, 'controller.feedforward': ff,
+            'controller.delay_compensation': comp, 'network.delay': td,
+            'fault_estimate': 'oracle', 'name': f'{kind}-{ff}-{comp}-td{td:g}'})
+        res = simulate(scn)
+        s = run_summary(res)
+        rows.append((label, kind, td, comp, s))
+        if not args.quiet:
+            print(f'  {scn.name}: done (real-time factor {s["real_time_factor"]:.1f})',
+                  file=sys.stderr)
+    print(f'Fault case 3 (printed), oracle fault estimate, {args.duration:g} s, error sampled '
+          'at 1 kHz (mean = mean |e|, norm = 2-norm of all samples, rad):')
+    print(f"{'controller':22s} {'td [s]':>6s} {'compensation':12s} {'mean':>8s} {'norm':>9s} "
+          f"{'RMS j1':>8s} {'RMS j2':>8s}  {'paper mean / norm':18s} result")
+    for label, kind, td, comp, s in rows:
+        tr, st = s['tracking'], s['stability']
+        paper = (f'{PAPER_TABLE1[kind][0]:.4f} / {PAPER_TABLE1[kind][1]:.3f}'
+                 if td == 0.0 else '')
+        result = 'bounded' if st['bounded'] else f"diverged at {st['diverged_at']:.2f} s"
+        print(f"{label:22s} {td:6g} {comp:12s} {tr['mean_abs_error']:8.4f} "
+              f"{tr['norm_error']:9.3f} {tr['rms_error'][0]:8.4f} {tr['rms_error'][1]:8.4f}  "
+              f'{paper:18s} {result}')
+    if args.out:
+        with open(args.out, 'w') as f:
+            json.dump([dict(label=r[0], td=r[2], compensation=r[3], **r[4]) for r in rows], f,
+                      indent=2)
+    return 0
+
+
 def sim_main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] == 'sweep-delay':
+    if argv and argv[0] == 'table':
+        ap = argparse.ArgumentParser(prog='ftc-sim table')
+        ap.add_argument('--scenario', help='base scenario (default: the paper defaults)')
+        ap.add_argument('--duration', type=float, default=100.0)
+        ap.add_argument('--out', help='write the rows as JSON')
+        ap.add_argument('--quiet', action='store_true')
+        handler, args = cmd_table, ap.parse_args(argv[1:])
+    elif argv and argv[0] == 'sweep-delay':
         ap = argparse.ArgumentParser(prog='ftc-sim sweep-delay')
         ap.add_argument('--scenario', help='base scenario (default: the paper defaults)')
         ap.add_argument('--duration', type=float, default=100.0)
