@@ -27,6 +27,12 @@ def ros_context() -> Iterator[tuple[Context, SingleThreadedExecutor]]:
         rclpy.try_shutdown(context=ctx)
 
 
+def params(**values) -> list:
+    """parameter_overrides for a node constructor from keyword arguments."""
+    from rclpy.parameter import Parameter
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
 def spin_until(executor, predicate: Callable[[], bool], timeout: float) -> bool:
     """Spin until predicate() is true or `timeout` wall seconds pass; returns predicate()."""
     deadline = time.monotonic() + timeout

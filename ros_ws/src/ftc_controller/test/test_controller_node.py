@@ -7,17 +7,14 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ftc_common.stamps import ns_to_stamp
+from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from ftc_controller.controller_node import STATE_QOS, ControllerNode
 
-
-def _params(**kw):
-    return [Parameter(k, value=v) for k, v in kw.items()]
 
 
 class Rig(Node):

@@ -13,14 +13,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ftc_common.stamps import stamp_to_ns
+from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from manip_model import rk4_arm_step
 from manip_plant.faults import fault_case
 from manip_plant.plant_node import STATE_QOS, PlantNode
 
-
-def _params(**kw):
-    return [Parameter(k, value=v) for k, v in kw.items()]
 
 
 class Probe(Node):

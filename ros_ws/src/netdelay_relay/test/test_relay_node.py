@@ -11,15 +11,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns
+from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from manip_plant.plant_node import PlantNode
 from netdelay_relay.relay_node import RelayNode, cdr_header_stamp
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
-
-def _params(**kw):
-    return [Parameter(k, value=v) for k, v in kw.items()]
 
 
 class Sink(Node):
