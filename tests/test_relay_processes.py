@@ -15,7 +15,7 @@ QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 def test_plant_and_relay_processes_sim_time():
     with ros_context() as (ctx, ex), \
-            NodeProcess('manip_plant', 'plant_node', {'sim_time': True, 'real_time_factor': 1.0,
+            NodeProcess('manip_plant', 'plant_node', {'sim_time': True, 'real_time_factor': 0.5,
                                                       'initial_velocity': [0.2, 0.1]}) as plant, \
             NodeProcess('netdelay_relay', 'relay_node', {'use_sim_time': True, 'delay': 0.25,
                                                          'message_type':
@@ -47,5 +47,7 @@ def test_plant_and_relay_processes_sim_time():
             assert (m.position, m.velocity, m.effort) == (o.position, o.velocity, o.effort)
         # the last 1000: the probe's own start-up backlog is behind it
         d = np.array([recv - stamp_to_ns(m.header.stamp) for recv, m in delayed[-1000:]]) * 1e-9
-        # three processes on two cores: the probe's clock is read when its callback runs
-        assert abs(np.median(d) - 0.25) < 2e-3 and d.min() >= 0.25 - 1e-3
+        # Three processes on two cores: the probe reads its own sim clock (from its own /clock
+        # subscription) when its callback runs, so each figure is off by a few steps either
+        # way; the per-message bound of one sample is checked in lockstep in the relay's tests.
+        assert abs(np.median(d) - 0.25) < 5e-3 and d.min() >= 0.25 - 3e-3
