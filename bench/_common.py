@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 
@@ -53,6 +52,3 @@ def node_exe(package: str, executable: str) -> str:
 def fmt(d: dict) -> str:
     return ' '.join(f'{k} {v:8.3f}' for k, v in d.items())
 
-
-def wait_s(seconds: float) -> None:
-    time.sleep(seconds)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ftc_controller.laws import make_law
+from ftc_controller.loop import DelayCompensatedLaw
 from ftc_controller.predictor import make_predictor
 from manip_model import SinusoidalTrajectory, TwoLinkArm
 from manip_plant.faults import BoundedDisturbance, ZeroDisturbance, fault_case
@@ -118,6 +119,7 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
                                else 'recorded')
     latency = c['command_latency']
     traj = SinusoidalTrajectory()
+    loop = DelayCompensatedLaw(law, predictor, traj, latency, use_predictor)
     p = plant.N.shape[1]
     oracle = scn['fault_estimate'] == 'oracle'
     observer = make_observer(scn, arm, plant.N) if scn['fault_estimate'] == 'observer' else None
@@ -164,18 +166,10 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
             if oracle:
                 # the true fault in the frame of the state the law acts on
                 f_hat = plant.fault(t + latency if use_predictor else latest[0])
-            t_s, x_s, u_s = latest
-            if use_predictor:
-                t_act = t + latency
-                x_m = predictor.predict(t_s, x_s, u_s, t_act, f_hat)
-                if record_predictions:
-                    predictions.append((t_act, *x_m))
-                desired = traj.sample(t_act)
-            else:
-                x_m = x_s
-                desired = traj.sample(t)  # eq. (20): qd(t) against q(t - td)
-            u = law.torque_unchecked(x_m[:2], x_m[2:], desired, f_hat)
-            predictor.record(t + latency, u, f_hat)
+            tick = loop.command(t, *latest, f_hat)
+            if record_predictions and use_predictor:
+                predictions.append((tick.t_act, *tick.x_law))
+            u = tick.u
             pending = u
         plant.step()
         if pending is not None:

@@ -22,6 +22,7 @@ from ftc_common.joint_state import parse_joint_state
 from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
 
 from .laws import CONTROLLERS, FEEDFORWARDS, make_law
+from .loop import DelayCompensatedLaw
 from .predictor import PREDICTORS, HorizonError, make_predictor
 
 STATE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
@@ -89,11 +90,13 @@ class ControllerNode(Node):
             self.N = np.reshape(N, (2, -1))
             self.law = make_law(kind, arm, self.N, {k: list(v) for k, v in gains.items()}, ff,
                                 comp)
-            self.traj = SinusoidalTrajectory(tuple(amplitude), tuple(omega))
+            traj = SinusoidalTrajectory(tuple(amplitude), tuple(omega))
             # an oracle knows f as it happens; the observer's estimate is td old on arrival
             self.predictor = make_predictor(
                 pred_kind, arm, self.N, h=1.0 / rate, horizon=max_horizon,
                 fault_history='latest' if self._fault_source == 'observer' else 'recorded')
+            self.loop = DelayCompensatedLaw(self.law, self.predictor, traj, self._latency,
+                                            self._delay_comp == 'predictor')
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
 
@@ -149,24 +152,14 @@ class ControllerNode(Node):
         t = now - max(self._origin, 0.0)
         t_s, x_s, u_s = self.latest
         t_s -= max(self._origin, 0.0)
-        f_hat = self.f_hat
-        if self._delay_comp == 'predictor':
-            t_act = t + self._latency
-            try:
-                x_m = self.predictor.predict(t_s, x_s, u_s, t_act, f_hat)
-            except HorizonError as exc:
-                self.counters['horizon_rejected'] += 1
-                self.get_logger().warn(f'no command: {exc}', throttle_duration_sec=1.0)
-                return
-            desired = self.traj.sample(t_act)
-            self._horizon = t_act - t_s
-        else:
-            t_act = t + self._latency
-            x_m = x_s
-            desired = self.traj.sample(t)
-            self._horizon = t - t_s
-        u = self.law.torque_unchecked(x_m[:2], x_m[2:], desired, f_hat)
-        self.predictor.record(t_act, u, f_hat)
+        try:
+            tick = self.loop.command(t, t_s, x_s, u_s, self.f_hat)
+        except HorizonError as exc:
+            self.counters['horizon_rejected'] += 1
+            self.get_logger().warn(f'no command: {exc}', throttle_duration_sec=1.0)
+            return
+        self._horizon = tick.horizon
+        u = tick.u
         self._pub.publish(Float64MultiArray(data=[float(u[0]), float(u[1])]))
         self.counters['commands'] += 1
         self._tick_cost.append(time.perf_counter() - c0)

@@ -150,10 +150,8 @@ class IncrementalPredictor(ExactPredictor):
     """
 
     def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
-                 chunk: int = 20, correct: bool = True,
-                 fault_history: str = 'recorded') -> None:
+                 chunk: int = 20, fault_history: str = 'recorded') -> None:
         super().__init__(arm, N, h, horizon, fault_history)
-        self.correct = correct
         if chunk < 2:
             raise ParameterError(f'chunk must be >= 2, got {chunk}')
         self.chunk = chunk
@@ -198,8 +196,7 @@ class IncrementalPredictor(ExactPredictor):
         if t_target > self._t[-1]:
             self._run(self._t, self._x, t_target, before, ext, self._offset)
         self._advance_shadow(t_sample, x_sample, before, ext, t_target)
-        if self.correct:
-            self._offset = x_sample - self._model_at(self._t, self._x, t_sample)
+        self._offset = x_sample - self._model_at(self._t, self._x, t_sample)
         cut = bisect.bisect_left(self._t, t_sample) - 1
         if cut > 256:
             del self._t[:cut]

@@ -106,7 +106,6 @@ class PlantNode(Node):
         self._pace_clock = Clock(clock_type=ClockType.STEADY_TIME) if self._sim_time \
             else self.get_clock()
         self._pace_start_ns = self._pace_clock.now().nanoseconds
-        self._paced_steps = 0  # steps owed to the pacing clock since the last rate change
         self._pace_base_steps = 0
         # Stamp origin: sample time 0 of the plant. 0 in sim time (the /clock we publish).
         self.start_stamp_ns = 0 if self._sim_time else self.get_clock().now().nanoseconds
@@ -267,13 +266,15 @@ class PlantNode(Node):
         t = sim.t
         x = sim.x.copy()
         applied = sim.step()
+        stamp = None
         if k % self._decimation == 0:
             stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
             if self._pub_clock is not None:
                 self._pub_clock.publish(ClockMsg(clock=stamp))
             self._publish_state(stamp, x, applied)
         if k % self._truth_decimation == 0:
-            stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
+            if stamp is None:
+                stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
             self._publish_truth(self._pub_fault, stamp, sim.fault_torque(t))
             if self._pub_dist is not None:
                 self._publish_truth(self._pub_dist, stamp, sim.disturbance_torque(t))

@@ -1,0 +1,43 @@
+"""One control tick on the delayed sample: the state the law acts on (the sample itself, or
+its prediction to when the command acts), the desired sample of that reading, the law, and
+the command history the predictor needs. Pure; shared by controller_node and ftc-sim."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from manip_model import SinusoidalTrajectory
+
+
+@dataclass
+class ControlTick:
+    u: np.ndarray        # command [N m]
+    x_law: np.ndarray    # the state the law acted on (sample or prediction)
+    t_act: float         # when the command acts [s]
+    horizon: float       # from the sample's time to the time the law's state refers to [s]
+
+
+@dataclass
+class DelayCompensatedLaw:
+    """`use_predictor` False is the printed scheme, eq. (20): qd(t) against q(t - td)."""
+
+    law: object
+    predictor: object
+    trajectory: SinusoidalTrajectory
+    latency: float
+    use_predictor: bool
+
+    def command(self, t: float, t_sample: float, x_sample, u_sample, f_hat) -> ControlTick:
+        """The command for a tick at time t [s]; raises the predictor's HorizonError when the
+        sample is too far from t to predict from (then nothing is recorded)."""
+        t_act = t + self.latency
+        if self.use_predictor:
+            x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat)
+            desired, horizon = self.trajectory.sample(t_act), t_act - t_sample
+        else:
+            x_law = x_sample
+            desired, horizon = self.trajectory.sample(t), t - t_sample
+        u = self.law.torque_unchecked(x_law[:2], x_law[2:], desired, f_hat)
+        self.predictor.record(t_act, u, f_hat)
+        return ControlTick(u, x_law, t_act, horizon)
