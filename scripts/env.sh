@@ -12,5 +12,5 @@ source "$_ftc_root/ros_ws/install/setup.bash"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export FTC_ROOT=$_ftc_root
 # the analysis command-line tools (ftc-sim, ...) as plain commands
-export PATH="$_ftc_root/ros_ws/install/ftc_analysis/lib/ftc_analysis:$PATH"
+export PATH="$_ftc_root/ros_ws/install/ftc_bringup/lib/ftc_bringup:$PATH"
 unset _ftc_root _ftc_nounset

@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'ftc-sim = ftc_analysis.cli:sim_main',
+            'ftc-report = ftc_analysis.report:main',
         ],
     },
 )

@@ -27,3 +27,71 @@ def divergence_summary(diverged_at: float | None, duration: float) -> dict:
     return {'bounded': diverged_at is None,
             'diverged_at': None if diverged_at is None else float(diverged_at),
             'duration': float(duration)}
+
+
+def first_detection(t: np.ndarray, f_hat: np.ndarray, threshold: float,
+                    hold_time: float) -> float | None:
+    """The observer's detection rule on a recorded estimate: the first time max|f_hat| stays
+    above `threshold` for `hold_time` (the time it went above is returned)."""
+    above = np.max(np.abs(np.asarray(f_hat).reshape(len(t), -1)), axis=1) > threshold
+    since = None
+    for ti, a in zip(t, above):
+        if a and since is None:
+            since = ti
+        elif not a:
+            since = None
+        if since is not None and ti - since >= hold_time:
+            return float(since)
+    return None
+
+
+def estimation_metrics(t: np.ndarray, f_hat: np.ndarray, t_true: np.ndarray,
+                       f_true: np.ndarray, threshold: float = 1.0, hold_time: float = 0.1,
+                       settle: float = 3.0, jump: float = 1.0) -> dict:
+    """Fault estimate against the truth, both in the frame of the sample they refer to.
+
+    rms_error over the whole run; detection_delay = first detection - true onset (first
+    |f| > 0); max_error_after_convergence = largest |error| excluding `settle` seconds after
+    the onset and after every jump of the true fault larger than `jump` (the printed case-3
+    profile jumps at 50 s and 80 s).
+    """
+    t = np.asarray(t, float)
+    f_hat = np.asarray(f_hat, float).reshape(len(t), -1)[:, 0]
+    t_true = np.asarray(t_true, float)
+    f_true = np.asarray(f_true, float).reshape(len(t_true), -1)[:, 0]
+    if len(t) == 0 or len(t_true) == 0:
+        return {'samples': int(len(t))}
+    truth = np.interp(t, t_true, f_true)
+    err = f_hat - truth
+    nonzero = np.nonzero(np.abs(f_true) > 1e-9)[0]
+    onset = float(t_true[nonzero[0]]) if len(nonzero) else None
+    detected = first_detection(t, f_hat, threshold, hold_time)
+    quiet = np.ones(len(t), bool)
+    events = ([onset] if onset is not None else []) + [
+        float(t_true[i + 1]) for i in np.nonzero(np.abs(np.diff(f_true)) > jump)[0]]
+    for ev in events:
+        quiet &= ~((t >= ev) & (t < ev + settle))
+    amplitude = float(np.max(np.abs(f_true)))
+    return {
+        'samples': int(len(t)),
+        'rms_error': float(np.sqrt(np.mean(err ** 2))),
+        'rms_error_relative': float(np.sqrt(np.mean(err ** 2)) / amplitude) if amplitude else None,
+        'true_onset': onset,
+        'detected_at': detected,
+        'detection_delay': (detected - onset) if detected is not None and onset is not None
+        else None,
+        'max_error_after_convergence': float(np.max(np.abs(err[quiet & (t >= (onset or 0.0))])))
+        if np.any(quiet & (t >= (onset or 0.0))) else None,
+        'settle_window_s': settle,
+    }
+
+
+def delay_statistics(stamp: np.ndarray, log: np.ndarray) -> dict:
+    """Receive time - sample stamp of a delayed topic [s]: what the relay imposed (plus the
+    hop, and the recorder's clock resolution in sim time)."""
+    d = np.asarray(log, float) - np.asarray(stamp, float)
+    if d.size == 0:
+        return {'samples': 0}
+    return {'samples': int(d.size), 'mean': float(d.mean()), 'std': float(d.std()),
+            'min': float(d.min()), 'p50': float(np.percentile(d, 50)),
+            'p99': float(np.percentile(d, 99)), 'max': float(d.max())}

@@ -10,7 +10,9 @@
     network: {delay: 0.5, jitter: 0.0, drop_probability: 0.0}
     controller: {type: pdsmc, feedforward: corrected, fault_compensation: true,
                  delay_compensation: predictor, predictor: incremental,
-                 command_latency: 0.001, gains: {KP: [20, 30], ...}}
+                 command_latency: 0.001, gains: {KP: [20, 30], ...},
+                 fault_extrapolation: true,   # observer: carry f_hat across td by its slope
+                 fault_rate_window: 0.5, fault_rate_limit: 5.0}   # s, (N m)/s
     fault_estimate: oracle     # oracle (the plant's true fault) | zero | observer
     divergence: {tracking_error: 10.0}   # rad; beyond it the run is stopped as diverged
 
@@ -44,7 +46,8 @@ DEFAULTS: dict[str, Any] = {
     'network': {'delay': 0.5, 'jitter': 0.0, 'drop_probability': 0.0},
     'controller': {'type': 'pdsmc', 'feedforward': 'corrected', 'fault_compensation': True,
                    'delay_compensation': 'predictor', 'predictor': 'incremental',
-                   'command_latency': 0.001, 'gains': {}},
+                   'command_latency': 0.001, 'gains': {}, 'fault_extrapolation': True,
+                   'fault_rate_window': 0.5, 'fault_rate_limit': 5.0},
     'fault_estimate': 'oracle',
     'observer': {},
     'divergence': {'tracking_error': 10.0},

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ftc_controller.laws import make_law
+from ftc_controller.fault_rate import FaultRateEstimator
 from ftc_controller.loop import DelayCompensatedLaw
 from ftc_controller.predictor import make_predictor
 from manip_model import SinusoidalTrajectory, TwoLinkArm
@@ -124,6 +125,9 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
     oracle = scn['fault_estimate'] == 'oracle'
     observer = make_observer(scn, arm, plant.N) if scn['fault_estimate'] == 'observer' else None
     est_t, est_f = [], []
+    rate_est = (FaultRateEstimator(p, c['fault_rate_window'], c['fault_rate_limit'])
+                if observer is not None and c['fault_extrapolation'] else None)
+    f_rate = None
 
     n_out = steps // pub_every
     out_t = np.empty(n_out)
@@ -160,13 +164,15 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
             if observer is not None:
                 # the observer runs in the delayed frame: its estimate refers to the sample
                 f_hat = observer.update(sample[0], sample[1][:2], sample[2]).copy()
+                if rate_est is not None:
+                    f_rate = rate_est.update(sample[0], f_hat)
                 est_t.append(sample[0])
                 est_f.append(f_hat)
         if k % ctl_every == 0 and latest is not None:
             if oracle:
                 # the true fault in the frame of the state the law acts on
                 f_hat = plant.fault(t + latency if use_predictor else latest[0])
-            tick = loop.command(t, *latest, f_hat)
+            tick = loop.command(t, *latest, f_hat, f_rate)
             if record_predictions and use_predictor:
                 predictions.append((tick.t_act, *tick.x_law))
             u = tick.u

@@ -10,6 +10,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
+from .processes import node_executable  # noqa: F401 - re-exported for tests
+
 
 @contextmanager
 def ros_context() -> Iterator[tuple[Context, SingleThreadedExecutor]]:
@@ -41,12 +43,6 @@ def spin_until(executor, predicate: Callable[[], bool], timeout: float) -> bool:
             return True
         executor.spin_once(timeout_sec=0.01)
     return predicate()
-
-
-def node_executable(package: str, executable: str) -> str:
-    """The installed console script, where `ros2 run` looks: <prefix>/lib/<package>/<exe>."""
-    from ament_index_python.packages import get_package_prefix
-    return os.path.join(get_package_prefix(package), 'lib', package, executable)
 
 
 def _ros_value(value) -> str:

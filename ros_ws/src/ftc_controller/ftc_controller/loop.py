@@ -28,13 +28,19 @@ class DelayCompensatedLaw:
     latency: float
     use_predictor: bool
 
-    def command(self, t: float, t_sample: float, x_sample, u_sample, f_hat) -> ControlTick:
+    def command(self, t: float, t_sample: float, x_sample, u_sample, f_hat,
+                f_rate=None) -> ControlTick:
         """The command for a tick at time t [s]; raises the predictor's HorizonError when the
-        sample is too far from t to predict from (then nothing is recorded)."""
+        sample is too far from t to predict from (then nothing is recorded).
+
+        f_rate: the slope [1/s] of an f_hat that refers to the sample's time (the observer's);
+        with the predictor, the estimate is then carried to when the command acts."""
         t_act = t + self.latency
         if self.use_predictor:
-            x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat)
+            x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat, f_rate)
             desired, horizon = self.trajectory.sample(t_act), t_act - t_sample
+            if f_rate is not None:
+                f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * horizon
         else:
             x_law = x_sample
             desired, horizon = self.trajectory.sample(t), t - t_sample

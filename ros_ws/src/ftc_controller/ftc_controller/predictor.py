@@ -21,7 +21,8 @@ recorded command, the torque the plant reported in the sample (`u_sample`) and t
 of the call are assumed held. With `fault_history='latest'` the f_hat of each call replaces
 the recorded ones over the whole horizon instead: right for an estimate in the delayed frame
 (the observer's), whose newest value is the best guess for everything after its sample,
-while the recorded values are older still.
+while the recorded values are older still. Given the estimate's slope too (`f_rate`), each
+piece gets the estimate extrapolated to it: a ramp fault then costs no lag at all.
 """
 from __future__ import annotations
 
@@ -120,20 +121,33 @@ class ExactPredictor:
         self.history.record(t_act, u if self.fault_history == 'latest'
                             else u + self.N @ np.asarray(f_hat, float))
 
-    def _ext(self, f_hat) -> np.ndarray:
-        """Fault torque added to every recorded piece: N f_hat of the call ('latest')."""
-        return (self.N @ np.asarray(f_hat, float) if self.fault_history == 'latest'
-                else np.zeros(2))
+    def _ext(self, t_sample: float, f_hat, f_rate):
+        """Fault torque added to a recorded piece [a, b): with 'latest', N f_hat of the call,
+        moved along f_rate [1/s] (the estimate's slope) to the piece's midpoint; else 0."""
+        if self.fault_history != 'latest':
+            zero = np.zeros(2)
+            return lambda a, b: zero
+        f0 = self.N @ np.asarray(f_hat, float)
+        if f_rate is None:
+            return lambda a, b: f0
+        slope = self.N @ np.asarray(f_rate, float)
+        return lambda a, b: f0 + slope * (0.5 * (a + b) - t_sample)
 
-    def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
+    def _before(self, u_sample, f_hat) -> np.ndarray:
+        """Torque before the first recorded command, less what _ext adds."""
+        u = np.asarray(u_sample, float)
+        return u if self.fault_history == 'latest' else u + self.N @ np.asarray(f_hat, float)
+
+    def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat,
+                f_rate=None) -> np.ndarray:
         check_horizon(t_sample, t_target, self.history.horizon)
         x = np.asarray(x_sample, dtype=float)
         if t_target <= t_sample:
             return x.copy()
-        ext = self._ext(f_hat)
-        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float) - ext
+        ext = self._ext(t_sample, f_hat, f_rate)
+        before = self._before(u_sample, f_hat)
         for a, b, tau in self.history.segments(t_sample, t_target, before):
-            x = _integrate(self._params, x, a, b, tau + ext, self.h)
+            x = _integrate(self._params, x, a, b, tau + ext(a, b), self.h)
         return x
 
 
@@ -163,11 +177,11 @@ class IncrementalPredictor(ExactPredictor):
         self.swaps = 0
 
     def _run(self, ts: list[float], xs: list[np.ndarray], t_end: float, before: np.ndarray,
-             ext: np.ndarray, offset: np.ndarray | None = None) -> None:
+             ext, offset: np.ndarray | None = None) -> None:
         """Extend the trajectory (ts, xs) to t_end over the command history."""
         x = xs[-1] if offset is None else xs[-1] + offset
         for a, b, tau in self.history.segments(ts[-1], t_end, before):
-            x = _integrate(self._params, x, a, b, tau + ext, self.h)
+            x = _integrate(self._params, x, a, b, tau + ext(a, b), self.h)
             ts.append(b)
             xs.append(x if offset is None else x - offset)
 
@@ -183,11 +197,12 @@ class IncrementalPredictor(ExactPredictor):
         w = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
         return (1.0 - w) * xs[i - 1] + w * xs[i]
 
-    def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat) -> np.ndarray:
+    def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat,
+                f_rate=None) -> np.ndarray:
         check_horizon(t_sample, t_target, self.history.horizon)
         x_sample = np.asarray(x_sample, dtype=float)
-        ext = self._ext(f_hat)
-        before = np.asarray(u_sample, float) + self.N @ np.asarray(f_hat, float) - ext
+        ext = self._ext(t_sample, f_hat, f_rate)
+        before = self._before(u_sample, f_hat)
         if (not self._t or t_target < self._t[-1] or t_target - self._t[-1] > 0.1
                 or self._model_at(self._t, self._x, t_sample) is None):
             self.reanchors += 1

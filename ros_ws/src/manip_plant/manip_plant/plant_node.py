@@ -7,11 +7,13 @@ publishes /joint_states, the true fault and disturbance torques for analysis, /d
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -39,6 +41,12 @@ class PlantNode(Node):
     Wall-clock mode: stepping follows the node's ROS clock and catches up after a stall.
     Sim-time mode (`sim_time: true`): the plant is the clock source, publishes /clock = t and
     runs at `real_time_factor` times wall speed (0: as fast as it can).
+    Lockstep (`lockstep: true`, sim time): at each joint_states sample the plant publishes
+    /clock and the sample, then waits for the controller's /ftc_controller/command_stamped
+    answer for that time; the command acts from the next physics step (the reference
+    simulation's timing). Nothing then depends on how fast the machine is. It starts once
+    `lockstep_peers` nodes follow its /clock and a command publisher is matched, plus
+    `lockstep_settle` seconds for the rest of the graph to connect.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -83,6 +91,14 @@ class PlantNode(Node):
         self._rtf = p['real_time_factor']
         self._duration = p['duration']
         self._max_steps = max(1, int(p['physics_rate'] * 0.05))  # 50 ms of physics per callback
+        self._lockstep = p['lockstep']
+        self._velocity_limit = p['safety_velocity_limit']
+        self._progress_period = p['progress_period']
+        self._next_progress = p['progress_period']
+        self._wall_start = time.monotonic()
+        self.stopped_reason = ''
+        if self._lockstep and not (self._sim_time and self._rtf == 0.0):
+            raise ValueError('lockstep needs sim_time: true and real_time_factor: 0.0')
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -95,12 +111,17 @@ class PlantNode(Node):
         self._truth_msg = JointState(name=self._names)
         self._pub_clock = (self.create_publisher(ClockMsg, '/clock', 10) if self._sim_time
                            else None)
-        self.create_subscription(Float64MultiArray, '/ftc_controller/commands',
-                                 self._on_command, 10)
-        self.finished = None
-        if self._duration > 0.0:
-            from rclpy.task import Future
-            self.finished = Future()
+        if self._lockstep:
+            self._sub_command = self.create_subscription(
+                JointState, '/ftc_controller/command_stamped', self._on_stamped_command,
+                STATE_QOS)
+        else:
+            self.create_subscription(Float64MultiArray, '/ftc_controller/commands',
+                                     self._on_command, 10)
+        self._awaiting_ns = None
+        self.lockstep_counters = {'rounds': 0, 'unexpected_commands': 0}
+        # done at `duration` or at a safety stop; run_node then returns
+        self.finished = Future()
 
         # The pacing clock: ROS time in wall mode, the steady clock when we are the time source.
         self._pace_clock = Clock(clock_type=ClockType.STEADY_TIME) if self._sim_time \
@@ -113,13 +134,21 @@ class PlantNode(Node):
         period = 1.0 / p['physics_rate'] if self._rtf > 0.0 or not self._sim_time else 0.0
         if self._sim_time and self._rtf > 0.0:
             period /= self._rtf
-        self._timer = self.create_timer(period, self._on_timer, clock=self._pace_clock)
+        if self._lockstep:
+            self._lockstep_peers = p['lockstep_peers']
+            self._lockstep_settle = p['lockstep_settle']
+            self._ready_since = None
+            self._timer = self.create_timer(0.05, self._lockstep_startup,
+                                            clock=self._pace_clock)
+        else:
+            self._timer = self.create_timer(period, self._on_timer, clock=self._pace_clock)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self.get_logger().info(
             f"plant: {p['physics_rate']:g} Hz physics, {p['publish_rate']:g} Hz joint_states, "
             f"fault case {p['fault_case']}"
             + (f" ({p['fault_case3_form']})" if p['fault_case'] == 3 else '')
-            + (f", sim time x{self._rtf:g}" if self._sim_time else ', wall clock')
+            + (', sim time, lockstep' if self._lockstep else
+               f", sim time x{self._rtf:g}" if self._sim_time else ', wall clock')
             + (f", stops at t = {self._duration:g} s" if self._duration > 0 else ''))
 
     # -- parameters ---------------------------------------------------------------------------
@@ -187,6 +216,23 @@ class PlantNode(Node):
         d['duration'] = declare(self, 'duration', 0.0,
                                 'stop after this much plant time [s]; 0 = run until shut down',
                                 read_only=True, min_value=0.0, max_value=big)
+        d['lockstep'] = declare(self, 'lockstep', False,
+                                'sim time: wait at each sample for the controller\'s stamped '
+                                'command (deterministic runs)', read_only=True)
+        d['lockstep_peers'] = declare(self, 'lockstep_peers', 1,
+                                      'lockstep: nodes that must follow /clock before the start',
+                                      read_only=True, min_value=0, max_value=100)
+        d['lockstep_settle'] = declare(self, 'lockstep_settle', 1.0,
+                                       'lockstep: wall time between the peers being matched '
+                                       'and the first sample [s]', read_only=True,
+                                       min_value=0.0, max_value=600.0)
+        d['safety_velocity_limit'] = declare(
+            self, 'safety_velocity_limit', 0.0, 'stop the run when a joint speed exceeds this '
+            '[rad/s] (a diverging loop); 0 = never', read_only=True, min_value=0.0,
+            max_value=big)
+        d['progress_period'] = declare(self, 'progress_period', 0.0,
+                                       'log the plant time every this much of it [s]; 0 = '
+                                       'never', read_only=True, min_value=0.0, max_value=big)
         d['joint_names'] = declare(self, 'joint_names', ['joint1', 'joint2'],
                                    'names in joint_states', read_only=True)
         d['diagnostics_period'] = declare(self, 'diagnostics_period', 1.0,
@@ -250,36 +296,94 @@ class PlantNode(Node):
         return self._pace_base_steps + int(math.floor(elapsed * speed / self.sim.h + 1e-9)) + 1
 
     def _on_timer(self) -> None:
-        if self.finished is not None and self.finished.done():
+        if self.finished.done():
             return
         due = self._steps_due()
         lag = due - self.sim.counters.steps
         self.max_lag_steps = max(self.max_lag_steps, lag - 1)
         for _ in range(min(lag, self._max_steps)):
             self._step_once()
-            if self.finished is not None and self.finished.done():
+            if self.finished.done():
                 return
 
     def _step_once(self) -> None:
+        self._publish_step(self.sim.held_torque())
+        self.sim.step()
+        self._after_step()
+
+    def _publish_step(self, applied: np.ndarray) -> None:
+        """What is due at the current step, before it is taken: /clock and the sample (state,
+        and the torque held over the step), the truth topics."""
         sim = self.sim
-        k = sim.counters.steps
-        t = sim.t
-        x = sim.x.copy()
-        applied = sim.step()
+        k, t = sim.counters.steps, sim.t
         stamp = None
         if k % self._decimation == 0:
             stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
             if self._pub_clock is not None:
                 self._pub_clock.publish(ClockMsg(clock=stamp))
-            self._publish_state(stamp, x, applied)
+            self._publish_state(stamp, sim.x, applied)
         if k % self._truth_decimation == 0:
             if stamp is None:
                 stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
             self._publish_truth(self._pub_fault, stamp, sim.fault_torque(t))
             if self._pub_dist is not None:
                 self._publish_truth(self._pub_dist, stamp, sim.disturbance_torque(t))
-        if self._duration > 0.0 and sim.t >= self._duration - 0.5 * sim.h:
+
+    def _after_step(self) -> None:
+        sim = self.sim
+        if self._velocity_limit > 0.0 and not np.all(np.abs(sim.x[2:]) <= self._velocity_limit):
+            self.stopped_reason = (f'safety stop: joint speed {np.round(sim.x[2:], 1).tolist()}'
+                                   f' rad/s beyond {self._velocity_limit:g} at t = {sim.t:.3f} s')
+            self.get_logger().error(self.stopped_reason)
             self._finish()
+        elif self._duration > 0.0 and sim.t >= self._duration - 0.5 * sim.h:
+            self._finish()
+        elif self._progress_period > 0.0 and sim.t >= self._next_progress - 0.5 * sim.h:
+            self._next_progress += self._progress_period
+            wall = time.monotonic() - self._wall_start
+            self.get_logger().info(f'plant time {sim.t:.3f} s, {wall:.1f} s wall')
+
+    # -- lockstep -------------------------------------------------------------------------
+    def _lockstep_startup(self) -> None:
+        ready = (self._pub_clock.get_subscription_count() >= self._lockstep_peers
+                 and self._sub_command.get_publisher_count() >= 1)
+        now = time.monotonic()
+        if not ready:
+            self._ready_since = None
+            return
+        if self._ready_since is None:
+            self._ready_since = now
+            self.get_logger().info(f'lockstep: peers matched; starting in '
+                                   f'{self._lockstep_settle:g} s')
+        if now - self._ready_since >= self._lockstep_settle:
+            self._timer.cancel()
+            self._lockstep_publish()
+
+    def _lockstep_publish(self) -> None:
+        self._publish_step(self.sim.held_torque())
+        self._awaiting_ns = self.start_stamp_ns + seconds_to_ns(self.sim.t)
+
+    def _on_stamped_command(self, msg: JointState) -> None:
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._awaiting_ns is None or stamp_ns != self._awaiting_ns:
+            self.lockstep_counters['unexpected_commands'] += 1
+            self.get_logger().warn(f'lockstep: command for t = {stamp_ns * 1e-9:.3f} s not '
+                                   'awaited; ignored', throttle_duration_sec=1.0)
+            return
+        self._awaiting_ns = None
+        self.lockstep_counters['rounds'] += 1
+        sim = self.sim
+        for i in range(self._decimation):
+            if i > 0:
+                self._publish_step(sim.held_torque())
+            sim.step()
+            if i == 0 and len(msg.effort):
+                # as in the reference simulation: the answer acts from the next physics step
+                self._on_command(Float64MultiArray(data=list(msg.effort)))
+            self._after_step()
+            if self.finished.done():
+                return
+        self._lockstep_publish()
 
     def _publish_state(self, stamp, x: np.ndarray, applied: np.ndarray) -> None:
         msg = self._state_msg
@@ -296,6 +400,8 @@ class PlantNode(Node):
         pub.publish(msg)
 
     def _finish(self) -> None:
+        if self.finished.done():
+            return
         self._diag.publish()
         c = self.sim.counters
         self.get_logger().info(
@@ -320,6 +426,8 @@ class PlantNode(Node):
             'last_reject_reason': c.last_reject_reason, 'saturated_steps': c.saturated_steps,
             'timeout_steps': c.timeout_steps, 'in_timeout': self.sim.in_timeout,
             'max_lag_steps': self.max_lag_steps, 'start_stamp_ns': self.start_stamp_ns,
+            'lockstep': self._lockstep, **self.lockstep_counters,
+            'stopped_reason': self.stopped_reason,
         }, hardware_id='manip_plant')
 
 

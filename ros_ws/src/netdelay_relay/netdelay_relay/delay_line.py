@@ -21,6 +21,11 @@ from typing import Any
 import numpy as np
 
 
+# Times within a nanosecond are equal: ROS stamps are integer nanoseconds, and a stamp plus a
+# delay in float seconds may land a rounding error past the clock tick it is due at.
+TIME_EPS = 1e-9
+
+
 class DelayLineError(ValueError):
     """Invalid delay-line parameter."""
 
@@ -87,10 +92,12 @@ class DelayLine:
         return release
 
     def pop_due(self, now: float) -> list[Any]:
-        """Every item whose release time is <= now, in release order."""
-        self._check_time(now)
+        """Every item whose release time is <= now (to TIME_EPS), in release order. Only
+        arrival times can reset the line: a clock read a little stale here releases nothing
+        early and loses nothing."""
         out = []
         heap = self._heap
+        now += TIME_EPS
         while heap and heap[0][0] <= now:
             out.append(heapq.heappop(heap)[2])
         self.counters.released += len(out)

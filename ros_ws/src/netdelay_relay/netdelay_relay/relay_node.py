@@ -8,7 +8,6 @@ delay, use_wall_clock).
 """
 from __future__ import annotations
 
-import importlib
 import struct
 
 from rcl_interfaces.msg import SetParametersResult
@@ -17,26 +16,14 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
+from ftc_common.msgtypes import import_message_type
 from ftc_common.params import declare
 from ftc_common.spin import run_node
 
-from .delay_line import DelayLine, DelayLineError, default_max_queue, validate_delay_model
+from .delay_line import TIME_EPS, DelayLine, DelayLineError, default_max_queue, validate_delay_model
 
 REFERENCE_TIMES = ('arrival', 'header_stamp')
 RUNTIME_PARAMS = ('delay', 'jitter', 'drop_probability')
-
-
-def import_message_type(name: str):
-    """'sensor_msgs/msg/JointState' (or 'sensor_msgs/JointState') -> the message class."""
-    parts = name.split('/')
-    if len(parts) == 2:
-        parts = [parts[0], 'msg', parts[1]]
-    if len(parts) != 3 or not all(parts):
-        raise ValueError(f"message_type must look like 'pkg/msg/Type', got {name!r}")
-    try:
-        return getattr(importlib.import_module(f'{parts[0]}.{parts[1]}'), parts[2])
-    except (ImportError, AttributeError) as exc:
-        raise ValueError(f'unknown message type {name!r}: {exc}') from exc
 
 
 def cdr_header_stamp(data: bytes) -> float:
@@ -185,7 +172,13 @@ class RelayNode(Node):
         head = self.line.next_release()
         release = self.line.push(data, t)
         self._check_time_reset()
-        if release is not None and (was_empty or release < head):
+        if release is None:
+            return
+        if release <= self._now() + TIME_EPS:
+            # already due (delay 0, or a sim clock ahead of the stamp): a timer would wait for
+            # the next clock tick, which in lockstep never comes before this sample is used
+            self._on_due()
+        elif was_empty or release < head:
             self._arm(release)
 
     def _on_due(self) -> None:

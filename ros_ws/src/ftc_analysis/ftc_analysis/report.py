@@ -1,0 +1,337 @@
+"""ftc-report: metrics, figures and a report from recorded runs (no ROS needed).
+
+    ftc-report BAG_OR_RUN_DIR [--out DIR] [--quiet]
+
+BAG_OR_RUN_DIR is a bag directory, a scenario directory of ftc-run (scenario.yaml, bag/,
+run.json), or a whole ftc-run output directory (one sub-directory per scenario). Writes
+metrics.json, figures/*.png and report.md (Table 1 beside the paper's) into --out (default:
+the directory given). A corrupt or truncated bag is a one-line error and exit status 1.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from manip_model import SinusoidalTrajectory
+
+from .bagdata import BagReadError, RunData, read_run
+from .metrics import delay_statistics, estimation_metrics, tracking_metrics
+from .scenario import ScenarioError, from_dict
+
+PAPER_TABLE1 = {'pd_comp': {'mean': 0.0351, 'norm': 248.306},
+                'pdsmc': {'mean': 0.0080, 'norm': 59.827}}
+
+
+class ReportError(RuntimeError):
+    pass
+
+
+def find_runs(path: Path) -> list[tuple[str, Path, Path | None]]:
+    """(name, bag dir, scenario dir or None) for everything under `path`."""
+    if (path / 'metadata.yaml').exists() or any(path.glob('*.mcap')):
+        return [(path.name, path, None)]
+    if (path / 'bag').is_dir():
+        return [(path.name, path / 'bag', path)]
+    runs = [(d.name, d / 'bag', d) for d in sorted(path.iterdir()) if (d / 'bag').is_dir()]
+    if not runs:
+        raise ReportError(f'{path}: no bag, scenario run or ftc-run directory here')
+    return runs
+
+
+def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
+    scn = None
+    run_info = {}
+    if scn_dir is not None and (scn_dir / 'scenario.yaml').exists():
+        try:
+            scn = from_dict(yaml.safe_load((scn_dir / 'scenario.yaml').read_text()))
+        except ScenarioError as exc:
+            raise ReportError(f'{scn_dir}/scenario.yaml: {exc}') from exc
+        if (scn_dir / 'run.json').exists():
+            run_info = json.loads((scn_dir / 'run.json').read_text())
+    out: dict = {'name': name, 'bag': str(data.path), 'bag_bytes': data.size_bytes,
+                 'messages': data.counts, 'run': run_info}
+    if scn is not None:
+        c = scn['controller']
+        out['scenario'] = {'controller': c['type'], 'feedforward': c['feedforward'],
+                           'delay_compensation': c['delay_compensation'],
+                           'td': scn['network']['delay'],
+                           'fault_case': scn['plant']['fault_case'],
+                           'fault_case3_form': scn['plant']['fault_case3_form'],
+                           'fault_estimate': scn['fault_estimate'],
+                           'rates': scn['rates'], 'duration': scn['duration']}
+    js = data.get('/joint_states')
+    if js is not None and len(js.stamp) > 1:
+        traj = SinusoidalTrajectory()
+        qd = np.array([traj.sample(t)[0] for t in js.stamp])
+        e = np.abs(qd - js.position[:, :2])
+        threshold = scn['divergence']['tracking_error'] if scn is not None else 10.0
+        bad = np.nonzero(~(np.max(e, axis=1) <= threshold))[0]
+        end = bad[0] if len(bad) else len(js.stamp)
+        out['diverged_at'] = float(js.stamp[bad[0]]) if len(bad) else None
+        sl = slice(0, max(end, 2))
+        out['tracking'] = tracking_metrics(js.stamp[sl], js.position[sl, :2], qd[sl])
+    est, truth = data.get('/fault_observer/fault'), data.get('/plant/true_fault')
+    if est is not None and truth is not None and len(est.stamp) and len(truth.stamp):
+        # the observer estimates f; the truth topic carries N f (N = [1, 1]^T by default)
+        out['estimation'] = estimation_metrics(est.stamp, est.effort[:, 0], truth.stamp,
+                                               truth.effort[:, 0])
+    delayed = data.get('/joint_states_delayed')
+    if delayed is not None and len(delayed.stamp):
+        out['relay_delay'] = delay_statistics(delayed.stamp, delayed.log)
+    cmd = data.get('/ftc_controller/command_stamped')
+    if cmd is not None and len(cmd.stamp) > 1:
+        acted = np.isfinite(cmd.effort[:, 0]) if cmd.effort is not None else np.zeros(0, bool)
+        span = cmd.stamp[-1] - cmd.stamp[0]
+        out['loop'] = {'ticks': int(len(cmd.stamp)), 'commands': int(acted.sum()),
+                       'tick_rate_hz_sim': float((len(cmd.stamp) - 1) / span) if span else None}
+        if run_info.get('wall_time_s'):
+            out['loop']['tick_rate_hz_wall'] = len(cmd.stamp) / run_info['wall_time_s']
+    ctl = data.diagnostics.get('ftc_controller', {})
+    plant = data.diagnostics.get('manip_plant: physics', {})
+    out['health'] = {'lockstep_stalls': ctl.get('lockstep_stalls'),
+                     'controller_diverged_at': ctl.get('diverged_at'),
+                     'plant_stopped': plant.get('stopped_reason') or None,
+                     'commands_rejected': plant.get('commands_rejected')}
+    return out
+
+
+# -- figures ----------------------------------------------------------------------------------
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def fault_figure(data: RunData, title: str, path: Path) -> bool:
+    est, truth = data.get('/fault_observer/fault'), data.get('/plant/true_fault')
+    if est is None or truth is None:
+        return False
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.plot(truth.stamp, truth.effort[:, 0], 'k-', lw=1.2, label='fault f')
+    ax.plot(est.stamp, est.effort[:, 0], 'r--', lw=1.0, label='estimate f_hat')
+    ax.set_xlabel('sample time t [s]')
+    ax.set_ylabel('[N m]')
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc='best', fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def tracking_figure(data: RunData, joint: int, title: str, path: Path) -> bool:
+    js = data.get('/joint_states')
+    if js is None or len(js.stamp) < 2:
+        return False
+    traj = SinusoidalTrajectory()
+    qd = np.array([traj.sample(t)[0][joint] for t in js.stamp])
+    plt = _plt()
+    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True)
+    a.plot(js.stamp, qd, 'k-', lw=1.2, label=f'desired qd{joint + 1}')
+    a.plot(js.stamp, js.position[:, joint], 'b--', lw=1.0, label=f'actual q{joint + 1}')
+    a.set_ylabel('[rad]')
+    a.legend(loc='best', fontsize=8)
+    a.set_title(title, fontsize=9)
+    b.plot(js.stamp, qd - js.position[:, joint], 'r-', lw=0.8)
+    b.set_ylabel(f'error e{joint + 1} [rad]')
+    b.set_xlabel('t [s]')
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def _label(m: dict) -> str:
+    s = m.get('scenario')
+    if not s:
+        return m['name']
+    ctl = 'PD + comp' if s['controller'] == 'pd_comp' else 'PDSMC'
+    if s['controller'] == 'pd_comp':
+        ctl += f" ({s['feedforward']} ff)"
+    return (f"{ctl}, td = {s['td']:g} s, delay compensation {s['delay_compensation']}, "
+            f"fault case {s['fault_case']}, f_hat {s['fault_estimate']}")
+
+
+def paper_figures(runs: dict[str, tuple[RunData, dict]], fig_dir: Path) -> dict[str, str]:
+    """Figures 1-7 of the paper from the runs that match them; every run also gets its own."""
+    made = {}
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    for name, (data, m) in runs.items():
+        if fault_figure(data, _label(m), fig_dir / f'fault_{name}.png'):
+            made[f'fault_{name}'] = f'figures/fault_{name}.png'
+        for j in (0, 1):
+            if tracking_figure(data, j, _label(m), fig_dir / f'tracking_{name}_joint{j + 1}.png'):
+                made[f'tracking_{name}_joint{j + 1}'] = f'figures/tracking_{name}_joint{j + 1}.png'
+
+    def pick(**want):
+        for name, (data, m) in runs.items():
+            s = m.get('scenario') or {}
+            if all(s.get(k) == v for k, v in want.items()):
+                return name, data, m
+        return None
+
+    base = dict(td=0.5, delay_compensation='predictor', fault_estimate='observer')
+    for n, case in ((1, 1), (2, 2), (3, 3)):
+        hit = pick(fault_case=case, controller='pdsmc', **base)
+        if hit and fault_figure(hit[1], f'Figure {n}: ' + _label(hit[2]),
+                                fig_dir / f'fig{n}_fault_case{case}.png'):
+            made[f'fig{n}'] = f'figures/fig{n}_fault_case{case}.png'
+    for n, ctl, joint in ((4, 'pd_comp', 0), (5, 'pd_comp', 1), (6, 'pdsmc', 0),
+                          (7, 'pdsmc', 1)):
+        extra = {'feedforward': 'corrected'} if ctl == 'pd_comp' else {}
+        hit = pick(fault_case=3, controller=ctl, **base, **extra)
+        if hit and tracking_figure(hit[1], joint, f'Figure {n}: ' + _label(hit[2]),
+                                   fig_dir / f'fig{n}_{ctl}_joint{joint + 1}.png'):
+            made[f'fig{n}'] = f'figures/fig{n}_{ctl}_joint{joint + 1}.png'
+    return made
+
+
+# -- report -------------------------------------------------------------------------------------
+def _fmt(v, spec='.4f') -> str:
+    return '-' if v is None else format(v, spec)
+
+
+def write_report(metrics: dict, figures: dict, path: Path) -> str:
+    runs = metrics['runs']
+    lines = ['# FTC experiments: report', '',
+             'Generated by `ftc-report` from the bags. Tracking error e = qd - q at the '
+             'joint_states rate of each run (stated per row); mean = mean |e| over both '
+             'joints, norm = 2-norm of all samples (grows with sqrt(rate): compare ratios).',
+             '']
+    lines += ['## Table 1 beside the paper', '',
+              '| run | controller | td [s] | delay comp. | rate [Hz] | mean [rad] | norm [rad] '
+              '| RMS q1 / q2 [rad] | bounded | paper mean | paper norm |',
+              '|---|---|---|---|---|---|---|---|---|---|---|']
+    for m in runs:
+        s, tr = m.get('scenario') or {}, m.get('tracking')
+        if not tr:
+            continue
+        paper = PAPER_TABLE1.get(s.get('controller'), {})
+        ctl = s.get('controller', '?') + (f" ({s['feedforward']})"
+                                         if s.get('controller') == 'pd_comp' else '')
+        bounded = ('yes' if m.get('diverged_at') is None
+                   else f"diverged at {m['diverged_at']:.2f} s")
+        lines.append(
+            f"| {m['name']} | {ctl} | {_fmt(s.get('td'), 'g')} | "
+            f"{s.get('delay_compensation', '?')} | {tr['sample_rate_hz']:.0f} | "
+            f"{tr['mean_abs_error']:.4f} | {tr['norm_error']:.3f} | "
+            f"{tr['rms_error'][0]:.4f} / {tr['rms_error'][1]:.4f} | {bounded} | "
+            f"{_fmt(paper.get('mean'))} | {_fmt(paper.get('norm'), '.3f')} |")
+    ratio = _table_ratio(runs)
+    if ratio:
+        lines += ['', f"PD + comp / PDSMC at td = 0.5 s with the predictor: mean "
+                      f"{ratio['mean']:.2f}x, norm {ratio['norm']:.2f}x (paper: 4.39x, 4.15x).",
+                  '']
+    lines += ['## Fault estimation', '',
+              '| run | fault case | RMS error [N m] | detected at [s] | detection delay [s] | '
+              'max error after convergence [N m] |', '|---|---|---|---|---|---|']
+    for m in runs:
+        e = m.get('estimation')
+        if not e or 'rms_error' not in e:
+            continue
+        lines.append(f"| {m['name']} | {(m.get('scenario') or {}).get('fault_case', '?')} | "
+                     f"{e['rms_error']:.4f} | {_fmt(e['detected_at'], '.3f')} | "
+                     f"{_fmt(e['detection_delay'], '.3f')} | "
+                     f"{_fmt(e['max_error_after_convergence'])} |")
+    lines += ['', 'Times are sample times (the observer runs in the delayed frame: add td for '
+              'when the estimate exists). Max error after convergence excludes 3 s after the '
+              'onset and after each jump of the true fault.', '',
+              '## Runs', '',
+              '| run | plant time [s] | wall [s] | real-time factor | ticks | relay delay mean / '
+              'max [s] | lockstep stalls | bag [MiB] | status |',
+              '|---|---|---|---|---|---|---|---|---|']
+    for m in runs:
+        r, d, lp = m.get('run', {}), m.get('relay_delay', {}), m.get('loop', {})
+        lines.append(
+            f"| {m['name']} | {_fmt(r.get('plant_time_s'), '.1f')} | "
+            f"{_fmt(r.get('wall_time_s'), '.1f')} | {_fmt(r.get('real_time_factor'), '.2f')} | "
+            f"{lp.get('ticks', '-')} | {_fmt(d.get('mean'), '.4f')} / "
+            f"{_fmt(d.get('max'), '.4f')} | {m['health'].get('lockstep_stalls') or 0} | "
+            f"{m['bag_bytes'] / 2**20:.1f} | {r.get('status', '-')} |")
+    if figures:
+        lines += ['', '## Figures', '']
+        for key in sorted(k for k in figures if k.startswith('fig')):
+            lines.append(f'![{key}]({figures[key]})')
+        lines += ['', 'Per run: ' + ', '.join(f'[{k}]({v})' for k, v in sorted(figures.items())
+                                             if not k.startswith('fig'))]
+    text = '\n'.join(lines) + '\n'
+    path.write_text(text)
+    return text
+
+
+def _table_ratio(runs: list[dict]) -> dict | None:
+    def find(ctl, ff=None):
+        for m in runs:
+            s = m.get('scenario') or {}
+            if (s.get('controller') == ctl and s.get('td') == 0.5 and s.get('fault_case') == 3
+                    and s.get('delay_compensation') == 'predictor' and m.get('tracking')
+                    and (ff is None or s.get('feedforward') == ff)):
+                return m['tracking']
+        return None
+    a, b = find('pd_comp', 'corrected'), find('pdsmc')
+    if not a or not b:
+        return None
+    return {'mean': a['mean_abs_error'] / b['mean_abs_error'],
+            'norm': a['norm_error'] / b['norm_error']}
+
+
+def build(path: Path, out: Path | None = None, progress=None) -> dict:
+    out = out or path
+    runs = {}
+    for name, bag, scn_dir in find_runs(path):
+        report = None if progress is None else (lambda f, n=name: progress(n, f))
+        data = read_run(bag, progress=report)
+        runs[name] = (data, analyse(name, data, scn_dir))
+    out.mkdir(parents=True, exist_ok=True)
+    figures = paper_figures(runs, out / 'figures')
+    metrics = {'runs': [m for _, m in runs.values()],
+               'table1_ratio_pd_comp_over_pdsmc': _table_ratio([m for _, m in runs.values()]),
+               'paper_table1': PAPER_TABLE1, 'figures': figures}
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2))
+    write_report(metrics, figures, out / 'report.md')
+    return metrics
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='ftc-report', description=__doc__.split('\n\n')[0])
+    ap.add_argument('path', help='a bag, an ftc-run scenario directory, or an ftc-run output')
+    ap.add_argument('--out', help='where to write (default: the path given)')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = ap.parse_args(argv)
+    path = Path(args.path)
+    if not path.exists():
+        print(f'ftc-report: {path}: no such file or directory', file=sys.stderr)
+        return 1
+    last = {}
+
+    def progress(name: str, fraction: float) -> None:
+        step = int(fraction * 4)
+        if last.get(name) != step:
+            last[name] = step
+            print(f'ftc-report: reading {name}: {100 * fraction:3.0f} %', file=sys.stderr,
+                  flush=True)
+    try:
+        metrics = build(path, Path(args.out) if args.out else None,
+                        None if args.quiet else progress)
+    except (BagReadError, ReportError) as exc:
+        print(f'ftc-report: {exc}', file=sys.stderr)
+        return 1
+    out = Path(args.out) if args.out else path
+    print((out / 'report.md').read_text().split('## Fault estimation')[0].rstrip())
+    print(f"\nftc-report: {len(metrics['runs'])} runs -> {out / 'report.md'}, "
+          f"{out / 'metrics.json'}, {len(metrics['figures'])} figures")
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

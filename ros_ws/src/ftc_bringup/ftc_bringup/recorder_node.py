@@ -1,0 +1,170 @@
+"""recorder: writes topics to a rosbag2 bag with MCAP storage, like `ros2 bag record -s mcap`.
+
+Raw subscriptions (nothing is deserialized); log time = the node's clock at receipt (sim time
+under use_sim_time), header stamps stay inside the messages. Topics are subscribed as they
+appear in the graph, with the reliability and durability all their publishers offer (as
+rosbag2 adapts), and the offered profiles are stored in the bag. SIGINT / SIGTERM close the
+bag with its metadata; after a SIGKILL, `ftc-bag recover BAG` rebuilds it from the disk.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
+from ftc_common.msgtypes import import_message_type
+from ftc_common.params import declare
+
+from .bag import BagError, BagWriter, make_qos
+
+# graph plumbing a bag should not hold unless asked by name
+SKIPPED_BY_DEFAULT = ('/rosout', '/parameter_events')
+
+
+def offered_qos(info) -> object:
+    """rclpy TopicEndpointInfo -> the rosbags Qos rosbag2 stores for it."""
+    q = info.qos_profile
+    return make_qos(reliable=q.reliability == ReliabilityPolicy.RELIABLE,
+                    transient_local=q.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                    depth=q.depth, keep_all=q.history == HistoryPolicy.KEEP_ALL,
+                    deadline_ns=q.deadline.nanoseconds, lifespan_ns=q.lifespan.nanoseconds,
+                    liveliness=int(q.liveliness), lease_ns=q.liveliness_lease_duration.nanoseconds)
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
+        self._topics = [t for t in declare(
+            self, 'topics', [''], "topics to record; [''] or empty = every topic in the graph "
+            '(except /rosout, /parameter_events)', read_only=True) if t]
+        output = declare(self, 'output', '', "bag directory to create; '' = "
+                         'rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory', read_only=True)
+        self._depth = declare(self, 'qos_depth', 1000, 'subscription history depth',
+                              read_only=True, min_value=1, max_value=1_000_000)
+        period = declare(self, 'discovery_period', 0.2, 'graph polling period [s]',
+                         read_only=True, min_value=0.01, max_value=60.0)
+        flush = declare(self, 'flush_period', 1.0, 'how often the bag is put on disk [s]',
+                        read_only=True, min_value=0.05, max_value=3600.0)
+        diag = declare(self, 'diagnostics_period', 1.0, '/diagnostics period [s]',
+                       read_only=True, min_value=0.01, max_value=3600.0)
+        if not output:
+            output = time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+        try:
+            self.bag = BagWriter(os.path.abspath(output))
+        except BagError as exc:
+            raise ValueError(str(exc)) from exc
+        self._subs = {}
+        self.skipped: dict[str, str] = {}
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(period, self._discover, clock=self._wall)
+        self.create_timer(flush, self.bag.flush, clock=self._wall)
+        self._diag = DiagnosticsPublisher(self, self._diagnostics, diag)
+        self._discover()
+        self.get_logger().info(f'recording to {self.bag.path} '
+                               f"({', '.join(self._topics) if self._topics else 'all topics'})")
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self.skipped:
+                continue
+            if self._topics and topic not in self._topics:
+                continue
+            if not self._topics and topic in SKIPPED_BY_DEFAULT:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # only subscribers so far: wait for a publisher's QoS
+            if len(types) != 1:
+                self.skipped[topic] = f'{len(types)} types on one topic'
+                self.get_logger().warn(f'not recording {topic}: {self.skipped[topic]}')
+                continue
+            try:
+                msg_class = import_message_type(types[0])
+                self.bag.add_topic(topic, types[0], [offered_qos(i) for i in infos])
+            except (ValueError, BagError) as exc:
+                self.skipped[topic] = str(exc)
+                self.get_logger().warn(f'not recording {topic}: {exc}')
+                continue
+            q = [i.qos_profile for i in infos]
+            qos = QoSProfile(
+                depth=self._depth,
+                reliability=(ReliabilityPolicy.RELIABLE
+                             if all(p.reliability == ReliabilityPolicy.RELIABLE for p in q)
+                             else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL
+                            if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in q)
+                            else DurabilityPolicy.VOLATILE))
+            self._subs[topic] = self.create_subscription(
+                msg_class, topic, lambda data, t=topic: self._on_message(t, data), qos,
+                raw=True)
+            self.get_logger().info(f'recording {topic} [{types[0]}]')
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        if not self.bag.closed:
+            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+
+    def _diagnostics(self):
+        yield status('ftc_bringup: recorder', WARN if self.skipped else OK,
+                     f'{len(self._subs)} topics' + (f', {len(self.skipped)} skipped'
+                                                    if self.skipped else ''),
+                     {'bag': str(self.bag.path), 'messages': sum(self.bag.counts.values()),
+                      **{f'count {k}': v for k, v in self.bag.counts.items()}},
+                     hardware_id='recorder')
+
+    def close(self) -> None:
+        """Close the bag with its metadata (called by run_node on any normal shutdown)."""
+        if not self.bag.closed:
+            self.bag.close()
+            n = sum(self.bag.counts.values())
+            # the logger may be gone after rclpy shut down: print
+            print(f'[recorder] bag {self.bag.path} closed: {n} messages on '
+                  f'{len(self.bag.counts)} topics', flush=True)
+
+
+def main(args=None) -> int:
+    """Like run_node, but SIGINT / SIGTERM first drain what the middleware already holds
+    (rclpy's own handlers would shut the context down with messages still queued)."""
+    import signal
+    import sys
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from ftc_common.spin import make_executor
+
+    stop = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
+    node = None
+    try:
+        try:
+            node = RecorderNode()
+        except ValueError as exc:
+            print(f'error: {exc}', file=sys.stderr)
+            return 2
+        executor = make_executor()
+        executor.add_node(node)
+        while rclpy.ok() and not stop:
+            executor.spin_once(timeout_sec=0.1)
+        quiet_since = time.monotonic()
+        count = sum(node.bag.counts.values())
+        while time.monotonic() - quiet_since < 0.3:
+            executor.spin_once(timeout_sec=0.05)
+            n = sum(node.bag.counts.values())
+            if n != count:
+                count, quiet_since = n, time.monotonic()
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,167 @@
+"""ftc-replay: publish a bag's messages on their topics with their recorded timing, like
+`ros2 bag play`.
+
+    ftc-replay BAG [--rate R] [--topics T ...] [--start-offset S] [--loop] [--clock [HZ]]
+                   [--wait-for-subscribers N] [--delay S]
+
+Timing follows the log times (receive times) scaled by 1/rate, on the steady clock, with one
+timer re-armed to the next message (no sleep loop). Publishers use the QoS the bag recorded
+as offered (reliability, durability; history depth at least 1000). --clock publishes
+rosgraph_msgs/Clock with the bag time at HZ (default 100) for nodes with use_sim_time.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from ftc_common.msgtypes import import_message_type
+from ftc_common.stamps import ns_to_stamp
+
+
+def _publisher_qos(conn) -> QoSProfile:
+    from rosbags.interfaces import QosDurability, QosReliability
+    offered = conn.ext.offered_qos_profiles
+    reliable = not offered or all(q.reliability == QosReliability.RELIABLE for q in offered)
+    latched = bool(offered) and all(q.durability == QosDurability.TRANSIENT_LOCAL
+                                    for q in offered)
+    depth = max([1000] + [q.depth for q in offered])
+    return QoSProfile(depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+class ReplayNode(Node):
+    def __init__(self, reader, connections, args) -> None:
+        super().__init__('replay')
+        self._reader = reader
+        self._connections = connections
+        self._rate = args.rate
+        self._loop = args.loop
+        self._offset_ns = int(args.start_offset * 1e9)
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._pubs = {c.id: self.create_publisher(import_message_type(c.msgtype), c.topic,
+                                                  _publisher_qos(c)) for c in connections}
+        self._clock_pub = None
+        if args.clock is not None:
+            self._clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+            self.create_timer(1.0 / args.clock, self._publish_clock, clock=self._wall)
+        self.published = 0
+        self.finished = Future()
+        self._bag_now_ns = None
+        self._wait_for = args.wait_for_subscribers
+        self._delay = args.delay
+        self._timer = self.create_timer(0.05, self._start, clock=self._wall)
+        self._created = time.monotonic()
+
+    def _start(self) -> None:
+        if any(p.get_subscription_count() < self._wait_for for p in self._pubs.values()):
+            return
+        if time.monotonic() - self._created < self._delay:
+            return
+        self._timer.cancel()
+        self._begin_pass()
+
+    def _begin_pass(self) -> None:
+        start = self._reader.start_time + self._offset_ns
+        self._it = self._reader.messages(connections=self._connections, start=start)
+        self._bag_t0 = start
+        self._wall_t0 = time.monotonic()
+        self._next = next(self._it, None)
+        self._schedule()
+
+    def _due_wall(self, log_ns: int) -> float:
+        return self._wall_t0 + (log_ns - self._bag_t0) * 1e-9 / self._rate
+
+    def _schedule(self) -> None:
+        if self._next is None:
+            if self._loop:
+                self._begin_pass()
+                return
+            self.finished.set_result(True)
+            return
+        delay = max(self._due_wall(self._next[1]) - time.monotonic(), 1e-6)
+        self._timer = self.create_timer(delay, self._on_due, clock=self._wall)
+
+    def _on_due(self) -> None:
+        self._timer.cancel()
+        self.destroy_timer(self._timer)
+        now = time.monotonic()
+        while self._next is not None and self._due_wall(self._next[1]) <= now:
+            conn, log_ns, data = self._next
+            self._pubs[conn.id].publish(data)  # raw CDR: publish() takes serialized bytes
+            self._bag_now_ns = log_ns
+            self.published += 1
+            self._next = next(self._it, None)
+        self._schedule()
+
+    def _publish_clock(self) -> None:
+        if self._clock_pub is not None and self._bag_now_ns is not None:
+            self._clock_pub.publish(ClockMsg(clock=ns_to_stamp(self._bag_now_ns)))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='ftc-replay', description=__doc__.split('\n\n')[0])
+    ap.add_argument('bag')
+    ap.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    ap.add_argument('--topics', nargs='+', help='only these topics')
+    ap.add_argument('--start-offset', type=float, default=0.0,
+                    help='skip this much of the bag [s]')
+    ap.add_argument('--loop', action='store_true', help='start again at the end')
+    ap.add_argument('--clock', type=float, nargs='?', const=100.0,
+                    help='publish /clock from the bag time at this rate [Hz] (default 100)')
+    ap.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
+                    help='start once every topic has N matched subscribers')
+    ap.add_argument('--delay', type=float, default=0.0, help='wall seconds before starting')
+    args, ros_args = ap.parse_known_args(argv)
+    if not args.rate > 0:
+        print('ftc-replay: --rate must be > 0', file=sys.stderr)
+        return 2
+    from rosbags.rosbag2 import Reader
+    try:
+        reader = Reader(args.bag)
+        reader.open()
+    except Exception as exc:  # noqa: BLE001 - one line for any unreadable bag
+        print(f'ftc-replay: cannot read {args.bag}: {exc}', file=sys.stderr)
+        return 1
+    connections = [c for c in reader.connections
+                   if not args.topics or c.topic in args.topics]
+    missing = set(args.topics or ()) - {c.topic for c in connections}
+    if missing:
+        print(f"ftc-replay: not in the bag: {', '.join(sorted(missing))}", file=sys.stderr)
+        return 2
+    rclpy.init(args=ros_args)
+    node = None
+    try:
+        node = ReplayNode(reader, connections, args)
+        print(f'ftc-replay: {args.bag}: {len(connections)} topics at x{args.rate:g}',
+              flush=True)
+        while rclpy.ok() and not node.finished.done():
+            rclpy.spin_once(node, timeout_sec=0.1)
+        # reliable publishers: give late acknowledgements a moment before tearing down
+        end = time.monotonic() + 0.5
+        while rclpy.ok() and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        print(f'ftc-replay: published {node.published} messages', flush=True)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        reader.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,174 @@
+"""ftc-run: the experiments through the ROS graph, one scenario at a time.
+
+    ftc-run [SCENARIO.yaml ...] [--out DIR] [--set key=value ...] [--no-report]
+
+Without a scenario, the paper's set (share/ftc_bringup/scenarios/paper). For each scenario the
+five nodes (plant, relay, observer, controller, recorder) are started as separate processes
+from the install space, each with its own --params-file, in lockstep sim time; the plant stops
+at the scenario's duration (or at its safety limit when the loop diverges), then the others
+are stopped with SIGINT and the recorder closes the bag. Layout of DIR (default
+results/<date-time>):
+
+    DIR/<scenario>/scenario.yaml  params/<node>.yaml  logs/<node>.log  bag/  run.json
+    DIR/metrics.json  DIR/report.md  DIR/figures/*.png      (ftc-report DIR)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from ftc_analysis.scenario import ScenarioError, load
+
+from ftc_common.processes import node_executable
+
+from .system import NODES, node_parameters, params_file_text
+
+
+def paper_scenarios() -> list[Path]:
+    from ament_index_python.packages import get_package_share_directory
+    return sorted(Path(get_package_share_directory('ftc_bringup'), 'scenarios', 'paper')
+                  .glob('*.yaml'))
+
+
+PROGRESS = re.compile(r'plant time (\S+) s')
+
+
+def run_scenario(scn, out: Path, timeout: float | None = None, log=print) -> dict:
+    """Run one scenario through the graph; returns what run.json holds."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'params').mkdir(exist_ok=True)
+    (out / 'logs').mkdir(exist_ok=True)
+    bag = out / 'bag'
+    if bag.exists():
+        raise ScenarioError(f'{bag} exists; choose a new output directory')
+    (out / 'scenario.yaml').write_text(yaml.safe_dump(scn.data, sort_keys=False))
+    params = node_parameters(scn, str(bag))
+    params['plant']['progress_period'] = max(scn['duration'] / 10.0, 1.0)
+    procs: dict[str, subprocess.Popen] = {}
+    logs = {}
+    timeout = timeout or 120.0 + 5.0 * scn['duration']
+    t0 = time.monotonic()
+    # the plant last: it waits for its peers, which start listening in any order
+    for package, exe, name in sorted(NODES, key=lambda n: n[2] == 'plant'):
+        pfile = out / 'params' / f'{name}.yaml'
+        pfile.write_text(params_file_text(name, params[name]))
+        logs[name] = open(out / 'logs' / f'{name}.log', 'w')
+        procs[name] = subprocess.Popen(
+            [node_executable(package, exe), '--ros-args', '--params-file', str(pfile)],
+            stdout=logs[name], stderr=subprocess.STDOUT)
+    status = 'completed'
+    last = -1.0
+    try:
+        while procs['plant'].poll() is None:
+            time.sleep(0.5)
+            for name, proc in procs.items():
+                if name != 'plant' and proc.poll() is not None:
+                    raise RuntimeError(f'{name} exited ({proc.returncode}) during the run; '
+                                       f"see {out / 'logs' / (name + '.log')}")
+            found = PROGRESS.findall((out / 'logs' / 'plant.log').read_text())
+            if found and float(found[-1]) != last:
+                last = float(found[-1])
+                log(f'  {scn.name}: plant time {last:6.1f} / {scn["duration"]:g} s '
+                    f'({time.monotonic() - t0:5.1f} s wall)')
+            if time.monotonic() - t0 > timeout:
+                status = 'timeout'
+                log(f'  {scn.name}: no end after {timeout:g} s wall: stopping the graph')
+                break
+        if procs['plant'].poll() not in (None, 0):
+            status = f"plant exited {procs['plant'].returncode}"
+    finally:
+        wall = time.monotonic() - t0
+        time.sleep(0.5)  # let the last messages reach the recorder
+        order = ['plant', 'ftc_controller', 'fault_observer', 'relay', 'recorder']
+        for name in order:
+            _stop(procs[name])
+        for f in logs.values():
+            f.close()
+    plant_log = (out / 'logs' / 'plant.log').read_text()
+    stop = re.search(r'safety stop: [^\n]*', plant_log)
+    finish = re.search(r'plant finished at t = (\S+) s', plant_log)
+    started = re.search(r'lockstep: peers matched', plant_log)
+    result = {
+        'scenario': scn.name, 'status': 'safety stop' if stop else status,
+        'safety_stop': stop.group(0) if stop else None,
+        'plant_time_s': float(finish.group(1)) if finish else None,
+        'wall_time_s': wall, 'bag': str(bag),
+        'return_codes': {n: p.returncode for n, p in procs.items()},
+        'started': bool(started),
+    }
+    if result['plant_time_s']:
+        result['real_time_factor'] = result['plant_time_s'] / wall
+    (out / 'run.json').write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='ftc-run', description=__doc__.split('\n\n')[0])
+    ap.add_argument('scenarios', nargs='*', help='scenario files (default: the paper set)')
+    ap.add_argument('--out', help='output directory (default results/<date-time>)')
+    ap.add_argument('--set', action='append', metavar='KEY=VALUE',
+                    help='change a scenario key in every scenario, e.g. network.delay=0.2')
+    ap.add_argument('--timeout', type=float, help='wall seconds per scenario before stopping')
+    ap.add_argument('--no-report', action='store_true', help='skip ftc-report at the end')
+    args = ap.parse_args(argv)
+    from ftc_analysis.cli import _parse_set
+    try:
+        files = [Path(s) for s in args.scenarios] or paper_scenarios()
+        scenarios = [load(str(f)) for f in files]
+        if args.set:
+            changes = _parse_set(args.set)
+            scenarios = [s.with_changes(**changes) for s in scenarios]
+        for s in scenarios:
+            node_parameters(s, 'check')  # refuse what the graph cannot run before starting
+        names = [s.name for s in scenarios]
+        if len(set(names)) != len(names):
+            raise ScenarioError(f'scenario names must differ: {names}')
+    except ScenarioError as exc:
+        print(f'ftc-run: {exc}', file=sys.stderr)
+        return 2
+    out = Path(args.out or Path('results') / time.strftime('%Y%m%d-%H%M%S'))
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    runs = []
+    for i, scn in enumerate(scenarios):
+        print(f'[{i + 1}/{len(scenarios)}] {scn.name}: {scn["duration"]:g} s of plant time',
+              flush=True)
+        try:
+            r = run_scenario(scn, out / scn.name, args.timeout,
+                             log=lambda m: print(m, flush=True))
+        except (ScenarioError, RuntimeError) as exc:
+            print(f'ftc-run: {scn.name}: {exc}', file=sys.stderr)
+            return 1
+        runs.append(r)
+        rtf = r.get('real_time_factor')
+        print(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
+              + (f', real-time factor {rtf:.2f}' if rtf else '')
+              + (f"; {r['safety_stop']}" if r['safety_stop'] else ''), flush=True)
+    print(f'all runs: {time.monotonic() - t0:.1f} s wall -> {out}', flush=True)
+    if args.no_report:
+        return 0
+    from ftc_analysis.report import main as report_main
+    return report_main([str(out)])
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,9 @@
+# Fault case 2 estimated by the observer in the delayed frame (Figure 2); PDSMC with the predictor at td = 0.5 s.
+name: estimation_case2
+duration: 100.0
+rates: {physics: 1000.0, publish: 200.0, control: 200.0}
+fault_estimate: observer
+observer: {gains: paper, gamma_a: 200.0}
+plant: {fault_case: 2}
+network: {delay: 0.5}
+controller: {type: pdsmc, delay_compensation: predictor}
