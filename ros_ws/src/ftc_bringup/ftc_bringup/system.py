@@ -46,7 +46,7 @@ def node_parameters(scn: Scenario, bag_dir: str) -> dict[str, dict]:
     r, p, n, c = scn['rates'], scn['plant'], scn['network'], scn['controller']
     plant = {
         'use_sim_time': False, 'sim_time': True, 'real_time_factor': 0.0, 'lockstep': True,
-        'lockstep_peers': 4, 'lockstep_settle': 1.0,
+        'lockstep_peers': 4, 'lockstep_settle': 1.0, 'lockstep_state_subscribers': 2,
         'physics_rate': _f(r['physics']), 'publish_rate': _f(r['publish']),
         'truth_rate': _f(r['publish']), 'duration': _f(scn['duration']),
         'fault_case': int(p['fault_case']), 'fault_case3_form': p['fault_case3_form'],
@@ -77,6 +77,7 @@ def node_parameters(scn: Scenario, bag_dir: str) -> dict[str, dict]:
     }
     controller = {
         'use_sim_time': True, 'lockstep': True, 'lockstep_delay': _f(n['delay']),
+        'lockstep_input_subscribers': 3,  # this node, the observer, the recorder
         'controller': c['type'], 'feedforward': c['feedforward'],
         'fault_compensation': bool(c['fault_compensation']),
         'delay_compensation': c['delay_compensation'], 'predictor': c['predictor'],

@@ -154,22 +154,32 @@ class ControllerNode(Node):
                          'estimates_dropped': 0, 'last_drop_reason': ''}
         self._tick_cost = []
         self._horizon = float('nan')
-        self.create_subscription(JointState, declare(
-            self, 'input_topic', '/joint_states_delayed', 'delayed joint states',
-            read_only=True), self._on_sample, STATE_QOS)
+        self._input_topic = declare(self, 'input_topic', '/joint_states_delayed',
+                                    'delayed joint states', read_only=True)
+        self._input_peers = declare(
+            self, 'lockstep_input_subscribers', 1, 'lockstep: subscribers of input_topic in '
+            'the graph (this node, the observer, a recorder) before answering the plant',
+            read_only=True, min_value=1, max_value=100)
+        self._inputs = [self.create_subscription(JointState, self._input_topic,
+                                                 self._on_sample, STATE_QOS)]
         if self._fault_source != 'zero':
             topic = ('/plant/true_fault' if self._fault_source == 'oracle'
                      else '/fault_observer/fault_estimate')
-            self.create_subscription(JointState, topic, self._on_fault_torque, STATE_QOS)
+            self._inputs.append(self.create_subscription(JointState, topic,
+                                                         self._on_fault_torque, STATE_QOS))
         self._pub = self.create_publisher(Float64MultiArray, '/ftc_controller/commands', STATE_QOS)
-        self._pub_stamped = self.create_publisher(JointState, '/ftc_controller/command_stamped',
-                                                  STATE_QOS)
+        self._pub_stamped = None
+        if not self._lockstep:
+            self._open_stamped()
         if self._lockstep:
             self._wall = Clock(clock_type=ClockType.STEADY_TIME)
             if not self.get_parameter('use_sim_time').value:
                 raise ValueError('lockstep needs use_sim_time: true (the plant drives /clock)')
             self.create_subscription(ClockMsg, '/clock', self._on_clock, STATE_QOS)
             self._stall_timer = self.create_timer(0.1, self._check_stall, clock=self._wall)
+            # The plant starts once it sees our stamped-command publisher: create it only when
+            # our inputs are connected, so that no early sample is missed.
+            self._ready_timer = self.create_timer(0.05, self._check_inputs, clock=self._wall)
         else:
             self._timer = self.create_timer(1.0 / rate, self._on_tick)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, period)
@@ -207,6 +217,17 @@ class ControllerNode(Node):
             self._try_lockstep_tick()
 
     # -- lockstep -----------------------------------------------------------------------
+    def _open_stamped(self) -> None:
+        self._pub_stamped = self.create_publisher(JointState, '/ftc_controller/command_stamped',
+                                                  STATE_QOS)
+
+    def _check_inputs(self) -> None:
+        if (all(sub.get_publisher_count() >= 1 for sub in self._inputs)
+                and self.count_subscribers(self._input_topic) >= self._input_peers):
+            self._ready_timer.cancel()
+            self._open_stamped()
+            self.get_logger().info('lockstep: inputs connected; answering the plant')
+
     def _on_clock(self, msg: ClockMsg) -> None:
         t_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         if self._pending_tick_ns is not None:
@@ -217,6 +238,8 @@ class ControllerNode(Node):
         self._try_lockstep_tick()
 
     def _inputs_ready(self, t_ns: int) -> bool:
+        if self._fault_source == 'oracle' and self._f_stamp_ns < t_ns:
+            return False  # the plant publishes its true fault with the sample at t
         due_ns = t_ns - self._lockstep_delay_ns
         if due_ns < 0:
             return True  # nothing can have been released yet
@@ -253,6 +276,8 @@ class ControllerNode(Node):
         self._publish_stamped(now_ns, u)
 
     def _publish_stamped(self, t_ns: int, u) -> None:
+        if self._pub_stamped is None:
+            return
         msg = JointState(name=self._names)
         msg.header.stamp = ns_to_stamp(t_ns)
         if u is not None:

@@ -137,6 +137,7 @@ class PlantNode(Node):
         if self._lockstep:
             self._lockstep_peers = p['lockstep_peers']
             self._lockstep_settle = p['lockstep_settle']
+            self._lockstep_state_subs = p['lockstep_state_subscribers']
             self._ready_since = None
             self._timer = self.create_timer(0.05, self._lockstep_startup,
                                             clock=self._pace_clock)
@@ -222,6 +223,9 @@ class PlantNode(Node):
         d['lockstep_peers'] = declare(self, 'lockstep_peers', 1,
                                       'lockstep: nodes that must follow /clock before the start',
                                       read_only=True, min_value=0, max_value=100)
+        d['lockstep_state_subscribers'] = declare(
+            self, 'lockstep_state_subscribers', 1, 'lockstep: matched joint_states subscribers '
+            '(relay, recorder) before the start', read_only=True, min_value=0, max_value=100)
         d['lockstep_settle'] = declare(self, 'lockstep_settle', 1.0,
                                        'lockstep: wall time between the peers being matched '
                                        'and the first sample [s]', read_only=True,
@@ -346,6 +350,7 @@ class PlantNode(Node):
     # -- lockstep -------------------------------------------------------------------------
     def _lockstep_startup(self) -> None:
         ready = (self._pub_clock.get_subscription_count() >= self._lockstep_peers
+                 and self._pub_state.get_subscription_count() >= self._lockstep_state_subs
                  and self._sub_command.get_publisher_count() >= 1)
         now = time.monotonic()
         if not ready:

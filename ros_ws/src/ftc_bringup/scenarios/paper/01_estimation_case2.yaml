@@ -1,8 +1,8 @@
-# Fault case 2 estimated by the observer in the delayed frame (Figure 2); PDSMC with the predictor at td = 0.5 s.
+# Fault case 2 estimated by the observer in the delayed frame (Figure 2); PDSMC with the predictor at td = 0.5 s. The controller compensates with the true fault (oracle); the observer runs beside it.
 name: estimation_case2
 duration: 100.0
 rates: {physics: 1000.0, publish: 200.0, control: 200.0}
-fault_estimate: observer
+fault_estimate: oracle
 observer: {gains: paper, gamma_a: 200.0}
 plant: {fault_case: 2}
 network: {delay: 0.5}

@@ -1,8 +1,8 @@
-# Fault case 3 (printed), pd_comp (printed feed-forward), td = 0.5 s, delay compensation none.
+# Fault case 3 (printed), pd_comp (printed feed-forward), td = 0.5 s, delay compensation none. The controller compensates with the true fault (oracle); the observer runs beside it.
 name: pdcomp_printed_td05_none
 duration: 100.0
 rates: {physics: 1000.0, publish: 200.0, control: 200.0}
-fault_estimate: observer
+fault_estimate: oracle
 observer: {gains: paper, gamma_a: 200.0}
 plant: {fault_case: 3, fault_case3_form: printed}
 network: {delay: 0.5}

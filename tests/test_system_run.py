@@ -1,0 +1,138 @@
+"""The whole graph in lockstep sim time (ftc-run: plant, relay, observer, controller, recorder as
+separate processes), then what is done with its bag: the report, a replay into a fresh
+observer, the reference simulation on the same scenario, and a second run."""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ftc_analysis.bagdata import read_run
+from ftc_analysis.metrics import tracking_metrics
+from ftc_analysis.scenario import from_dict
+from ftc_analysis.sim import simulate
+from ftc_common.stamps import stamp_to_ns
+from ftc_common.testing import NodeProcess, node_executable, ros_context, spin_until
+from ftc_controller.controller_node import STATE_QOS
+
+# fault case 1 (13.5 N m from t = 3 s), PDSMC with the predictor, td = 0.5 s, compensating
+# with the true fault; the observer estimates beside it
+SCENARIO = {
+    'name': 'short_case1', 'duration': 8.0,
+    'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
+    'network': {'delay': 0.5},
+    'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+    'fault_estimate': 'oracle', 'observer': {'gains': 'paper', 'gamma_a': 200.0},
+}
+
+
+def _ftc_run(out: Path, scenario: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                           str(out)], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp('system')
+    scenario = base / 'short_case1.yaml'
+    scenario.write_text(yaml.safe_dump(SCENARIO))
+    out = []
+    for i in range(2):
+        r = _ftc_run(base / f'run{i}', scenario)
+        assert r.returncode == 0, r.stdout + r.stderr
+        out.append(base / f'run{i}')
+    return out
+
+
+def _metrics(run_dir: Path) -> dict:
+    return json.loads((run_dir / 'metrics.json').read_text())['runs'][0]
+
+
+def test_run_is_recorded_and_reported(runs):
+    d = runs[0]
+    m = _metrics(d)
+    assert m['run']['status'] == 'completed' and m['run']['plant_time_s'] == pytest.approx(8.0)
+    assert m['health']['lockstep_stalls'] in ('0', 0)
+    # every sample of the plant, delayed by td; the receive times come from the recorder's sim
+    # clock, the last /clock tick it heard, which trails by a few ticks when it is busy
+    assert m['messages']['/joint_states'] == 1600
+    assert abs(m['relay_delay']['p50'] - 0.5) <= 0.005 + 1e-9
+    assert 0.49 - 1e-9 <= m['relay_delay']['min'] and m['relay_delay']['max'] <= 0.6
+    assert m['loop']['tick_rate_hz_sim'] == pytest.approx(200.0, rel=1e-6)
+    est = m['estimation']
+    assert est['true_onset'] == pytest.approx(3.0, abs=0.006)
+    assert 0.0 < est['detection_delay'] < 0.5
+    assert est['max_error_after_convergence'] < 0.135  # 1 % of the 13.5 N m fault
+    assert m['diverged_at'] is None and max(m['tracking']['rms_error']) < 0.5
+    assert (d / 'report.md').exists() and 'Table 1' in (d / 'report.md').read_text()
+    assert (d / 'figures' / 'fault_short_case1.png').stat().st_size > 10_000
+    assert (d / 'figures' / 'tracking_short_case1_joint2.png').stat().st_size > 10_000
+
+
+def test_two_runs_agree(runs):
+    """Lockstep: the result is a function of the scenario, not of the machine's speed."""
+    a, b = (_metrics(r) for r in runs)
+    for ra, rb in zip(a['tracking']['rms_error'], b['tracking']['rms_error']):
+        assert rb == pytest.approx(ra, rel=0.01)
+    assert abs(a['estimation']['detected_at'] - b['estimation']['detected_at']) <= 1 / 200
+    qa = read_run(runs[0] / 'short_case1' / 'bag').get('/joint_states').position
+    qb = read_run(runs[1] / 'short_case1' / 'bag').get('/joint_states').position
+    assert np.array_equal(qa, qb)
+
+
+def test_graph_agrees_with_the_reference_simulation(runs):
+    scn = from_dict(SCENARIO)
+    sim = simulate(scn)
+    js = read_run(runs[0] / 'short_case1' / 'bag').get('/joint_states')
+    assert np.allclose(js.stamp, sim.t, atol=1e-9)
+    # the same modules on the same time grid; they part at round-off level (stamps in integer
+    # ns against k h in floats), which the loop amplifies to ~1e-4 rad over seconds
+    assert np.max(np.abs(js.position[:, :2] - sim.q)) < 5e-3
+    ros = tracking_metrics(js.stamp, js.position[:, :2], sim.qd)
+    ref = tracking_metrics(sim.t, sim.q, sim.qd)
+    for r, s in zip(ros['rms_error'], ref['rms_error']):
+        assert r == pytest.approx(s, rel=0.02)
+
+
+def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs):
+    run_dir = runs[0] / 'short_case1'
+    bag = run_dir / 'bag'
+    recorded = read_run(bag).get('/fault_observer/fault')
+    with ros_context() as (ctx, ex), NodeProcess(
+            'fault_observer', 'observer_node', {'use_sim_time': False},
+            params_file=str(run_dir / 'params' / 'fault_observer.yaml')) as obs:
+        node = Node('probe', context=ctx)
+        got = []
+        sub = node.create_subscription(JointState, '/fault_observer/fault', got.append,
+                                       STATE_QOS)
+        ex.add_node(node)
+        assert spin_until(ex, lambda: sub.get_publisher_count() >= 1, 20.0), obs.output()
+        replay = subprocess.Popen(
+            [shutil.which('ftc-replay') or node_executable('ftc_bringup', 'ftc-replay'),
+             str(bag), '--topics', '/joint_states_delayed', '--rate', '4',
+             '--wait-for-subscribers', '1', '--delay', '0.5'],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        n = len(recorded.stamp)
+        assert spin_until(ex, lambda: len(got) >= n, 60.0), (len(got), n, obs.output())
+        out, _ = replay.communicate(timeout=30)
+        assert replay.returncode == 0, out
+    stamps = np.array([stamp_to_ns(m.header.stamp) * 1e-9 for m in got])
+    f_hat = np.array([m.effort[0] for m in got])
+    assert np.allclose(stamps, recorded.stamp, atol=1e-9)
+    # the observer is a function of the sample sequence: the same numbers, not just close
+    assert np.max(np.abs(f_hat - recorded.effort[:, 0])) < 1e-9
+
+
+def test_runner_refuses_what_lockstep_cannot_run(tmp_path):
+    scenario = tmp_path / 'jitter.yaml'
+    scenario.write_text(yaml.safe_dump({**SCENARIO, 'network': {'delay': 0.5, 'jitter': 0.1}}))
+    r = _ftc_run(tmp_path / 'out', scenario)
+    assert r.returncode == 2 and 'jitter' in r.stderr and 'Traceback' not in r.stderr
