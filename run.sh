@@ -19,5 +19,5 @@ export FTC_EXECUTOR=${FTC_EXECUTOR:-events}
 # UDP only: a killed process's stale shared-memory segments cannot disturb the run
 export FASTDDS_BUILTIN_TRANSPORTS=${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}
 start=$(date +%s)
-ftc-run "$@"
+ftc-run --jobs "${FTC_JOBS:-2}" "$@"
 echo "run.sh: $(( $(date +%s) - start )) s wall"

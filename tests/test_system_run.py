@@ -4,6 +4,7 @@ observer, the reference simulation on the same scenario, and a second run."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -22,6 +23,9 @@ from ftc_common.stamps import stamp_to_ns
 from ftc_common.testing import NodeProcess, node_executable, ros_context, spin_until
 from ftc_controller.controller_node import STATE_QOS
 
+# lockstep results do not depend on the executor; the events one is 1.6x faster here
+LOCKSTEP_ENV = {**os.environ, 'FTC_EXECUTOR': 'events'}
+
 # fault case 1 (13.5 N m from t = 3 s), PDSMC with the predictor, td = 0.5 s, compensating
 # with the true fault; the observer estimates beside it
 SCENARIO = {
@@ -36,7 +40,8 @@ SCENARIO = {
 
 def _ftc_run(out: Path, scenario: Path) -> subprocess.CompletedProcess:
     return subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
-                           str(out)], capture_output=True, text=True, timeout=600)
+                           str(out)], capture_output=True, text=True, env=LOCKSTEP_ENV,
+                          timeout=600)
 
 
 @pytest.fixture(scope='module')

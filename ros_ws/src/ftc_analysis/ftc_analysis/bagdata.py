@@ -1,7 +1,7 @@
 """A recorded run, read from its rosbag2 bag with rosbags (no ROS): time series as arrays.
 
-Stamps are the header stamps (the sample times); log times are the recorder's receive times.
-Units: s, rad, rad/s, N m.
+Stamps are the header stamps (the sample times); log times are the recorder's receive times;
+both are given from plant time 0. Units: s, rad, rad/s, N m.
 """
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ class RunData:
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # last per status
     duration: float = 0.0
     size_bytes: int = 0
+    origin: float = 0.0  # ROS time of plant time 0 [s]; subtracted from every stamp
 
     def get(self, topic: str) -> Series | None:
         return self.topics.get(topic)
@@ -95,7 +96,15 @@ def read_run(bag_dir: str | Path, progress=None) -> RunData:
         raise
     except Exception as exc:  # noqa: BLE001 - rosbags/mcap raise many types on bad files
         raise BagReadError(f'{bag_dir}: unreadable bag ({type(exc).__name__}: {exc})') from exc
+    # plant time 0: 0 in sim time; on the wall clock the plant reports its start stamp
+    start = run.diagnostics.get('manip_plant: physics', {}).get('start_stamp_ns', '0')
+    try:
+        run.origin = int(float(start)) * 1e-9
+    except ValueError:
+        run.origin = 0.0
     for topic, r in rows.items():
+        r['stamp'] = [v - run.origin for v in r['stamp']]
+        r['log'] = [v - run.origin for v in r['log']]
         widths = {k: max((len(v) for v in r[k]), default=0) for k in
                   ('position', 'velocity', 'effort')}
         run.topics[topic] = Series(

@@ -103,3 +103,21 @@ def test_latest_fault_history_uses_the_newest_estimate_over_the_horizon():
     a = lat.predict(0.0, x0, [5.0, 1.0], 0.1, [9.9])
     assert np.allclose(a, flat.predict(0.0, x0, [5.0, 1.0], 0.1, [9.9]), atol=1e-12)
     assert not np.allclose(a, rec.predict(0.0, x0, [5.0, 1.0], 0.1, [9.9]), atol=1e-6)
+
+
+def test_estimation_metrics_on_a_known_estimate():
+    from ftc_analysis.metrics import estimation_metrics, first_detection
+    t = np.arange(0.0, 40.0, 0.01)
+    truth = np.where((t >= 10.0) & (t < 30.0), 13.5, 0.0)
+    # an estimate that follows the truth with a 0.5 s first-order lag
+    est = np.zeros_like(t)
+    for k in range(1, len(t)):
+        est[k] = est[k - 1] + (truth[k] - est[k - 1]) * 0.01 / 0.5
+    m = estimation_metrics(t, est, t, truth, threshold=1.0, hold_time=0.1)
+    assert m['true_onset'] == pytest.approx(10.0)
+    # 1 N m is reached after -0.5 ln(1 - 1/13.5) = 0.0385 s
+    assert m['detection_delay'] == pytest.approx(0.04, abs=0.011)
+    # outside 3 s after the onset and after the jump down at 30 s: the error left 300 steps
+    # of (1 - 0.01 / 0.5) after a jump
+    assert m['max_error_after_convergence'] == pytest.approx(13.5 * 0.98 ** 300, rel=0.03)
+    assert first_detection(t, np.zeros_like(t), 1.0, 0.1) is None

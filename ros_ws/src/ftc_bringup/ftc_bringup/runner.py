@@ -21,6 +21,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -40,10 +41,14 @@ def paper_scenarios() -> list[Path]:
 
 
 PROGRESS = re.compile(r'plant time (\S+) s')
+# set on Ctrl-C: every running scenario stops its graph and closes its bag
+STOP = threading.Event()
 
 
-def run_scenario(scn, out: Path, timeout: float | None = None, log=print) -> dict:
-    """Run one scenario through the graph; returns what run.json holds."""
+def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
+                 mode: str = 'lockstep', domain_id: int | None = None) -> dict:
+    """Run one scenario through the graph; returns what run.json holds. `domain_id`: the
+    ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap."""
     out.mkdir(parents=True, exist_ok=True)
     (out / 'params').mkdir(exist_ok=True)
     (out / 'logs').mkdir(exist_ok=True)
@@ -51,8 +56,11 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print) -> dic
     if bag.exists():
         raise ScenarioError(f'{bag} exists; choose a new output directory')
     (out / 'scenario.yaml').write_text(yaml.safe_dump(scn.data, sort_keys=False))
-    params = node_parameters(scn, str(bag))
+    params = node_parameters(scn, str(bag), mode)
     params['plant']['progress_period'] = max(scn['duration'] / 10.0, 1.0)
+    env = dict(os.environ)
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
     timeout = timeout or 120.0 + 5.0 * scn['duration']
@@ -64,7 +72,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print) -> dic
         logs[name] = open(out / 'logs' / f'{name}.log', 'w')
         procs[name] = subprocess.Popen(
             [node_executable(package, exe), '--ros-args', '--params-file', str(pfile)],
-            stdout=logs[name], stderr=subprocess.STDOUT)
+            stdout=logs[name], stderr=subprocess.STDOUT, env=env)
     status = 'completed'
     last = -1.0
     try:
@@ -79,6 +87,9 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print) -> dic
                 last = float(found[-1])
                 log(f'  {scn.name}: plant time {last:6.1f} / {scn["duration"]:g} s '
                     f'({time.monotonic() - t0:5.1f} s wall)')
+            if STOP.is_set():
+                status = 'interrupted'
+                break
             if time.monotonic() - t0 > timeout:
                 status = 'timeout'
                 log(f'  {scn.name}: no end after {timeout:g} s wall: stopping the graph')
@@ -98,7 +109,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print) -> dic
     finish = re.search(r'plant finished at t = (\S+) s', plant_log)
     started = re.search(r'lockstep: peers matched', plant_log)
     result = {
-        'scenario': scn.name, 'status': 'safety stop' if stop else status,
+        'scenario': scn.name, 'mode': mode, 'status': 'safety stop' if stop else status,
         'safety_stop': stop.group(0) if stop else None,
         'plant_time_s': float(finish.group(1)) if finish else None,
         'wall_time_s': wall, 'bag': str(bag),
@@ -128,7 +139,13 @@ def main(argv=None) -> int:
     ap.add_argument('--set', action='append', metavar='KEY=VALUE',
                     help='change a scenario key in every scenario, e.g. network.delay=0.2')
     ap.add_argument('--timeout', type=float, help='wall seconds per scenario before stopping')
+    ap.add_argument('--jobs', type=int, default=1,
+                    help='scenarios run at once, each graph on its own ROS_DOMAIN_ID (lockstep '
+                    'results do not depend on it; 2 suits a 2-core machine)')
     ap.add_argument('--no-report', action='store_true', help='skip ftc-report at the end')
+    ap.add_argument('--wall-clock', action='store_true',
+                    help='run on the wall clock instead of lockstep sim time (results then '
+                    'depend on the machine; for measuring what the graph holds)')
     args = ap.parse_args(argv)
     from ftc_analysis.cli import _parse_set
     try:
@@ -138,7 +155,8 @@ def main(argv=None) -> int:
             changes = _parse_set(args.set)
             scenarios = [s.with_changes(**changes) for s in scenarios]
         for s in scenarios:
-            node_parameters(s, 'check')  # refuse what the graph cannot run before starting
+            # refuse what the graph cannot run before starting anything
+            node_parameters(s, 'check', 'wall' if args.wall_clock else 'lockstep')
         names = [s.name for s in scenarios]
         if len(set(names)) != len(names):
             raise ScenarioError(f'scenario names must differ: {names}')
@@ -148,21 +166,42 @@ def main(argv=None) -> int:
     out = Path(args.out or Path('results') / time.strftime('%Y%m%d-%H%M%S'))
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    runs = []
-    for i, scn in enumerate(scenarios):
+    base_domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+    jobs = max(1, min(args.jobs, len(scenarios)))
+
+    def one(i: int) -> dict:
+        scn = scenarios[i]
         print(f'[{i + 1}/{len(scenarios)}] {scn.name}: {scn["duration"]:g} s of plant time',
               flush=True)
-        try:
-            r = run_scenario(scn, out / scn.name, args.timeout,
-                             log=lambda m: print(m, flush=True))
-        except (ScenarioError, RuntimeError) as exc:
-            print(f'ftc-run: {scn.name}: {exc}', file=sys.stderr)
-            return 1
-        runs.append(r)
+        if STOP.is_set():
+            raise RuntimeError('stopped')
+        r = run_scenario(scn, out / scn.name, args.timeout, log=lambda m: print(m, flush=True),
+                         mode='wall' if args.wall_clock else 'lockstep',
+                         domain_id=None if jobs == 1 else (base_domain + i % jobs) % 101)
         rtf = r.get('real_time_factor')
         print(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
               + (f', real-time factor {rtf:.2f}' if rtf else '')
               + (f"; {r['safety_stop']}" if r['safety_stop'] else ''), flush=True)
+        return r
+
+    from concurrent.futures import ThreadPoolExecutor
+    try:
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            # job k always takes scenarios k, k + jobs, ...: one graph per domain at a time
+            lanes = [pool.submit(lambda k=k: [one(i) for i in range(k, len(scenarios), jobs)])
+                     for k in range(jobs)]
+            try:
+                runs = [r for lane in lanes for r in lane.result()]
+            except KeyboardInterrupt:
+                STOP.set()
+                print('ftc-run: interrupted; stopping the graphs', file=sys.stderr, flush=True)
+                for lane in lanes:
+                    lane.exception()
+                return 130
+    except (ScenarioError, RuntimeError) as exc:
+        STOP.set()
+        print(f'ftc-run: {exc}', file=sys.stderr)
+        return 1
     print(f'all runs: {time.monotonic() - t0:.1f} s wall -> {out}', flush=True)
     if args.no_report:
         return 0

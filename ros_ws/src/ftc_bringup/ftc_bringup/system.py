@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from ftc_analysis.scenario import Scenario, ScenarioError
 
-# What every bag of a run holds (the analysis reads these).
+# What every bag of a run holds (the analysis reads these). Left out, as derived copies that
+# cost the recorder a quarter of its CPU: /clock (the sample stamps), /ftc_controller/commands
+# (the same numbers as command_stamped) and /fault_observer/fault_estimate (N f_hat).
 RECORDED_TOPICS = (
     '/joint_states', '/joint_states_delayed', '/plant/true_fault', '/plant/true_disturbance',
-    '/fault_observer/fault_estimate', '/fault_observer/fault', '/fault_observer/residual',
-    '/ftc_controller/commands', '/ftc_controller/command_stamped', '/diagnostics', '/clock',
+    '/fault_observer/fault', '/fault_observer/residual', '/ftc_controller/command_stamped',
+    '/diagnostics',
 )
 NODES = (  # (package, executable, node name)
     ('manip_plant', 'plant_node', 'plant'),
@@ -40,9 +42,21 @@ def _f(x) -> float | list:
     return [float(v) for v in x] if isinstance(x, (list, tuple)) else float(x)
 
 
-def node_parameters(scn: Scenario, bag_dir: str) -> dict[str, dict]:
-    """{node name: parameters} for the five nodes of a lockstep run of `scn`."""
-    check_lockstep(scn)
+MODES = ('lockstep', 'wall')
+
+
+def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict[str, dict]:
+    """{node name: parameters} for the five nodes of a run of `scn`.
+
+    mode 'lockstep': sim time, deterministic (see the module docstring). 'wall': every node on
+    the wall clock at the scenario's rates, as on a real network; the numbers then depend on
+    the machine (what bench/graph.py measures)."""
+    if mode not in MODES:
+        raise ScenarioError(f'mode must be one of {MODES}, got {mode!r}')
+    if mode == 'lockstep':
+        check_lockstep(scn)
+    elif scn['rates']['publish'] != scn['rates']['control']:
+        raise ScenarioError('rates.publish must equal rates.control')
     r, p, n, c = scn['rates'], scn['plant'], scn['network'], scn['controller']
     plant = {
         'use_sim_time': False, 'sim_time': True, 'real_time_factor': 0.0, 'lockstep': True,
@@ -94,6 +108,13 @@ def node_parameters(scn: Scenario, bag_dir: str) -> dict[str, dict]:
     for gain, value in c['gains'].items():
         controller[f"{c['type']}.{gain}"] = _f(value)
     recorder = {'use_sim_time': True, 'output': bag_dir, 'topics': list(RECORDED_TOPICS)}
+    if mode == 'wall':
+        plant.update({'sim_time': False, 'lockstep': False, 'real_time_factor': 1.0})
+        relay.update({'reference_time': 'arrival', 'jitter': _f(n['jitter']),
+                      'drop_probability': _f(n['drop_probability'])})
+        for params in (relay, observer, controller, recorder):
+            params['use_sim_time'] = False
+        controller.update({'lockstep': False, 'time_origin': -1.0, 'stale_timeout': 0.1})
     return {'plant': plant, 'relay': relay, 'fault_observer': observer,
             'ftc_controller': controller, 'recorder': recorder}
 

@@ -95,6 +95,39 @@ def test_delay_equals_td_within_one_sample_in_lockstep_sim_time():
         assert [m.position[0] for _, m in sink.got] == list(range(len(sink.got)))
 
 
+@pytest.mark.parametrize('delay_steps', [0, 100])
+def test_sample_due_at_the_current_tick_is_released_without_another_tick(delay_steps):
+    """Lockstep: /clock stands at t until the loop answers, so a sample due at t (delay 0, or a
+    stamp t - td arriving late) must go out at once, not when the clock next moves."""
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    h = 5_000_000
+    with ros_context() as (ctx, ex):
+        relay = RelayNode(context=ctx, parameter_overrides=_params(
+            use_sim_time=True, delay=delay_steps * h * 1e-9, input_topic='/a',
+            output_topic='/a_delayed', message_type='sensor_msgs/msg/JointState',
+            reference_time='header_stamp'))
+        src = Node('clock_source', context=ctx)
+        clock_pub = src.create_publisher(ClockMsg, '/clock', 10)
+        js_pub = src.create_publisher(JointState, '/a', QOS)
+        sink = Sink(ctx, '/a_delayed')
+        for n in (relay, src, sink):
+            ex.add_node(n)
+        assert spin_until(ex, lambda: js_pub.get_subscription_count() > 0
+                          and relay._pub.get_subscription_count() > 0
+                          and clock_pub.get_subscription_count() >= 1, 10.0)
+        for k in range(300):
+            t = k * h
+            clock_pub.publish(ClockMsg(clock=ns_to_stamp(t)))
+            assert spin_until(ex, lambda: relay.get_clock().now().nanoseconds == t, 5.0), (
+                k, relay.get_clock().now().nanoseconds)
+            msg = JointState(position=[float(k)])
+            msg.header.stamp = ns_to_stamp(t)
+            js_pub.publish(msg)
+            due = k - delay_steps + 1  # samples 0 .. k - delay_steps are due at t
+            assert spin_until(ex, lambda: len(sink.got) == max(due, 0), 5.0), (k, len(sink.got))
+        assert [m.position[0] for _, m in sink.got] == list(range(300 - delay_steps))
+
+
 class Source(Node):
     def __init__(self, context, depth=1000):
         super().__init__('source', context=context)

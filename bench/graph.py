@@ -1,0 +1,98 @@
+"""What the whole graph holds on the wall clock: plant, relay, observer, controller and recorder
+(five rclpy processes) at several sample/control rates, against the reference simulation.
+
+    python bench/graph.py [--seconds 30] [--rates 1000,500,200,100]
+
+For each rate: one `ftc-run --wall-clock` run of fault case 3 (ramp from 5 s), PDSMC with the
+predictor at td = 0.5 s compensating with the true fault; from its bag: the rates achieved,
+the plant -> recorder hop latency, the relay's delay error, the controller's tick jitter, and
+the tracking RMS beside the reference simulation's (what lockstep reproduces exactly).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ftc_analysis.bagdata import read_run
+from ftc_analysis.metrics import tracking_metrics
+from ftc_analysis.scenario import from_dict
+from ftc_analysis.sim import simulate
+from manip_model import SinusoidalTrajectory
+
+
+def scenario(rate: float, seconds: float) -> dict:
+    return {'name': f'wall_{int(rate)}hz', 'duration': seconds,
+            'rates': {'physics': 1000.0, 'publish': rate, 'control': rate},
+            'plant': {'fault_case': 3, 'fault_time_shift': -15.0},
+            'network': {'delay': 0.5},
+            'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+            'fault_estimate': 'oracle'}
+
+
+def ms(v) -> str:
+    v = np.asarray(v) * 1e3
+    return f'{np.median(v):7.2f} {np.percentile(v, 99):7.2f} {np.max(v):8.2f}'
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument('--seconds', type=float, default=30.0)
+    ap.add_argument('--rates', default='1000,500,200,100')
+    args = ap.parse_args()
+    rates = [float(r) for r in args.rates.split(',')]
+    work = Path(tempfile.mkdtemp(prefix='bench_graph_'))
+    print(f'bench/graph.py: {args.seconds:g} s wall per rate, td = 0.5 s, executor '
+          f"{os.environ.get('FTC_EXECUTOR', 'single_threaded')}, 2 cores")
+    print('  rate   states/s  cmds/s | hop plant->rec [ms]   | relay |err| [ms]      | '
+          'tick period err [ms]  | RMS q1/q2 wall   | RMS q1/q2 reference')
+    print('  [Hz]                   | median   p99     max  | median   p99     max  | '
+          'median   p99     max  |')
+    rows = []
+    for rate in rates:
+        scn = scenario(rate, args.seconds)
+        f = work / f"{scn['name']}.yaml"
+        f.write_text(yaml.safe_dump(scn))
+        r = subprocess.run(['ftc-run', str(f), '--wall-clock', '--no-report', '--out',
+                            str(work / scn['name'])], capture_output=True, text=True)
+        if r.returncode != 0:
+            print(f'  {rate:5.0f}  run failed: {r.stderr.strip()[-300:]}')
+            continue
+        data = read_run(work / scn['name'] / scn['name'] / 'bag')
+        js, dl = data.get('/joint_states'), data.get('/joint_states_delayed')
+        cmd = data.get('/ftc_controller/command_stamped')
+        span = js.stamp[-1] - js.stamp[0]
+        acted = cmd.stamp[np.isfinite(cmd.effort[:, 0])]
+        hop = js.log - js.stamp
+        relay = np.abs(dl.log - dl.stamp - 0.5)
+        tick = np.abs(np.diff(cmd.stamp) - 1.0 / rate)
+        traj = SinusoidalTrajectory()
+        qd = np.array([traj.sample(t)[0] for t in js.stamp])
+        late = js.stamp > 5.0
+        wall = tracking_metrics(js.stamp[late], js.position[late, :2], qd[late])['rms_error']
+        sim = simulate(from_dict(scn))
+        late_s = sim.t > 5.0
+        ref = tracking_metrics(sim.t[late_s], sim.q[late_s], sim.qd[late_s])['rms_error']
+        print(f'  {rate:5.0f}  {len(js.stamp) / span:8.1f} {len(acted) / span:7.1f} | '
+              f'{ms(hop)} | {ms(relay)} | {ms(tick)} | {wall[0]:.4f} / {wall[1]:.4f} | '
+              f'{ref[0]:.4f} / {ref[1]:.4f}', flush=True)
+        rows.append({'rate': rate, 'states_per_s': len(js.stamp) / span,
+                     'commands_per_s': len(acted) / span,
+                     'hop_ms_p99': float(np.percentile(hop, 99) * 1e3),
+                     'relay_err_ms_p99': float(np.percentile(relay, 99) * 1e3),
+                     'tick_err_ms_p99': float(np.percentile(tick, 99) * 1e3),
+                     'rms_wall': wall, 'rms_reference': ref})
+    (work / 'graph.json').write_text(json.dumps(rows, indent=2))
+    print(f'  (bags and figures under {work})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

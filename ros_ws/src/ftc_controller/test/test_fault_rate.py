@@ -1,0 +1,65 @@
+"""The fault-estimate slope and its use across the delay (pure)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ftc_controller.fault_rate import FaultRateEstimator
+from ftc_controller.laws import make_law
+from ftc_controller.loop import DelayCompensatedLaw
+from ftc_controller.predictor import ExactPredictor
+from manip_model import ParameterError, SinusoidalTrajectory, TwoLinkArm
+
+
+def test_slope_of_a_ramp_is_exact_and_waits_for_half_a_window():
+    est = FaultRateEstimator(1, window=0.5)
+    rates = [est.update(t, [3.0 + 0.7 * t]).copy() for t in np.arange(0, 2, 0.005)]
+    assert np.all(np.array(rates[:49]) == 0.0)  # under 0.25 s of history
+    assert rates[-1][0] == pytest.approx(0.7, abs=1e-9)
+
+
+def test_slope_is_clipped_and_reset_when_time_goes_back():
+    est = FaultRateEstimator(1, window=0.5, max_rate=5.0)
+    for t in np.arange(0, 1, 0.005):
+        est.update(t, [0.0 if t < 0.8 else 18.0])  # a jump
+    assert est.rate[0] == 5.0
+    est.update(0.1, [0.0])
+    assert est.rate[0] == 0.0
+    with pytest.raises(ParameterError):
+        FaultRateEstimator(1, window=0.0)
+
+
+def test_extrapolated_latest_estimate_predicts_a_ramp_fault_as_if_known():
+    """Pieces get f_hat + rate (t - t_s): for a linear fault that is the truth on every piece,
+    the same prediction as the recorded history of the true fault."""
+    arm, N = TwoLinkArm(), np.ones((2, 1))
+    slope, f0, t_s = 0.7, 5.0, 1.0
+    truth = ExactPredictor(arm, N, fault_history='recorded')
+    extrap = ExactPredictor(arm, N, fault_history='latest')
+    h = 1e-3
+    rng = np.random.default_rng(0)
+    for k in range(500):
+        t = t_s + k * h
+        u = rng.normal(size=2)
+        f_mid = f0 + slope * (t + 0.5 * h - t_s)  # the true fault at the piece's midpoint
+        truth.record(t, u, [f_mid])
+        extrap.record(t, u, [123.0])  # ignored by 'latest'
+    x0 = np.array([0.1, -0.2, 0.3, 0.0])
+    a = truth.predict(t_s, x0, [0.0, 0.0], t_s + 0.5, [f0])
+    b = extrap.predict(t_s, x0, [0.0, 0.0], t_s + 0.5, [f0], [slope])
+    assert np.max(np.abs(a - b)) < 1e-9
+    flat = extrap.predict(t_s, x0, [0.0, 0.0], t_s + 0.5, [f0])
+    assert np.max(np.abs(flat[:2] - a[:2])) > 1e-3  # without the slope: the lag shows
+
+
+def test_law_compensates_the_estimate_carried_to_when_the_command_acts():
+    arm, N = TwoLinkArm(), np.ones((2, 1))
+    law = make_law('pdsmc', arm, N, {}, 'corrected', True)
+    loop = DelayCompensatedLaw(law, ExactPredictor(arm, N, fault_history='latest'),
+                               SinusoidalTrajectory(), 0.001, True)
+    x = np.array([0.1, 0.2, 0.0, 0.0])
+    tick = loop.command(1.5, 1.0, x, [0.0, 0.0], [2.0], [0.7])
+    desired = SinusoidalTrajectory().sample(tick.t_act)
+    expected = law.torque_unchecked(tick.x_law[:2], tick.x_law[2:], desired,
+                                    [2.0 + 0.7 * 0.501])
+    assert np.allclose(tick.u, expected, atol=1e-12)
