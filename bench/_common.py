@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 
@@ -31,22 +30,13 @@ def start(cmd: list[str]) -> subprocess.Popen:
 
 
 def stop(proc: subprocess.Popen, timeout: float = 10.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    from ftc_common.processes import stop_process
+    stop_process(proc, timeout)
 
 
 def node_exe(package: str, executable: str) -> str:
-    """The installed console script, as `ros2 run` would find it (lib/<package>/<exe>)."""
-    from ament_index_python.packages import get_package_prefix
-    path = os.path.join(get_package_prefix(package), 'lib', package, executable)
-    if not os.path.exists(path):
-        sys.exit(f'{path} not found: build the workspace (scripts/setup.sh) and source scripts/env.sh')
-    return path
+    from ftc_common.processes import node_executable
+    return node_executable(package, executable)
 
 
 def fmt(d: dict) -> str:

@@ -35,27 +35,28 @@ def _publish(ex, node, pub, n: int, rate: float) -> None:
             ex.spin_once(timeout_sec=max(t_next - time.monotonic(), 0.0))
 
 
-def _recorder(bag: Path) -> NodeProcess:
-    return NodeProcess('ftc_bringup', 'recorder_node', {
-        'output': str(bag), 'topics': [TOPIC], 'discovery_period': 0.05})
-
-
-def _wait_recording(ex, pub, rec) -> None:
-    assert spin_until(ex, lambda: pub.get_subscription_count() >= 1, 20.0), rec.output()
+def _record(bag: Path, n: int, stop) -> NodeProcess:
+    """A recorder process on TOPIC, n messages published to it at 1 kHz, then `stop(ex, rec)`."""
+    with ros_context() as (ctx, ex), NodeProcess('ftc_bringup', 'recorder_node', {
+            'output': str(bag), 'topics': [TOPIC], 'discovery_period': 0.05}) as rec:
+        node = Node('talker', context=ctx)
+        ex.add_node(node)
+        pub = node.create_publisher(JointState, TOPIC, QOS)
+        assert spin_until(ex, lambda: pub.get_subscription_count() >= 1, 20.0), rec.output()
+        _publish(ex, node, pub, n, 1000.0)
+        stop(ex, rec)
+    return rec
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_every_message_in_the_bag_and_a_clean_close(tmp_path, sig):
     bag = tmp_path / 'bag'
     n = 3000
-    with ros_context() as (ctx, ex), _recorder(bag) as rec:
-        node = Node('talker', context=ctx)
-        ex.add_node(node)
-        pub = node.create_publisher(JointState, TOPIC, QOS)
-        _wait_recording(ex, pub, rec)
-        _publish(ex, node, pub, n, 1000.0)
+
+    def stop(ex, rec):
         rec.proc.send_signal(sig)
         assert rec.proc.wait(20) == 0, rec.output()
+    rec = _record(bag, n, stop)
     assert 'closed: 3000 messages' in rec.output()
     meta = (bag / 'metadata.yaml').read_text()
     assert 'version: 9' in meta and 'storage_identifier: mcap' in meta
@@ -84,15 +85,12 @@ def test_every_message_in_the_bag_and_a_clean_close(tmp_path, sig):
 def test_sigkilled_recorder_is_recovered(tmp_path):
     bag = tmp_path / 'bag'
     n = 3000
-    with ros_context() as (ctx, ex), _recorder(bag) as rec:
-        node = Node('talker', context=ctx)
-        ex.add_node(node)
-        pub = node.create_publisher(JointState, TOPIC, QOS)
-        _wait_recording(ex, pub, rec)
-        _publish(ex, node, pub, n, 1000.0)
+
+    def kill(ex, rec):
         spin_until(ex, lambda: False, 1.5)  # at least one flush after the last message
         rec.proc.kill()
         rec.proc.wait(10)
+    _record(bag, n, kill)
     assert not (bag / 'metadata.yaml').exists()
     with pytest.raises(BagReadError, match='ftc-bag recover'):
         read_run(bag)

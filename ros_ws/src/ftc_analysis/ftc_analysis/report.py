@@ -73,6 +73,12 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
         bad = np.nonzero(~(np.max(e, axis=1) <= threshold))[0]
         end = bad[0] if len(bad) else len(js.stamp)
         out['diverged_at'] = float(js.stamp[bad[0]]) if len(bad) else None
+        if run_info.get('status') == 'safety stop' and run_info.get('plant_time_s') is not None:
+            # the plant stopped a runaway arm before the tracking limit was reached
+            stop = float(run_info['plant_time_s'])
+            if out['diverged_at'] is None or stop < out['diverged_at']:
+                out['diverged_at'] = stop
+                end = int(np.searchsorted(js.stamp, stop))
         sl = slice(0, max(end, 2))
         out['tracking'] = tracking_metrics(js.stamp[sl], js.position[sl, :2], qd[sl])
     est, truth = data.get('/fault_observer/fault'), data.get('/plant/true_fault')
@@ -158,8 +164,11 @@ def _label(m: dict) -> str:
     ctl = 'PD + comp' if s['controller'] == 'pd_comp' else 'PDSMC'
     if s['controller'] == 'pd_comp':
         ctl += f" ({s['feedforward']} ff)"
-    return (f"{ctl}, td = {s['td']:g} s, delay compensation {s['delay_compensation']}, "
-            f"fault case {s['fault_case']}, f_hat {s['fault_estimate']}")
+    comp = {'oracle': 'compensating the true fault', 'observer': 'compensating f_hat',
+            'zero': 'no fault compensation'}[s['fault_estimate']]
+    case = f"fault case {s['fault_case']}" + (f" ({s['fault_case3_form']})"
+                                             if s['fault_case'] == 3 else '')
+    return f"{ctl}, td = {s['td']:g} s, delay compensation {s['delay_compensation']}, {case}, {comp}"
 
 
 def paper_figures(runs: dict[str, tuple[RunData, dict]], fig_dir: Path) -> dict[str, str]:
@@ -180,16 +189,18 @@ def paper_figures(runs: dict[str, tuple[RunData, dict]], fig_dir: Path) -> dict[
                 return name, data, m
         return None
 
-    base = dict(td=0.5, delay_compensation='predictor', fault_estimate='observer')
+    # the paper's setting: td = 0.5 s with the predictor; case 3 in its printed form
+    base = dict(td=0.5, delay_compensation='predictor')
     for n, case in ((1, 1), (2, 2), (3, 3)):
-        hit = pick(fault_case=case, controller='pdsmc', **base)
+        form = {'fault_case3_form': 'printed'} if case == 3 else {}
+        hit = pick(fault_case=case, controller='pdsmc', **base, **form)
         if hit and fault_figure(hit[1], f'Figure {n}: ' + _label(hit[2]),
                                 fig_dir / f'fig{n}_fault_case{case}.png'):
             made[f'fig{n}'] = f'figures/fig{n}_fault_case{case}.png'
     for n, ctl, joint in ((4, 'pd_comp', 0), (5, 'pd_comp', 1), (6, 'pdsmc', 0),
                           (7, 'pdsmc', 1)):
         extra = {'feedforward': 'corrected'} if ctl == 'pd_comp' else {}
-        hit = pick(fault_case=3, controller=ctl, **base, **extra)
+        hit = pick(fault_case=3, fault_case3_form='printed', controller=ctl, **base, **extra)
         if hit and tracking_figure(hit[1], joint, f'Figure {n}: ' + _label(hit[2]),
                                    fig_dir / f'fig{n}_{ctl}_joint{joint + 1}.png'):
             made[f'fig{n}'] = f'figures/fig{n}_{ctl}_joint{joint + 1}.png'
@@ -209,13 +220,15 @@ def write_report(metrics: dict, figures: dict, path: Path) -> str:
              'joints, norm = 2-norm of all samples (grows with sqrt(rate): compare ratios).',
              '']
     lines += ['## Table 1 beside the paper', '',
+              'Fault case 3; "bounded" no: stopped at the tracking limit or by the plant\'s '
+              'safety stop, metrics up to then.', '',
               '| run | controller | td [s] | delay comp. | rate [Hz] | mean [rad] | norm [rad] '
               '| RMS q1 / q2 [rad] | bounded | paper mean | paper norm |',
               '|---|---|---|---|---|---|---|---|---|---|---|']
     for m in runs:
         s, tr = m.get('scenario') or {}, m.get('tracking')
-        if not tr:
-            continue
+        if not tr or s.get('fault_case', 3) != 3:
+            continue  # Table 1 is the fault case 3 experiment
         paper = PAPER_TABLE1.get(s.get('controller'), {})
         ctl = s.get('controller', '?') + (f" ({s['feedforward']})"
                                          if s.get('controller') == 'pd_comp' else '')

@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import threading
@@ -29,7 +28,7 @@ import yaml
 
 from ftc_analysis.scenario import ScenarioError, load
 
-from ftc_common.processes import node_executable
+from ftc_common.processes import node_executable, stop_process
 
 from .system import NODES, node_parameters, params_file_text
 
@@ -101,7 +100,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
         time.sleep(0.5)  # let the last messages reach the recorder
         order = ['plant', 'ftc_controller', 'fault_observer', 'relay', 'recorder']
         for name in order:
-            _stop(procs[name])
+            stop_process(procs[name], 15.0)
         for f in logs.values():
             f.close()
     plant_log = (out / 'logs' / 'plant.log').read_text()
@@ -120,16 +119,6 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
         result['real_time_factor'] = result['plant_time_s'] / wall
     (out / 'run.json').write_text(json.dumps(result, indent=2))
     return result
-
-
-def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def main(argv=None) -> int:

@@ -8,3 +8,18 @@ def node_executable(package: str, executable: str) -> str:
     """The installed console script, where `ros2 run` looks: <prefix>/lib/<package>/<exe>."""
     from ament_index_python.packages import get_package_prefix
     return os.path.join(get_package_prefix(package), 'lib', package, executable)
+
+
+def stop_process(proc, timeout: float = 10.0) -> int:
+    """SIGINT (what Ctrl-C sends a node: it shuts down cleanly), then SIGKILL after `timeout`
+    seconds; returns the exit status."""
+    import signal
+    import subprocess
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode

@@ -10,7 +10,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
-from .processes import node_executable  # noqa: F401 - re-exported for tests
+from .processes import node_executable, stop_process  # noqa: F401 - re-exported
 
 
 @contextmanager
@@ -76,16 +76,7 @@ class NodeProcess:
         return self._log.read()
 
     def stop(self, timeout: float = 10.0) -> int:
-        import signal
-        import subprocess
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode
+        return stop_process(self.proc, timeout)
 
     def __enter__(self) -> 'NodeProcess':
         return self
