@@ -168,7 +168,8 @@ def _label(m: dict) -> str:
             'zero': 'no fault compensation'}[s['fault_estimate']]
     case = f"fault case {s['fault_case']}" + (f" ({s['fault_case3_form']})"
                                              if s['fault_case'] == 3 else '')
-    return f"{ctl}, td = {s['td']:g} s, delay compensation {s['delay_compensation']}, {case}, {comp}"
+    return (f"{ctl}, td = {s['td']:g} s, delay compensation {s['delay_compensation']}, "
+            f"{case}, {comp}")
 
 
 def paper_figures(runs: dict[str, tuple[RunData, dict]], fig_dir: Path) -> dict[str, str]:

@@ -180,7 +180,8 @@ def main(argv=None) -> int:
             lanes = [pool.submit(lambda k=k: [one(i) for i in range(k, len(scenarios), jobs)])
                      for k in range(jobs)]
             try:
-                runs = [r for lane in lanes for r in lane.result()]
+                for lane in lanes:
+                    lane.result()  # re-raises what failed in a lane
             except KeyboardInterrupt:
                 STOP.set()
                 print('ftc-run: interrupted; stopping the graphs', file=sys.stderr, flush=True)
