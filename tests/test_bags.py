@@ -149,3 +149,69 @@ def test_corrupt_bag_is_one_line(tmp_path):
     assert out.returncode == 1
     assert out.stderr.count('\n') == 1 and out.stderr.startswith('ftc-report: '), out.stderr
     assert 'Traceback' not in out.stderr
+
+
+def _synthetic_bag(bag: Path, n: int = 200, period_ns: int = 10_000_000) -> None:
+    """n JointStates on TOPIC with log times k * period from 0 and stamps equal to them."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from ftc_bringup.bag import BagWriter, make_qos
+    store = get_typestore(Stores.ROS2_JAZZY)
+    T = store.types
+    w = BagWriter(bag)
+    w.add_topic(TOPIC, 'sensor_msgs/msg/JointState',
+                [make_qos(reliable=True, transient_local=False, depth=10)])
+    for k in range(n):
+        msg = T['sensor_msgs/msg/JointState'](
+            header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+                sec=(k * period_ns) // 10**9, nanosec=(k * period_ns) % 10**9), frame_id=''),
+            name=['joint1'], position=np.array([float(k)]), velocity=np.array([]),
+            effort=np.array([]))
+        w.write(TOPIC, k * period_ns,
+                bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/JointState')))
+    w.close()
+
+
+def test_replay_offset_rate_clock_and_loop(tmp_path):
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    bag = tmp_path / 'bag'
+    _synthetic_bag(bag)  # 2 s of bag time
+    replay = shutil.which('ftc-replay')
+    with ros_context() as (ctx, ex):
+        node = Node('probe', context=ctx)
+        got, clock = [], []
+        node.create_subscription(JointState, TOPIC, lambda m: got.append(
+            (time.monotonic(), m.position[0])), QOS)
+        node.create_subscription(ClockMsg, '/clock', lambda m: clock.append(
+            m.clock.sec + m.clock.nanosec * 1e-9), 100)
+        ex.add_node(node)
+        proc = subprocess.Popen([replay, str(bag), '--start-offset', '1.0', '--rate', '2',
+                                 '--clock', '50', '--wait-for-subscribers', '1'],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        assert spin_until(ex, lambda: proc.poll() is not None and len(got) >= 100, 30.0)
+        out = proc.stdout.read()
+        assert proc.returncode == 0, out
+        # the second half of the bag, in order, over about (1 s of bag time) / 2
+        assert [v for _, v in got] == [float(k) for k in range(100, 200)]
+        assert 0.4 < got[-1][0] - got[0][0] < 0.8
+        # /clock follows the bag time of what was published
+        assert clock and all(0.99 <= c <= 1.991 for c in clock)
+        assert all(b >= a for a, b in zip(clock, clock[1:]))
+
+        got.clear()
+        loop = subprocess.Popen([replay, str(bag), '--rate', '4', '--loop',
+                                 '--wait-for-subscribers', '1'],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        assert spin_until(ex, lambda: len(got) >= 450, 30.0), len(got)
+        loop.send_signal(signal.SIGINT)
+        loop.wait(10)
+    values = [v for _, v in got[:450]]
+    assert values[:200] == [float(k) for k in range(200)]
+    assert values[200:400] == [float(k) for k in range(200)]  # from the start again
+
+
+def test_replay_of_a_missing_bag_is_one_line(tmp_path):
+    out = subprocess.run([shutil.which('ftc-replay'), str(tmp_path / 'nope')],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and out.stderr.startswith('ftc-replay: cannot read')
+    assert out.stderr.count('\n') == 1
