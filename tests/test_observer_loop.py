@@ -30,7 +30,7 @@ SCENARIO = {
     'plant': {'fault_case': 3, 'fault_case3_form': 'triangle'},
     'network': {'delay': 0.5},
     'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
-    'fault_estimate': 'observer', 'observer': {'gains': 'paper', 'gamma_a': 200.0},
+    'fault_estimate': 'observer', 'observer': {'gains': 'paper'},
 }
 
 
@@ -51,16 +51,16 @@ def test_estimate_converges_and_the_loop_stays_bounded(run):
     assert m['run']['status'] == 'completed', m['run']
     assert m['health']['lockstep_stalls'] in ('0', 0)
     assert m['diverged_at'] is None
-    # reference simulation of the same scenario: 0.110 / 0.223 rad RMS, max 0.88 / 1.48 rad
-    assert max(m['tracking']['rms_error']) < 0.3
-    assert max(m['tracking']['max_abs_error']) < 2.0
+    # reference simulation of the same scenario: 0.073 / 0.056 rad RMS, max 0.88 / 0.39 rad
+    assert max(m['tracking']['rms_error']) < 0.15
+    assert max(m['tracking']['max_abs_error']) < 1.0
     est = m['estimation']
     # in the delayed frame, against the true fault at the same sample time; 0.7 N m/s ramp
-    # up to 21 N m: RMS 0.09 N m, 0.25 N m at worst outside 3 s after the onset
-    assert est['rms_error_relative'] < 0.01
-    assert est['max_error_after_convergence'] < 0.4
-    # the 1 N m threshold is reached 1.43 s into the ramp, then held 0.1 s
-    assert est['detection_delay'] == pytest.approx(1.53, abs=0.05)
+    # up to 21 N m: RMS 0.017 N m, 0.075 N m at worst outside 3 s after the onset
+    assert est['rms_error_relative'] < 0.005
+    assert est['max_error_after_convergence'] < 0.2
+    # the 1 N m threshold is reached 1.43 s into the ramp, then held 0.1 s (less the lag)
+    assert est['detection_delay'] == pytest.approx(1.45, abs=0.05)
 
 
 def test_matches_the_reference_simulation(run):

@@ -34,7 +34,7 @@ SCENARIO = {
     'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
     'network': {'delay': 0.5},
     'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
-    'fault_estimate': 'oracle', 'observer': {'gains': 'paper', 'gamma_a': 200.0},
+    'fault_estimate': 'oracle', 'observer': {'gains': 'paper'},
 }
 
 

@@ -6,4 +6,6 @@ fault_observer:
     detection_threshold: 1.0
     detection_hold_time: 0.1
     lmi_gamma: 0.5
+    max_substep: 0.001
+    input_step: 0.001
     fault_distribution: [1.0, 1.0]

@@ -6,8 +6,15 @@
 with N(x_hat) = [0; M(q_hat)^-1 N] and B(x_hat, u) = [0; M^-1 (u - C qdot_hat - g)].
 Each delayed sample carries y(t_k) = q(t_k) and the torque u(t_k) the plant held from t_k
 (DESIGN.md section 1), so both are aligned by construction; the observer integrates from one
-sample to the next with forward Euler, y and u held: it runs in the delayed frame and its
-estimate at a sample refers to that sample's time.
+sample to the next with forward Euler in substeps of at most `max_substep` (1 ms), y
+interpolated linearly between the two samples, and u as the plant applied it: the effort of the
+earlier sample for `input_step` (the plant's physics step: a command acts from the step after
+its tick), then the effort the later sample reports. At 1 kHz samples that is one step with y
+and u held; at 200 Hz it lets Gamma_a = 1000 work (one 5 ms Euler step needs Gamma_a h <= 1,
+and holding the earlier effort over the whole interval is a model error that makes it
+diverge; measured in the reference simulation, case 2: RMS error 1.1 % with substeps against
+1.2 % at 1 kHz). The observer runs in the delayed frame: its estimate at a sample refers to
+that sample's time.
 
 Gamma_a (not given by the paper) defaults to 1000: on the td = 0 loop at 1 kHz it brings the
 slow-sine RMS error to 1 % of the amplitude (10 % at 100); 3000 makes forward Euler at 1 kHz
@@ -80,7 +87,8 @@ class FaultObserver:
 
     def __init__(self, arm: TwoLinkArm | None = None, N=None, gains: ObserverGains | None = None,
                  fmax: float = 50.0, threshold: float = 1.0, hold_time: float = 0.1,
-                 max_step: float = 0.05) -> None:
+                 max_step: float = 0.05, max_substep: float = 1e-3,
+                 input_step: float = 1e-3) -> None:
         self.arm = arm or TwoLinkArm()
         self.N = np.ones((2, 1)) if N is None else np.asarray(N, float).reshape(2, -1)
         self.gains = gains or ObserverGains()
@@ -90,6 +98,11 @@ class FaultObserver:
         if not fmax > 0:
             raise ParameterError(f'fmax must be > 0, got {fmax}')
         self.fmax = fmax
+        if not (max_substep > 0 and input_step >= 0):
+            raise ParameterError(f'need max_substep > 0 and input_step >= 0, got {max_substep}, '
+                                 f'{input_step}')
+        self.max_substep = max_substep
+        self.input_step = input_step
         self.max_step = max_step
         self.detection = Detection(threshold, hold_time)
         self.x_hat: np.ndarray | None = None
@@ -116,6 +129,27 @@ class FaultObserver:
         f_dot = self.gains.gamma_a * (self.gains.Ra @ eps)
         return x_dot, f_dot, eps
 
+    def _integrate(self, t0: float, dt: float, y0, u0, y1, u1) -> None:
+        n = max(1, math.ceil(dt / self.max_substep - 1e-9))
+        h = dt / n
+        x, f = self.x_hat, self.f_hat
+        for i in range(n):
+            a = i * h
+            y = y0 + (a / dt) * (y1 - y0)
+            u = u0 if a < self.input_step - 1e-12 else u1
+            x_dot, f_dot, _ = self._derivatives(x, f, y, u)
+            x = x + h * x_dot
+            f = f + h * f_dot
+            norm = float(np.linalg.norm(f))
+            self.saturated = norm > self.fmax
+            if self.saturated:
+                f = f * (self.fmax / norm)
+        if np.all(np.isfinite(x)) and np.all(np.isfinite(f)):
+            self.x_hat, self.f_hat = x, f
+        else:
+            self.resets += 1
+            self.reset(y1)
+
     def update(self, t: float, q, u) -> np.ndarray:
         """Integrate from the previous sample to this one; returns f_hat at time t."""
         q = as_vector(q, 2, 'q')
@@ -128,18 +162,7 @@ class FaultObserver:
             if dt <= 0.0 or dt > self.max_step:
                 self.gaps += 1  # a gap: do not integrate across it
             else:
-                x_dot, f_dot, eps = self._derivatives(self.x_hat, self.f_hat, y0, u0)
-                x_new = self.x_hat + dt * x_dot
-                f_new = self.f_hat + dt * f_dot
-                norm = float(np.linalg.norm(f_new))
-                self.saturated = norm > self.fmax
-                if self.saturated:
-                    f_new *= self.fmax / norm
-                if np.all(np.isfinite(x_new)) and np.all(np.isfinite(f_new)):
-                    self.x_hat, self.f_hat = x_new, f_new
-                else:
-                    self.resets += 1
-                    self.reset(q)
+                self._integrate(t0, dt, y0, u0, q, u)
         self.residual = q - self.x_hat[:2]
         self._last = (t, q, u)
         self.detection.update(t, self.f_hat, self.saturated)

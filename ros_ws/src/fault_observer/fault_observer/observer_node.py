@@ -46,6 +46,13 @@ class ObserverNode(Node):
                        read_only=True, min_value=0.0, max_value=3600.0)
         lmi_gamma = declare(self, 'lmi_gamma', 0.5, 'gamma of (9) when gains_source is lmi',
                             read_only=True, min_value=0.0, max_value=1e6)
+        substep = declare(self, 'max_substep', 0.001,
+                          'longest Euler step between two samples [s]', read_only=True,
+                          min_value=1e-6, max_value=1.0)
+        input_step = declare(self, 'input_step', 0.001,
+                             "how long a sample's effort acts before the next command [s] "
+                             '(the plant physics step)', read_only=True, min_value=0.0,
+                             max_value=1.0)
         N = declare(self, 'fault_distribution', [1.0, 1.0], 'N, 2 x p row-major',
                     read_only=True)
         self._names = list(declare(self, 'joint_names', ['joint1', 'joint2'], 'joints',
@@ -64,7 +71,8 @@ class ObserverNode(Node):
                 L, Ra = load_gains(source)
                 gains = ObserverGains(L=L, Ra=Ra, gamma_a=gamma_a)
             self.observer = FaultObserver(N=self.N, gains=gains, fmax=fmax,
-                                          threshold=threshold, hold_time=hold)
+                                          threshold=threshold, hold_time=hold,
+                                          max_substep=substep, input_step=input_step)
         except (ModelError, DesignError, ValueError) as exc:
             raise ValueError(f'invalid observer parameter: {exc}') from exc
         self._source = source

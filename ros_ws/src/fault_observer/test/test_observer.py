@@ -78,3 +78,25 @@ def test_projection_bounds_the_estimate():
     for k in range(2000):
         obs.update(k * 1e-3, [0.5, 0.5], [0.0, 0.0])  # an arm that never moves under gravity
     assert np.linalg.norm(obs.f_hat) <= 0.5 + 1e-12 and obs.saturated
+
+
+@pytest.mark.parametrize('substep,input_step,bounded', [
+    (1e-3, 1e-3, True),    # the default: 1 ms substeps, the later effort after one step
+    (5e-3, 5e-3, False)])  # one Euler step per sample with the earlier effort held
+def test_200hz_observer_in_the_delayed_loop_needs_the_input_as_applied(substep, input_step,
+                                                                         bounded):
+    """Samples and control at 200 Hz, td = 0.5 s, PDSMC + predictor compensating with f_hat,
+    case 3 (triangle), Gamma_a 1000. The plant applies a new command from the physics step
+    after its tick, so over 4 of the 5 ms between samples the torque is the one the later
+    sample reports; holding the earlier one is a model error that the loop turns into
+    divergence. Measured: bounded, tracking RMS 0.073 / 0.056 rad, estimate RMS 0.017 N m."""
+    r = simulate(from_dict({
+        'duration': 60.0, 'rates': {'publish': 200.0, 'control': 200.0},
+        'plant': {'fault_case': 3, 'fault_case3_form': 'triangle'}, 'network': {'delay': 0.5},
+        'fault_estimate': 'observer',
+        'observer': {'max_substep': substep, 'input_step': input_step}}))
+    assert (r.diverged_at is None) == bounded, r.diverged_at
+    if bounded:
+        est = np.interp(r.extras['estimate_t'], r.t, r.fault_torque[:, 0])
+        err = r.extras['estimate_f'][:, 0] - est
+        assert np.sqrt(np.mean(err ** 2)) < 0.05

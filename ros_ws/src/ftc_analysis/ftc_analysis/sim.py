@@ -70,12 +70,14 @@ def build_plant(scn: Scenario, arm: TwoLinkArm) -> PlantSimulator:
 
 def make_observer(scn: Scenario, arm: TwoLinkArm, N):
     """The fault observer of the scenario's `observer` section: gains 'paper' (default),
-    'lmi' (solved now) or a design-gains file; gamma_a, fmax, threshold, hold_time."""
+    'lmi' (solved now) or a design-gains file; gamma_a, fmax, threshold, hold_time,
+    max_substep, input_step (default: the physics step)."""
     from fault_observer.design_gains import load_gains
     from fault_observer.lmi import LMIInputs, design
     from fault_observer.observer import FaultObserver, ObserverGains
     o = dict(scn['observer'])
-    unknown = set(o) - {'gains', 'gamma_a', 'fmax', 'threshold', 'hold_time', 'lmi_gamma'}
+    unknown = set(o) - {'gains', 'gamma_a', 'fmax', 'threshold', 'hold_time', 'lmi_gamma',
+                        'max_substep', 'input_step'}
     if unknown:
         raise ScenarioError(f'unknown observer keys {sorted(unknown)}')
     source = o.get('gains', 'paper')
@@ -90,7 +92,9 @@ def make_observer(scn: Scenario, arm: TwoLinkArm, N):
         gains = ObserverGains(L=L, Ra=Ra, gamma_a=gamma_a)
     return FaultObserver(arm, N, gains, fmax=float(o.get('fmax', 50.0)),
                          threshold=float(o.get('threshold', 1.0)),
-                         hold_time=float(o.get('hold_time', 0.1)))
+                         hold_time=float(o.get('hold_time', 0.1)),
+                         max_substep=float(o.get('max_substep', 1e-3)),
+                         input_step=float(o.get('input_step', 1.0 / scn['rates']['physics'])))
 
 
 def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> SimResult:

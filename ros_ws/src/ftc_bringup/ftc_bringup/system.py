@@ -88,6 +88,8 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
         'detection_threshold': _f(o.get('threshold', 1.0)),
         'detection_hold_time': _f(o.get('hold_time', 0.1)),
         'lmi_gamma': _f(o.get('lmi_gamma', 0.5)),
+        'max_substep': _f(o.get('max_substep', 1e-3)),
+        'input_step': _f(o.get('input_step', 1.0 / float(r['physics']))),
     }
     controller = {
         'use_sim_time': True, 'lockstep': True, 'lockstep_delay': _f(n['delay']),

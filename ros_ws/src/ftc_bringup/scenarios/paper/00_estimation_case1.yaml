@@ -3,7 +3,7 @@ name: estimation_case1
 duration: 100.0
 rates: {physics: 1000.0, publish: 200.0, control: 200.0}
 fault_estimate: oracle
-observer: {gains: paper, gamma_a: 200.0}
+observer: {gains: paper}
 plant: {fault_case: 1}
 network: {delay: 0.5}
 controller: {type: pdsmc, delay_compensation: predictor}

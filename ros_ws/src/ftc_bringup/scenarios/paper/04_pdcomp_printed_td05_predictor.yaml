@@ -3,7 +3,7 @@ name: pdcomp_printed_td05_predictor
 duration: 100.0
 rates: {physics: 1000.0, publish: 200.0, control: 200.0}
 fault_estimate: oracle
-observer: {gains: paper, gamma_a: 200.0}
+observer: {gains: paper}
 plant: {fault_case: 3, fault_case3_form: printed}
 network: {delay: 0.5}
 controller: {type: pd_comp, feedforward: printed, delay_compensation: predictor}
