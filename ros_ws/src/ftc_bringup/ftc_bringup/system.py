@@ -60,7 +60,9 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
     r, p, n, c = scn['rates'], scn['plant'], scn['network'], scn['controller']
     plant = {
         'use_sim_time': False, 'sim_time': True, 'real_time_factor': 0.0, 'lockstep': True,
-        'lockstep_peers': 4, 'lockstep_settle': 1.0, 'lockstep_state_subscribers': 2,
+        # /clock subscriptions before the start: the time sources of relay, observer,
+        # controller and recorder, and the own ones of relay and controller
+        'lockstep_peers': 6, 'lockstep_settle': 1.0, 'lockstep_state_subscribers': 2,
         'physics_rate': _f(r['physics']), 'publish_rate': _f(r['publish']),
         'truth_rate': _f(r['publish']), 'duration': _f(scn['duration']),
         'fault_case': int(p['fault_case']), 'fault_case3_form': p['fault_case3_form'],
@@ -77,7 +79,7 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
         'use_sim_time': True, 'input_topic': '/joint_states',
         'output_topic': '/joint_states_delayed', 'message_type': 'sensor_msgs/msg/JointState',
         'delay': _f(n['delay']), 'jitter': 0.0, 'drop_probability': 0.0,
-        'seed': int(scn['seed']), 'reference_time': 'header_stamp',
+        'seed': int(scn['seed']), 'reference_time': 'header_stamp', 'release_on_clock': True,
         'expected_rate': _f(r['publish']),
     }
     o = dict(scn['observer'])
@@ -112,7 +114,8 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
     recorder = {'use_sim_time': True, 'output': bag_dir, 'topics': list(RECORDED_TOPICS)}
     if mode == 'wall':
         plant.update({'sim_time': False, 'lockstep': False, 'real_time_factor': 1.0})
-        relay.update({'reference_time': 'arrival', 'jitter': _f(n['jitter']),
+        relay.update({'reference_time': 'arrival', 'release_on_clock': False,
+                      'jitter': _f(n['jitter']),
                       'drop_probability': _f(n['drop_probability'])})
         for params in (relay, observer, controller, recorder):
             params['use_sim_time'] = False

@@ -311,11 +311,11 @@ class PlantNode(Node):
                 return
 
     def _step_once(self) -> None:
-        self._publish_step(self.sim.held_torque())
+        self._publish_step()
         self.sim.step()
         self._after_step()
 
-    def _publish_step(self, applied: np.ndarray) -> None:
+    def _publish_step(self) -> None:
         """What is due at the current step, before it is taken: /clock and the sample (state,
         and the torque held over the step), the truth topics."""
         sim = self.sim
@@ -325,7 +325,7 @@ class PlantNode(Node):
             stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
             if self._pub_clock is not None:
                 self._pub_clock.publish(ClockMsg(clock=stamp))
-            self._publish_state(stamp, sim.x, applied)
+            self._publish_state(stamp, sim.x, sim.held_torque())
         if k % self._truth_decimation == 0:
             if stamp is None:
                 stamp = ns_to_stamp(self.start_stamp_ns + seconds_to_ns(t))
@@ -365,7 +365,7 @@ class PlantNode(Node):
             self._lockstep_publish()
 
     def _lockstep_publish(self) -> None:
-        self._publish_step(self.sim.held_torque())
+        self._publish_step()
         self._awaiting_ns = self.start_stamp_ns + seconds_to_ns(self.sim.t)
 
     def _on_stamped_command(self, msg: JointState) -> None:
@@ -380,7 +380,7 @@ class PlantNode(Node):
         sim = self.sim
         for i in range(self._decimation):
             if i > 0:
-                self._publish_step(sim.held_torque())
+                self._publish_step()
             sim.step()
             if i == 0 and len(msg.effort):
                 # as in the reference simulation: the answer acts from the next physics step

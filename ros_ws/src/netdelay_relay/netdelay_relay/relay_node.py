@@ -75,6 +75,11 @@ class RelayNode(Node):
                                   ' time; the message must start with a std_msgs/Header)',
                                   read_only=True,
                                   additional_constraints=f'one of {REFERENCE_TIMES}')
+        self._release_on_clock = declare(
+            self, 'release_on_clock', False,
+            'sim time: release what is due at each /clock message, read from a reliable '
+            '/clock subscription of its own, instead of a timer (lockstep runs: no timer on '
+            'the ROS clock is involved)', read_only=True)
         depth = declare(self, 'qos_depth', 1000, 'depth of the reliable in/out QoS',
                         read_only=True, min_value=1, max_value=100000)
         period = declare(self, 'diagnostics_period', 1.0, '/diagnostics period [s]',
@@ -102,6 +107,10 @@ class RelayNode(Node):
         # One timer for the whole queue, re-armed to the next due time (never one per message).
         self._due_timer = self.create_timer(3600.0, self._on_due, clock=self._clock,
                                             autostart=False)
+        self._clock_now = 0.0  # release_on_clock: the last /clock received [s]
+        if self._release_on_clock:
+            from rosgraph_msgs.msg import Clock as ClockMsg
+            self.create_subscription(ClockMsg, '/clock', self._on_clock, self._qos)
         self._discovery_timer = None
         if self._type_name:
             self._connect(import_message_type(self._type_name))
@@ -157,7 +166,14 @@ class RelayNode(Node):
 
     # -- data path ------------------------------------------------------------------------
     def _now(self) -> float:
+        if self._release_on_clock:
+            return self._clock_now
         return self._clock.now().nanoseconds * 1e-9
+
+    def _on_clock(self, msg) -> None:
+        self._clock_now = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if len(self.line):
+            self._on_due()
 
     def _on_message(self, data: bytes) -> None:
         if self._reference == 'header_stamp':
@@ -193,6 +209,8 @@ class RelayNode(Node):
             self._arm(head, now)
 
     def _arm(self, release: float, now: float | None = None) -> None:
+        if self._release_on_clock:
+            return  # the next /clock message releases it
         delta_ns = int((release - (self._now() if now is None else now)) * 1e9)
         # Already due (or within a nanosecond): fire on the next spin, never recursively.
         self._due_timer.timer_period_ns = max(delta_ns, 1)

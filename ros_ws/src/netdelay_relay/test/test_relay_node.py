@@ -95,8 +95,10 @@ def test_delay_equals_td_within_one_sample_in_lockstep_sim_time():
         assert [m.position[0] for _, m in sink.got] == list(range(len(sink.got)))
 
 
+@pytest.mark.parametrize('on_clock', [False, True])
 @pytest.mark.parametrize('delay_steps', [0, 100])
-def test_sample_due_at_the_current_tick_is_released_without_another_tick(delay_steps):
+def test_sample_due_at_the_current_tick_is_released_without_another_tick(delay_steps,
+                                                                          on_clock):
     """Lockstep: /clock stands at t until the loop answers, so a sample due at t (delay 0, or a
     stamp t - td arriving late) must go out at once, not when the clock next moves."""
     from rosgraph_msgs.msg import Clock as ClockMsg
@@ -105,7 +107,7 @@ def test_sample_due_at_the_current_tick_is_released_without_another_tick(delay_s
         relay = RelayNode(context=ctx, parameter_overrides=_params(
             use_sim_time=True, delay=delay_steps * h * 1e-9, input_topic='/a',
             output_topic='/a_delayed', message_type='sensor_msgs/msg/JointState',
-            reference_time='header_stamp'))
+            reference_time='header_stamp', release_on_clock=on_clock))
         src = Node('clock_source', context=ctx)
         clock_pub = src.create_publisher(ClockMsg, '/clock', 10)
         js_pub = src.create_publisher(JointState, '/a', QOS)
@@ -114,12 +116,12 @@ def test_sample_due_at_the_current_tick_is_released_without_another_tick(delay_s
             ex.add_node(n)
         assert spin_until(ex, lambda: js_pub.get_subscription_count() > 0
                           and relay._pub.get_subscription_count() > 0
-                          and clock_pub.get_subscription_count() >= 1, 10.0)
+                          and clock_pub.get_subscription_count() >= 1 + on_clock, 10.0)
         for k in range(300):
             t = k * h
             clock_pub.publish(ClockMsg(clock=ns_to_stamp(t)))
-            assert spin_until(ex, lambda: relay.get_clock().now().nanoseconds == t, 5.0), (
-                k, relay.get_clock().now().nanoseconds)
+            assert spin_until(ex, lambda: round(relay._now() * 1e9) == t, 5.0), (
+                k, relay._now())
             msg = JointState(position=[float(k)])
             msg.header.stamp = ns_to_stamp(t)
             js_pub.publish(msg)
