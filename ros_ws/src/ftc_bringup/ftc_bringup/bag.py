@@ -145,7 +145,6 @@ def recover(bag_dir: str | os.PathLike) -> RecoverResult:
     """Rebuild `bag_dir` from its .mcap after its writer died: every complete record up to the
     first incomplete one is kept. The damaged file is kept beside it as *.mcap.damaged. A bag
     that is already complete (metadata.yaml present and the file ends in a footer) is left."""
-    from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
@@ -169,7 +168,7 @@ def recover(bag_dir: str | os.PathLike) -> RecoverResult:
                     channels[record.id] = record
                 elif isinstance(record, Message):
                     messages.append((record.channel_id, record.log_time, bytes(record.data)))
-        except (McapError, EOFError, ValueError, OSError, Exception) as exc:  # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001 - McapError, EOFError, struct errors, ...
             # the first record the kill cut short; everything before it is good
             truncated = True
             last_error = exc

@@ -21,17 +21,17 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ftc_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, status
+from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare
 from ftc_common.spin import run_node
-from ftc_common.joint_state import parse_joint_state
+from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
 
-from ftc_common.stamps import ns_to_stamp, seconds_to_ns
 from .fault_rate import FaultRateEstimator
 from .laws import CONTROLLERS, FEEDFORWARDS, make_law
 from .loop import DelayCompensatedLaw
@@ -169,8 +169,6 @@ class ControllerNode(Node):
                                                          self._on_fault_torque, STATE_QOS))
         self._pub = self.create_publisher(Float64MultiArray, '/ftc_controller/commands', STATE_QOS)
         self._pub_stamped = None
-        if not self._lockstep:
-            self._open_stamped()
         if self._lockstep:
             self._wall = Clock(clock_type=ClockType.STEADY_TIME)
             if not self.get_parameter('use_sim_time').value:
@@ -181,6 +179,7 @@ class ControllerNode(Node):
             # our inputs are connected, so that no early sample is missed.
             self._ready_timer = self.create_timer(0.05, self._check_inputs, clock=self._wall)
         else:
+            self._open_stamped()
             self._timer = self.create_timer(1.0 / rate, self._on_tick)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, period)
         self.get_logger().info(
@@ -210,7 +209,7 @@ class ControllerNode(Node):
             self.counters['estimates_dropped'] += 1
             return
         self.f_hat = np.linalg.lstsq(self.N, np.asarray(msg.effort), rcond=None)[0]
-        self._f_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._f_stamp_ns = stamp_to_ns(msg.header.stamp)
         if self._rate is not None:
             self._rate.update(self._f_stamp_ns * 1e-9, self.f_hat)
         if self._lockstep:
@@ -229,7 +228,7 @@ class ControllerNode(Node):
             self.get_logger().info('lockstep: inputs connected; answering the plant')
 
     def _on_clock(self, msg: ClockMsg) -> None:
-        t_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        t_ns = stamp_to_ns(msg.clock)
         if self._pending_tick_ns is not None:
             # the plant moved on without our answer (it does not wait before its start-up)
             self._lockstep_tick(self._pending_tick_ns)

@@ -13,8 +13,8 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.task import Future
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare
 from ftc_common.spin import run_node
-from ftc_common.stamps import ns_to_stamp, seconds_to_ns
+from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from manip_model import ModelError, TwoLinkArm
 
 from .faults import CASE3_FORMS, BoundedDisturbance, ZeroDisturbance, fault_case
@@ -221,7 +221,7 @@ class PlantNode(Node):
                                 'sim time: wait at each sample for the controller\'s stamped '
                                 'command (deterministic runs)', read_only=True)
         d['lockstep_peers'] = declare(self, 'lockstep_peers', 1,
-                                      'lockstep: nodes that must follow /clock before the start',
+                                      'lockstep: matched /clock subscriptions before the start',
                                       read_only=True, min_value=0, max_value=100)
         d['lockstep_state_subscribers'] = declare(
             self, 'lockstep_state_subscribers', 1, 'lockstep: matched joint_states subscribers '
@@ -284,9 +284,12 @@ class PlantNode(Node):
 
     # -- callbacks ------------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
-        reason = self.sim.set_command(msg.data)
+        self._set_command(msg.data, '/ftc_controller/commands')
+
+    def _set_command(self, torques, topic: str) -> None:
+        reason = self.sim.set_command(torques)
         if reason is not None:
-            self.get_logger().warn(f'dropped command on /ftc_controller/commands: {reason} '
+            self.get_logger().warn(f'dropped command on {topic}: {reason} '
                                    f'({self.sim.counters.commands_rejected} so far)',
                                    throttle_duration_sec=1.0)
 
@@ -369,7 +372,7 @@ class PlantNode(Node):
         self._awaiting_ns = self.start_stamp_ns + seconds_to_ns(self.sim.t)
 
     def _on_stamped_command(self, msg: JointState) -> None:
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         if self._awaiting_ns is None or stamp_ns != self._awaiting_ns:
             self.lockstep_counters['unexpected_commands'] += 1
             self.get_logger().warn(f'lockstep: command for t = {stamp_ns * 1e-9:.3f} s not '
@@ -384,7 +387,7 @@ class PlantNode(Node):
             sim.step()
             if i == 0 and len(msg.effort):
                 # as in the reference simulation: the answer acts from the next physics step
-                self._on_command(Float64MultiArray(data=list(msg.effort)))
+                self._set_command(msg.effort, '/ftc_controller/command_stamped')
             self._after_step()
             if self.finished.done():
                 return

@@ -91,6 +91,10 @@ class DelayLine:
             self.counters.dropped_by_bound += 1
         return release
 
+    def has_due(self, now: float) -> bool:
+        """Whether pop_due(now) would release anything."""
+        return bool(self._heap) and self._heap[0][0] <= now + TIME_EPS
+
     def pop_due(self, now: float) -> list[Any]:
         """Every item whose release time is <= now (to TIME_EPS), in release order. Only
         arrival times can reset the line: a clock read a little stale here releases nothing

@@ -19,8 +19,9 @@ from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.msgtypes import import_message_type
 from ftc_common.params import declare
 from ftc_common.spin import run_node
+from ftc_common.stamps import stamp_to_ns
 
-from .delay_line import TIME_EPS, DelayLine, DelayLineError, default_max_queue, validate_delay_model
+from .delay_line import DelayLine, DelayLineError, default_max_queue, validate_delay_model
 
 REFERENCE_TIMES = ('arrival', 'header_stamp')
 RUNTIME_PARAMS = ('delay', 'jitter', 'drop_probability')
@@ -171,8 +172,8 @@ class RelayNode(Node):
         return self._clock.now().nanoseconds * 1e-9
 
     def _on_clock(self, msg) -> None:
-        self._clock_now = msg.clock.sec + msg.clock.nanosec * 1e-9
-        if len(self.line):
+        self._clock_now = stamp_to_ns(msg.clock) * 1e-9
+        if self.line.has_due(self._clock_now):
             self._on_due()
 
     def _on_message(self, data: bytes) -> None:
@@ -190,7 +191,7 @@ class RelayNode(Node):
         self._check_time_reset()
         if release is None:
             return
-        if release <= self._now() + TIME_EPS:
+        if self.line.has_due(self._now()):
             # already due (delay 0, or a sim clock ahead of the stamp): a timer would wait for
             # the next clock tick, which in lockstep never comes before this sample is used
             self._on_due()
