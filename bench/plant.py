@@ -28,7 +28,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 from _common import cpu_seconds, fmt, node_exe, start, stats_ms, stop  # noqa: E402
 
 from ftc_common.stamps import stamp_to_ns  # noqa: E402
-from manip_plant.plant_node import STATE_QOS  # noqa: E402
+from ftc_common.qos import STATE_QOS  # noqa: E402
 
 
 def measure_baseline(seconds: float) -> dict:

@@ -9,9 +9,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from ftc_common.qos import LOSSLESS_QOS
 from ftc_common.stamps import stamp_to_ns
 from ftc_common.testing import NodeProcess, ros_context, spin_until
-from ftc_controller.controller_node import STATE_QOS
 from manip_model import SinusoidalTrajectory
 
 
@@ -40,7 +40,7 @@ def test_pdsmc_through_the_delay(td, compensation, rms_bound, max_bound):
         node = Node('probe', context=ctx, parameter_overrides=[
             Parameter('use_sim_time', value=True)])
         states = []
-        node.create_subscription(JointState, '/joint_states', states.append, STATE_QOS)
+        node.create_subscription(JointState, '/joint_states', states.append, LOSSLESS_QOS)
         ex.add_node(node)
         done = spin_until(ex, lambda: states and stamp_to_ns(states[-1].header.stamp) > 9e9,
                           90.0)

@@ -19,9 +19,9 @@ from ftc_analysis.bagdata import read_run
 from ftc_analysis.metrics import tracking_metrics
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
+from ftc_common.qos import LOSSLESS_QOS
 from ftc_common.stamps import stamp_to_ns
 from ftc_common.testing import NodeProcess, node_executable, ros_context, spin_until
-from ftc_controller.controller_node import STATE_QOS
 
 # lockstep results do not depend on the executor; the events one is 1.6x faster here
 LOCKSTEP_ENV = {**os.environ, 'FTC_EXECUTOR': 'events'}
@@ -107,7 +107,11 @@ def test_graph_agrees_with_the_reference_simulation(runs):
         assert r == pytest.approx(s, rel=0.02)
 
 
-def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs):
+@pytest.mark.parametrize('pacing', [[], ['--wait-for-all-acked', '1000']],
+                         ids=['keep_all', 'acked'])
+def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs, pacing):
+    # x10: every sample must reach the observer although it cannot keep up with the replay
+    # (its input history is KEEP_ALL); with acknowledgement pacing the replay waits for it
     run_dir = runs[0] / 'short_case1'
     bag = run_dir / 'bag'
     recorded = read_run(bag).get('/fault_observer/fault')
@@ -117,13 +121,13 @@ def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs):
         node = Node('probe', context=ctx)
         got = []
         sub = node.create_subscription(JointState, '/fault_observer/fault', got.append,
-                                       STATE_QOS)
+                                       LOSSLESS_QOS)
         ex.add_node(node)
         assert spin_until(ex, lambda: sub.get_publisher_count() >= 1, 20.0), obs.output()
         replay = subprocess.Popen(
             [shutil.which('ftc-replay') or node_executable('ftc_bringup', 'ftc-replay'),
-             str(bag), '--topics', '/joint_states_delayed', '--rate', '4',
-             '--wait-for-subscribers', '1', '--delay', '0.5'],
+             str(bag), '--topics', '/joint_states_delayed', '--rate', '10',
+             '--wait-for-subscribers', '1', '--delay', '0.5', *pacing],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         n = len(recorded.stamp)
         assert spin_until(ex, lambda: len(got) >= n, 60.0), (len(got), n, obs.output())

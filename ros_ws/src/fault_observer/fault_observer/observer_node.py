@@ -13,11 +13,11 @@ import math
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare
+from ftc_common.qos import LOSSLESS_QOS, STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.joint_state import parse_joint_state
 from manip_model import ModelError
@@ -26,7 +26,6 @@ from .lmi import DesignError, LMIInputs, design
 from .observer import FAULT_DETECTED, SATURATED, FaultObserver, ObserverGains
 
 GAIN_SOURCES = ('paper', 'lmi')
-STATE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class ObserverNode(Node):
@@ -78,7 +77,8 @@ class ObserverNode(Node):
         self._source = source
         self.counters = {'samples': 0, 'dropped': 0, 'last_drop_reason': ''}
         self._last_stamp = -math.inf
-        self.create_subscription(JointState, '/joint_states_delayed', self._on_sample, STATE_QOS)
+        self.create_subscription(JointState, '/joint_states_delayed', self._on_sample,
+                                 LOSSLESS_QOS)
         self._pub_est = self.create_publisher(JointState, '~/fault_estimate', STATE_QOS)
         self._pub_f = self.create_publisher(JointState, '~/fault', STATE_QOS)
         self._pub_res = self.create_publisher(JointState, '~/residual', STATE_QOS)

@@ -9,7 +9,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from fault_observer.observer_node import STATE_QOS, ObserverNode
+from fault_observer.observer_node import ObserverNode
+from ftc_common.qos import STATE_QOS
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns

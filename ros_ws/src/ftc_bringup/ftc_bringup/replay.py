@@ -2,12 +2,18 @@
 `ros2 bag play`.
 
     ftc-replay BAG [--rate R] [--topics T ...] [--start-offset S] [--loop] [--clock [HZ]]
-                   [--wait-for-subscribers N] [--delay S]
+                   [--wait-for-subscribers N] [--delay S] [--wait-for-all-acked MS]
 
 Timing follows the log times (receive times) scaled by 1/rate, on the steady clock, with one
 timer re-armed to the next message (no sleep loop). Publishers use the QoS the bag recorded
 as offered (reliability, durability; history depth at least 1000). --clock publishes
 rosgraph_msgs/Clock with the bag time at HZ (default 100) for nodes with use_sim_time.
+--wait-for-all-acked MS (as `ros2 bag play` has) waits, whenever a publisher has half its
+history unacknowledged and at the end, until every matched reliable subscriber acknowledged
+what it was sent, or MS milliseconds: the replay then never outruns its own history. (Fast DDS
+acknowledges on heartbeats, so waiting after every message would cap the rate near one message
+per heartbeat.) Waits that time out are counted and printed. A subscriber's own history is the
+subscriber's business: the analysis paths use KEEP_ALL (ftc_common.qos).
 """
 from __future__ import annotations
 
@@ -17,6 +23,7 @@ import time
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -50,8 +57,11 @@ class ReplayNode(Node):
         self._loop = args.loop
         self._offset_ns = int(args.start_offset * 1e9)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        qos = {c.id: _publisher_qos(c) for c in connections}
         self._pubs = {c.id: self.create_publisher(import_message_type(c.msgtype), c.topic,
-                                                  _publisher_qos(c)) for c in connections}
+                                                  qos[c.id]) for c in connections}
+        self._ack_every = {i: max(1, q.depth // 2) for i, q in qos.items()}
+        self._unacked = dict.fromkeys(qos, 0)
         self._clock_pub = None
         if args.clock is not None:
             self._clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
@@ -61,6 +71,9 @@ class ReplayNode(Node):
         self._bag_now_ns = None
         self._wait_for = args.wait_for_subscribers
         self._delay = args.delay
+        self._ack_timeout = (None if args.wait_for_all_acked is None
+                             else Duration(nanoseconds=int(args.wait_for_all_acked * 1e6)))
+        self.ack_timeouts = 0
         self._timer = self.create_timer(0.05, self._start, clock=self._wall)
         self._created = time.monotonic()
 
@@ -100,10 +113,25 @@ class ReplayNode(Node):
         while self._next is not None and self._due_wall(self._next[1]) <= now:
             conn, log_ns, data = self._next
             self._pubs[conn.id].publish(data)  # raw CDR: publish() takes serialized bytes
+            if self._ack_timeout is not None:
+                self._unacked[conn.id] += 1
+                if self._unacked[conn.id] >= self._ack_every[conn.id]:
+                    self._wait_acked(conn.id)
             self._bag_now_ns = log_ns
             self.published += 1
             self._next = next(self._it, None)
         self._schedule()
+
+    def _wait_acked(self, conn_id: int) -> None:
+        if not self._pubs[conn_id].wait_for_all_acked(self._ack_timeout):
+            self.ack_timeouts += 1
+        self._unacked[conn_id] = 0
+
+    def wait_all_acked(self) -> None:
+        """At the end: every publisher's samples acknowledged (or the timeout counted)."""
+        if self._ack_timeout is not None:
+            for conn_id in self._pubs:
+                self._wait_acked(conn_id)
 
     def _publish_clock(self) -> None:
         if self._clock_pub is not None and self._bag_now_ns is not None:
@@ -123,9 +151,15 @@ def main(argv=None) -> int:
     ap.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
                     help='start once every topic has N matched subscribers')
     ap.add_argument('--delay', type=float, default=0.0, help='wall seconds before starting')
+    ap.add_argument('--wait-for-all-acked', type=float, metavar='MS',
+                    help='after each message, wait up to MS milliseconds until every '
+                         'reliable subscriber acknowledged it')
     args, ros_args = ap.parse_known_args(argv)
     if not args.rate > 0:
         print('ftc-replay: --rate must be > 0', file=sys.stderr)
+        return 2
+    if args.wait_for_all_acked is not None and not args.wait_for_all_acked > 0:
+        print('ftc-replay: --wait-for-all-acked must be > 0 [ms]', file=sys.stderr)
         return 2
     from rosbags.rosbag2 import Reader
     try:
@@ -148,11 +182,14 @@ def main(argv=None) -> int:
               flush=True)
         while rclpy.ok() and not node.finished.done():
             rclpy.spin_once(node, timeout_sec=0.1)
+        node.wait_all_acked()
         # reliable publishers: give late acknowledgements a moment before tearing down
         end = time.monotonic() + 0.5
         while rclpy.ok() and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
-        print(f'ftc-replay: published {node.published} messages', flush=True)
+        acks = (f', {node.ack_timeouts} not acknowledged in time'
+                if args.wait_for_all_acked is not None else '')
+        print(f'ftc-replay: published {node.published} messages{acks}', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -20,7 +20,6 @@ import time
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -28,6 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, status
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare
+from ftc_common.qos import STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
@@ -37,7 +37,6 @@ from .laws import CONTROLLERS, FEEDFORWARDS, make_law
 from .loop import DelayCompensatedLaw
 from .predictor import PREDICTORS, HorizonError, make_predictor
 
-STATE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 DELAY_COMPENSATIONS = ('none', 'predictor')
 FAULT_SOURCES = ('zero', 'oracle', 'observer')
 GAINS = {'pd_comp': {'KP': [30.0, 30.0], 'KD': [20.0, 20.0], 'Kk': [15.0, 15.0]},

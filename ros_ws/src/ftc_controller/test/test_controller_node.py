@@ -13,7 +13,8 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common.stamps import ns_to_stamp
 from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
-from ftc_controller.controller_node import STATE_QOS, ControllerNode
+from ftc_common.qos import STATE_QOS
+from ftc_controller.controller_node import ControllerNode
 
 
 

@@ -13,7 +13,6 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -21,6 +20,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare
+from ftc_common.qos import STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from manip_model import ModelError, TwoLinkArm
@@ -29,7 +29,6 @@ from .faults import CASE3_FORMS, BoundedDisturbance, ZeroDisturbance, fault_case
 from .plant import TIMEOUT_POLICIES, PlantSimulator
 
 # Reliable and deep enough to hold a 0.1 s stall at 1 kHz: a recorder must see every sample.
-STATE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 RUNTIME_PARAMS = ('effort_limit', 'command_timeout', 'timeout_policy', 'timeout_damping',
                   'real_time_factor')
 

@@ -17,7 +17,8 @@ from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from manip_model import rk4_arm_step
 from manip_plant.faults import fault_case
-from manip_plant.plant_node import STATE_QOS, PlantNode
+from ftc_common.qos import STATE_QOS
+from manip_plant.plant_node import PlantNode
 
 
 
