@@ -17,9 +17,11 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.msgtypes import import_message_type
-from ftc_common.params import declare
+from ftc_common import lockstep
+from ftc_common.params import declare_spec
 
 from .bag import BagError, BagWriter, make_qos
+from .recorder_params import SPEC
 
 # graph plumbing a bag should not hold unless asked by name
 SKIPPED_BY_DEFAULT = ('/rosout', '/parameter_events')
@@ -38,19 +40,10 @@ def offered_qos(info) -> object:
 class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('recorder', **kwargs)
-        self._topics = [t for t in declare(
-            self, 'topics', [''], "topics to record; [''] or empty = every topic in the graph "
-            '(except /rosout, /parameter_events)', read_only=True) if t]
-        output = declare(self, 'output', '', "bag directory to create; '' = "
-                         'rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory', read_only=True)
-        self._depth = declare(self, 'qos_depth', 1000, 'subscription history depth',
-                              read_only=True, min_value=1, max_value=1_000_000)
-        period = declare(self, 'discovery_period', 0.2, 'graph polling period [s]',
-                         read_only=True, min_value=0.01, max_value=60.0)
-        flush = declare(self, 'flush_period', 1.0, 'how often the bag is put on disk [s]',
-                        read_only=True, min_value=0.05, max_value=3600.0)
-        diag = declare(self, 'diagnostics_period', 1.0, '/diagnostics period [s]',
-                       read_only=True, min_value=0.01, max_value=3600.0)
+        p = declare_spec(self, SPEC)
+        self._topics = [t for t in p['topics'] if t]
+        output, self._depth = p['output'], p['qos_depth']
+        period, flush, diag = p['discovery_period'], p['flush_period'], p['diagnostics_period']
         if not output:
             output = time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         try:
@@ -64,6 +57,10 @@ class RecorderNode(Node):
         self.create_timer(flush, self.bag.flush, clock=self._wall)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, diag)
         self._discover()
+        if p['lockstep_join']:
+            if not self._topics:
+                raise ValueError('lockstep_join needs the list of topics to wait for')
+            lockstep.Participant(self, lambda: all(t in self._subs for t in self._topics))
         self.get_logger().info(f'recording to {self.bag.path} '
                                f"({', '.join(self._topics) if self._topics else 'all topics'})")
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
 import threading
@@ -39,7 +38,14 @@ def paper_scenarios() -> list[Path]:
                   .glob('*.yaml'))
 
 
-PROGRESS = re.compile(r'plant time (\S+) s')
+def _read_status(path: Path) -> dict | None:
+    """The plant's run status (manip_plant.runtime.RunStatus), or None before it wrote one."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None  # not written yet, or caught mid-write: the next poll reads it
+
+
 # set on Ctrl-C: every running scenario stops its graph and closes its bag
 STOP = threading.Event()
 
@@ -56,7 +62,9 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
         raise ScenarioError(f'{bag} exists; choose a new output directory')
     (out / 'scenario.yaml').write_text(yaml.safe_dump(scn.data, sort_keys=False))
     params = node_parameters(scn, str(bag), mode)
-    params['plant']['progress_period'] = max(scn['duration'] / 10.0, 1.0)
+    status_file = out / 'plant_status.json'
+    params['plant'].update({'progress_period': max(scn['duration'] / 10.0, 1.0),
+                            'run_status_file': str(status_file)})
     env = dict(os.environ)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
@@ -81,9 +89,9 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
                 if name != 'plant' and proc.poll() is not None:
                     raise RuntimeError(f'{name} exited ({proc.returncode}) during the run; '
                                        f"see {out / 'logs' / (name + '.log')}")
-            found = PROGRESS.findall((out / 'logs' / 'plant.log').read_text())
-            if found and float(found[-1]) != last:
-                last = float(found[-1])
+            plant_status = _read_status(status_file)
+            if plant_status and plant_status['plant_time_s'] != last:
+                last = plant_status['plant_time_s']
                 log(f'  {scn.name}: plant time {last:6.1f} / {scn["duration"]:g} s '
                     f'({time.monotonic() - t0:5.1f} s wall)')
             if STOP.is_set():
@@ -103,17 +111,18 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
             stop_process(procs[name], 15.0)
         for f in logs.values():
             f.close()
-    plant_log = (out / 'logs' / 'plant.log').read_text()
-    stop = re.search(r'safety stop: [^\n]*', plant_log)
-    finish = re.search(r'plant finished at t = (\S+) s', plant_log)
-    started = re.search(r'lockstep: peers matched', plant_log)
+    plant_status = _read_status(status_file) or {}
+    state = plant_status.get('state')
+    stopped = state == 'safety_stop'
     result = {
-        'scenario': scn.name, 'mode': mode, 'status': 'safety stop' if stop else status,
-        'safety_stop': stop.group(0) if stop else None,
-        'plant_time_s': float(finish.group(1)) if finish else None,
+        'scenario': scn.name, 'mode': mode, 'status': 'safety stop' if stopped else status,
+        'safety_stop': plant_status['reason'] if stopped else None,
+        'plant_time_s': plant_status.get('plant_time_s') if state in (
+            'completed', 'safety_stop') else None,
         'wall_time_s': wall, 'bag': str(bag),
         'return_codes': {n: p.returncode for n, p in procs.items()},
-        'started': bool(started),
+        'started': plant_status.get('steps', 0) > 0,
+        'plant': plant_status,
     }
     if result['plant_time_s']:
         result['real_time_factor'] = result['plant_time_s'] / wall

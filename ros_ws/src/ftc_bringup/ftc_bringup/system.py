@@ -7,6 +7,7 @@ slow machine, and those of `ftc-sim` on the same scenario.
 """
 from __future__ import annotations
 
+from ftc_analysis.components import component_parameters
 from ftc_analysis.scenario import Scenario, ScenarioError
 
 # What every bag of a run holds (the analysis reads these). Left out, as derived copies that
@@ -24,10 +25,6 @@ NODES = (  # (package, executable, node name)
     ('ftc_controller', 'controller_node', 'ftc_controller'),
     ('ftc_bringup', 'recorder_node', 'recorder'),
 )
-# A diverging arm is stopped by the plant itself well before its numbers overflow.
-SAFETY_VELOCITY_LIMIT = 100.0  # rad/s
-
-
 def check_lockstep(scn: Scenario) -> None:
     r, n = scn['rates'], scn['network']
     if r['publish'] != r['control']:
@@ -38,90 +35,45 @@ def check_lockstep(scn: Scenario) -> None:
                             '(the controller awaits the sample stamped t - td at each tick)')
 
 
-def _f(x) -> float | list:
-    return [float(v) for v in x] if isinstance(x, (list, tuple)) else float(x)
-
-
 MODES = ('lockstep', 'wall')
 
 
-def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict[str, dict]:
-    """{node name: parameters} for the five nodes of a run of `scn`.
+def recorded_topics(scn: Scenario) -> list[str]:
+    return [t for t in RECORDED_TOPICS
+            if t != '/plant/true_disturbance' or scn['plant']['disturbance_bound'] > 0.0]
 
-    mode 'lockstep': sim time, deterministic (see the module docstring). 'wall': every node on
-    the wall clock at the scenario's rates, as on a real network; the numbers then depend on
-    the machine (what bench/graph.py measures)."""
+
+def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict[str, dict]:
+    """{node name: parameters} for the five nodes of a run of `scn`: the components'
+    parameters (ftc_analysis.components) plus the clock and lockstep wiring of `mode`.
+
+    mode 'lockstep': sim time, deterministic (see the module docstring); every node but the
+    plant is a participant of its lockstep (ftc_common.lockstep). 'wall': every node on the
+    wall clock at the scenario's rates, as on a real network; the numbers then depend on the
+    machine (what bench/graph.py measures)."""
     if mode not in MODES:
         raise ScenarioError(f'mode must be one of {MODES}, got {mode!r}')
     if mode == 'lockstep':
         check_lockstep(scn)
     elif scn['rates']['publish'] != scn['rates']['control']:
         raise ScenarioError('rates.publish must equal rates.control')
-    r, p, n, c = scn['rates'], scn['plant'], scn['network'], scn['controller']
-    plant = {
-        'use_sim_time': False, 'sim_time': True, 'real_time_factor': 0.0, 'lockstep': True,
-        # /clock subscriptions before the start: the time sources of relay, observer,
-        # controller and recorder, and the own ones of relay and controller
-        'lockstep_peers': 6, 'lockstep_settle': 1.0, 'lockstep_state_subscribers': 2,
-        'physics_rate': _f(r['physics']), 'publish_rate': _f(r['publish']),
-        'truth_rate': _f(r['publish']), 'duration': _f(scn['duration']),
-        'fault_case': int(p['fault_case']), 'fault_case3_form': p['fault_case3_form'],
-        'fault_scale': _f(p['fault_scale']), 'fault_time_shift': _f(p['fault_time_shift']),
-        'initial_position': _f(p['initial_position']),
-        'initial_velocity': _f(p['initial_velocity']),
-        'disturbance_bound': _f(p['disturbance_bound']), 'disturbance_seed': int(scn['seed']),
-        'effort_limit': _f(p['effort_limit']),
-        # as the reference simulation: no timeout policy before the first command (t < td)
-        'command_timeout': 1e9,
-        'safety_velocity_limit': SAFETY_VELOCITY_LIMIT,
-    }
-    relay = {
-        'use_sim_time': True, 'input_topic': '/joint_states',
+    params = component_parameters(scn)
+    params['recorder'] = {'output': bag_dir, 'topics': recorded_topics(scn)}
+    lock = mode == 'lockstep'
+    params['plant'].update({
+        'use_sim_time': False, 'sim_time': lock, 'real_time_factor': 0.0 if lock else 1.0,
+        'lockstep': lock, 'lockstep_participants': [n for _, _, n in NODES if n != 'plant']})
+    params['relay'].update({
+        'use_sim_time': lock, 'input_topic': '/joint_states',
         'output_topic': '/joint_states_delayed', 'message_type': 'sensor_msgs/msg/JointState',
-        'delay': _f(n['delay']), 'jitter': 0.0, 'drop_probability': 0.0,
-        'seed': int(scn['seed']), 'reference_time': 'header_stamp', 'release_on_clock': True,
-        'expected_rate': _f(r['publish']),
-    }
-    o = dict(scn['observer'])
-    gains = o.get('gains', 'paper')
-    observer = {
-        'use_sim_time': True, 'gains_source': str(gains),
-        'gamma_a': _f(o.get('gamma_a', 1000.0)), 'fmax': _f(o.get('fmax', 50.0)),
-        'detection_threshold': _f(o.get('threshold', 1.0)),
-        'detection_hold_time': _f(o.get('hold_time', 0.1)),
-        'lmi_gamma': _f(o.get('lmi_gamma', 0.5)),
-        'max_substep': _f(o.get('max_substep', 1e-3)),
-        'input_step': _f(o.get('input_step', 1.0 / float(r['physics']))),
-    }
-    controller = {
-        'use_sim_time': True, 'lockstep': True, 'lockstep_delay': _f(n['delay']),
-        'lockstep_input_subscribers': 3,  # this node, the observer, the recorder
-        'controller': c['type'], 'feedforward': c['feedforward'],
-        'fault_compensation': bool(c['fault_compensation']),
-        'delay_compensation': c['delay_compensation'], 'predictor': c['predictor'],
-        'command_latency': _f(c['command_latency']), 'control_rate': _f(r['control']),
-        'predictor_step': 1.0 / float(r['physics']),
-        'max_horizon': _f(n['delay'] + n['jitter'] + 1.0),
-        'fault_estimate_source': scn['fault_estimate'],
-        'fault_extrapolation': bool(c['fault_extrapolation']),
-        'fault_rate_window': _f(c['fault_rate_window']),
-        'fault_rate_limit': _f(c['fault_rate_limit']),
-        'divergence_threshold': _f(scn['divergence']['tracking_error']),
-        'stale_timeout': 3600.0,
-    }
-    for gain, value in c['gains'].items():
-        controller[f"{c['type']}.{gain}"] = _f(value)
-    recorder = {'use_sim_time': True, 'output': bag_dir, 'topics': list(RECORDED_TOPICS)}
-    if mode == 'wall':
-        plant.update({'sim_time': False, 'lockstep': False, 'real_time_factor': 1.0})
-        relay.update({'reference_time': 'arrival', 'release_on_clock': False,
-                      'jitter': _f(n['jitter']),
-                      'drop_probability': _f(n['drop_probability'])})
-        for params in (relay, observer, controller, recorder):
-            params['use_sim_time'] = False
-        controller.update({'lockstep': False, 'time_origin': -1.0, 'stale_timeout': 0.1})
-    return {'plant': plant, 'relay': relay, 'fault_observer': observer,
-            'ftc_controller': controller, 'recorder': recorder}
+        'reference_time': 'header_stamp' if lock else 'arrival', 'lockstep': lock})
+    params['fault_observer']['use_sim_time'] = lock
+    params['ftc_controller'].update({
+        'use_sim_time': lock, 'lockstep': lock, 'time_origin': 0.0 if lock else -1.0,
+        # lockstep: a tick waits for its sample, which is never stale
+        'stale_timeout': 3600.0 if lock else 0.1})
+    params['recorder'].update({'use_sim_time': lock, 'lockstep_join': lock})
+    return params
 
 
 def params_file_text(node: str, params: dict) -> str:

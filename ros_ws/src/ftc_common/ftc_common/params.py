@@ -1,9 +1,11 @@
-"""Typed parameter declaration with descriptors (description, range, read_only)."""
+"""Typed parameter declaration with descriptors (description, range, read_only), one at a time
+or from a component's spec (ftc_common.paramspec)."""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.node import Node
 
 
@@ -27,3 +29,38 @@ def declare(node: Node, name: str, default: Any, description: str, *, read_only:
             desc.floating_point_range = [FloatingPointRange(
                 from_value=float(min_value), to_value=float(max_value), step=0.0)]
     return node.declare_parameter(name, default, desc).value
+
+
+def declare_spec(node: Node, spec, apply: Callable[[str, Any], None] | None = None) -> dict:
+    """Declare every parameter of `spec` (ftc_common.paramspec.Spec) on `node`, check the
+    start-up values (ValueError with the reason), and keep run-time changes to the spec:
+    a value the spec refuses is rejected with its reason; an accepted change of a live
+    parameter is handed to `apply(name, value)` (the node passes it to its runtime).
+    Returns {name: value}."""
+    values = {}
+    for p in spec:
+        values[p.name] = declare(node, p.name, p.default, p.doc + (f' [{p.unit}]' if p.unit
+                                                                    else ''),
+                                 read_only=p.read_only, min_value=p.min, max_value=p.max,
+                                 additional_constraints=(f'one of {p.choices}' if p.choices
+                                                         else ''))
+        reason = p.validate(values[p.name])
+        if reason:
+            raise ValueError(f'invalid {spec.node} parameter: {reason}')
+
+    def on_set(params) -> SetParametersResult:
+        for prm in params:
+            if prm.name in spec:
+                reason = spec[prm.name].validate(prm.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def post_set(params) -> None:
+        for prm in params:
+            if prm.name in spec and not spec[prm.name].read_only and apply is not None:
+                apply(prm.name, prm.value)
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(post_set)
+    return values

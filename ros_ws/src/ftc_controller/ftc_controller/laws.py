@@ -1,20 +1,21 @@
 """The fault-tolerant control laws of section 4. Pure: rad, rad/s, N m, ndarrays.
 
-Both laws take the state the controller believes in (the delayed sample, or its prediction),
-the desired trajectory sample (qd, qd_dot, qd_ddot) and the fault estimate f_hat, and return
-the joint torques. The fault compensation term -N f_hat can be switched off.
+Both laws take the state the controller believes in (q, dq: the delayed sample, or its
+prediction), the desired trajectory sample (q_des, dq_des, ddq_des) and the fault estimate
+f_hat, and return the joint torques. The fault compensation term -N f_hat can be switched off.
+M(q), C(q, dq) and g(q) are the arm model's (manip_model, eq. (1)).
 
 PD plus compensation, eq. (22):
-    u = M(q) a_ff + C(q, qdot) qd_dot + KP th + KD th_dot - D dbar + g(qd) - N f_hat
-        + Kk tanh(th_dot),     th = qd - q, th_dot = qd_dot - qdot
-with a_ff = qd_ddot ('corrected', the default: a torque needs an acceleration) or qd_dot
+    u = M(q) a_ff + C(q, dq) dq_des + KP th + KD th_dot - D dbar + g(q_des) - N f_hat
+        + Kk tanh(th_dot),     th = q_des - q, th_dot = dq_des - dq
+with a_ff = ddq_des ('corrected', the default: a torque needs an acceleration) or dq_des
 ('printed', as eq. (22) is typeset).
 
 PD plus sliding mode (PDSMC), eqs. (27)-(32):
     z1 = th, z2 = z1_dot + c z1,   s = KP z1 + KD z1_dot + z2
-    u = M(q) [(KD + I)^-1 (KP + c) th_dot + (KD + I)^-1 Ks s + qd_ddot] - D dbar
-        + C(q, qdot) qdot + g(q) - N f_hat
-with g evaluated at the position (eq. (31) prints g(qdot), DESIGN.md section 3).
+    u = M(q) [(KD + I)^-1 (KP + c) th_dot + (KD + I)^-1 Ks s + ddq_des] - D dbar
+        + C(q, dq) dq + g(q) - N f_hat
+with g evaluated at the position (eq. (31) prints g(q_dot), DESIGN.md section 3).
 """
 from __future__ import annotations
 
@@ -49,15 +50,15 @@ def gain_matrix(value, name: str, n: int = 2) -> np.ndarray:
     return g
 
 
-def _check_inputs(q, qdot, desired, f_hat, p: int):
+def _check_inputs(q, dq, desired, f_hat, p: int):
     q = as_vector(q, 2, 'q')
-    qdot = as_vector(qdot, 2, 'qdot')
+    dq = as_vector(dq, 2, 'dq')
     if len(desired) != 3:
-        raise ShapeError('desired must be (qd, qd_dot, qd_ddot)')
-    qd, qd_dot, qd_ddot = (as_vector(v, 2, n) for v, n in
-                           zip(desired, ('qd', 'qd_dot', 'qd_ddot')))
+        raise ShapeError('desired must be (q_des, dq_des, ddq_des)')
+    q_des, dq_des, ddq_des = (as_vector(v, 2, n) for v, n in
+                              zip(desired, ('q_des', 'dq_des', 'ddq_des')))
     f_hat = as_vector(f_hat, p, 'f_hat')
-    return q, qdot, qd, qd_dot, qd_ddot, f_hat
+    return q, dq, q_des, dq_des, ddq_des, f_hat
 
 
 @dataclass
@@ -73,23 +74,20 @@ class FaultCompensation:
         self.N = np.asarray(self.N, dtype=float).reshape(2, -1)
         self.D_dbar = as_vector(self.D_dbar, 2, 'D_dbar')
 
-    def torque(self, q, qdot, desired, f_hat) -> np.ndarray:
+    def torque(self, q, dq, desired, f_hat) -> np.ndarray:
         """The torque [N m]; inputs checked (shapes, finiteness) with typed errors."""
-        q, qdot, qd, qd_dot, qd_ddot, f_hat = _check_inputs(q, qdot, desired, f_hat,
-                                                            self.N.shape[1])
-        return self.torque_unchecked(q, qdot, (qd, qd_dot, qd_ddot), f_hat)
+        q, dq, q_des, dq_des, ddq_des, f_hat = _check_inputs(q, dq, desired, f_hat,
+                                                             self.N.shape[1])
+        return self.torque_unchecked(q, dq, (q_des, dq_des, ddq_des), f_hat)
 
     def fault_term(self, f_hat: np.ndarray) -> np.ndarray:
         return self.N @ f_hat if self.compensate_fault else np.zeros(2)
 
-    def _model_terms(self, q, qdot):
-        """M(q), C(q, qdot), without re-validating q and qdot."""
+    def _model_terms(self, q, dq):
+        """M(q), C(q, dq) of eq. (1), without re-validating q and dq."""
         arm = self.arm
-        m11, m12, m22 = arm._mass_terms(np.cos(q[1]))
-        h = arm.m2 * arm.l1 * arm.l2 * np.sin(q[1])
-        M = np.array([[m11, m12], [m12, m22]])
-        C = np.array([[-h * qdot[1], -h * (qdot[0] + qdot[1])], [h * qdot[0], 0.0]])
-        return M, C
+        return (arm.mass_matrix_from_cos(np.cos(q[1])),
+                arm.coriolis_matrix_from_sin(np.sin(q[1]), dq))
 
 
 @dataclass
@@ -110,15 +108,15 @@ class PDCompensation(FaultCompensation):
             raise ParameterError(f'feedforward must be one of {FEEDFORWARDS}, '
                                  f'got {self.feedforward!r}')
 
-    def torque_unchecked(self, q, qdot, desired, f_hat) -> np.ndarray:
+    def torque_unchecked(self, q, dq, desired, f_hat) -> np.ndarray:
         """torque() for inputs already known to be finite (2,) arrays: the hot path."""
         arm = self.arm
-        qd, qd_dot, qd_ddot = desired
-        th, th_dot = qd - q, qd_dot - qdot
-        a_ff = qd_ddot if self.feedforward == 'corrected' else qd_dot
-        M, C = self._model_terms(q, qdot)
-        return (M @ a_ff + C @ qd_dot
-                + self.KP @ th + self.KD @ th_dot - self.D_dbar + arm.gravity(qd)
+        q_des, dq_des, ddq_des = desired
+        th, th_dot = q_des - q, dq_des - dq
+        a_ff = ddq_des if self.feedforward == 'corrected' else dq_des
+        M, C = self._model_terms(q, dq)
+        return (M @ a_ff + C @ dq_des
+                + self.KP @ th + self.KD @ th_dot - self.D_dbar + arm.gravity(q_des)
                 - self.fault_term(f_hat) + self.Kk @ np.tanh(th_dot))
 
 
@@ -140,23 +138,23 @@ class PDSMC(FaultCompensation):
         self.Ks = gain_matrix(self.Ks, 'Ks')
         self._KDI_inv = np.linalg.inv(self.KD + np.eye(2))
 
-    def sliding_surface(self, q, qdot, desired) -> np.ndarray:
+    def sliding_surface(self, q, dq, desired) -> np.ndarray:
         """s of eq. (28): KP z1 + KD z1_dot + z2 with z1 = th, z2 = th_dot + c th."""
-        qd, qd_dot = as_vector(desired[0], 2, 'qd'), as_vector(desired[1], 2, 'qd_dot')
-        th = qd - as_vector(q, 2, 'q')
-        th_dot = qd_dot - as_vector(qdot, 2, 'qdot')
+        q_des, dq_des = as_vector(desired[0], 2, 'q_des'), as_vector(desired[1], 2, 'dq_des')
+        th = q_des - as_vector(q, 2, 'q')
+        th_dot = dq_des - as_vector(dq, 2, 'dq')
         z2 = th_dot + self.c @ th
         return self.KP @ th + self.KD @ th_dot + z2
 
-    def torque_unchecked(self, q, qdot, desired, f_hat) -> np.ndarray:
+    def torque_unchecked(self, q, dq, desired, f_hat) -> np.ndarray:
         """torque() for inputs already known to be finite (2,) arrays: the hot path."""
         arm = self.arm
-        qd, qd_dot, qd_ddot = desired
-        th, th_dot = qd - q, qd_dot - qdot
+        q_des, dq_des, ddq_des = desired
+        th, th_dot = q_des - q, dq_des - dq
         s = self.KP @ th + self.KD @ th_dot + th_dot + self.c @ th
-        v = self._KDI_inv @ ((self.KP + self.c) @ th_dot + self.Ks @ s) + qd_ddot
-        M, C = self._model_terms(q, qdot)
-        return (M @ v - self.D_dbar + C @ qdot
+        v = self._KDI_inv @ ((self.KP + self.c) @ th_dot + self.Ks @ s) + ddq_des
+        M, C = self._model_terms(q, dq)
+        return (M @ v - self.D_dbar + C @ dq
                 + arm.gravity(q) - self.fault_term(f_hat))
 
 

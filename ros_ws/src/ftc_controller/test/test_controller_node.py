@@ -41,8 +41,10 @@ def test_no_sample_no_command_and_says_so():
         rig = Rig(ctx)
         ex.add_node(ctl)
         ex.add_node(rig)
+        # both: under load the first /diagnostics can go out after a single tick
         assert spin_until(ex, lambda: any('no delayed sample' in s.message
-                                          for d in rig.diag for s in d.status), 5.0)
+                                          for d in rig.diag for s in d.status)
+                          and ctl.counters['stale_ticks'] > 10, 5.0)
         assert rig.cmds == [] and ctl.counters['stale_ticks'] > 10
 
 
@@ -82,7 +84,7 @@ def test_bad_samples_dropped_and_counted():
         rig.sample(2_500_000_000, (0.1, 0.2), (0.0, 0.0))  # older than the last one
         assert spin_until(ex, lambda: ctl.counters['samples_dropped'] == 4
                           and ctl.counters['samples'] == 1, 5.0)
-        assert np.allclose(ctl.latest[1], [0.1, 0.2, 0.0, 0.0])
+        assert np.allclose(ctl.runtime.latest[1], [0.1, 0.2, 0.0, 0.0])
 
 
 @pytest.mark.parametrize('overrides,reason', [

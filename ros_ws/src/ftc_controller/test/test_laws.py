@@ -45,32 +45,32 @@ def test_pdsmc_sliding_variable_decays_as_exp_minus_ks_t():
 
 def test_pdsmc_s_is_eq_28():
     law = PDSMC()
-    q, qdot = np.array([0.3, -0.2]), np.array([0.5, 1.0])
+    q, dq = np.array([0.3, -0.2]), np.array([0.5, 1.0])
     desired = TRAJ.sample(2.0)
     z1 = desired[0] - q
-    z1_dot = desired[1] - qdot
+    z1_dot = desired[1] - dq
     z2 = z1_dot + law.c @ z1
-    assert np.allclose(law.sliding_surface(q, qdot, desired),
+    assert np.allclose(law.sliding_surface(q, dq, desired),
                        law.KP @ z1 + law.KD @ z1_dot + z2)
 
 
 @pytest.mark.parametrize('feedforward', ['corrected'])
 def test_pd_comp_closed_loop_is_eq_23_up_to_the_gravity_mismatch(feedforward):
     # With u of (22), f_hat = f, d = 0: M th'' + C th' + KP th + KD th' + Kk tanh(th')
-    # = g(q) - g(qd), which (23) leaves out. Exact at each instant the law is evaluated.
+    # = g(q) - g(q_des), which (23) leaves out. Exact at each instant the law is evaluated.
     arm = TwoLinkArm()
     law = PDCompensation(feedforward=feedforward)
     rows = _closed_loop(law, 5.0)
     worst, gap = 0.0, 0.0
-    for t, x, (qd, qd_dot, qd_ddot), f, u in rows[::50]:
-        q, qdot = x[:2], x[2:]
-        qddot = arm.forward_dynamics(q, qdot, u + law.N @ f)
-        th, th_dot, th_ddot = qd - q, qd_dot - qdot, qd_ddot - qddot
-        lhs = (arm.mass_matrix(q) @ th_ddot + arm.coriolis_matrix(q, qdot) @ th_dot
+    for t, x, (q_des, dq_des, ddq_des), f, u in rows[::50]:
+        q, dq = x[:2], x[2:]
+        ddq = arm.forward_dynamics(q, dq, u + law.N @ f)
+        th, th_dot, th_ddot = q_des - q, dq_des - dq, ddq_des - ddq
+        lhs = (arm.mass_matrix(q) @ th_ddot + arm.coriolis_matrix(q, dq) @ th_dot
                + law.KP @ th + law.KD @ th_dot + law.Kk @ np.tanh(th_dot))
-        residual = lhs - (arm.gravity(q) - arm.gravity(qd))
+        residual = lhs - (arm.gravity(q) - arm.gravity(q_des))
         worst = max(worst, np.max(np.abs(residual)))
-        gap = max(gap, np.max(np.abs(arm.gravity(q) - arm.gravity(qd))))
+        gap = max(gap, np.max(np.abs(arm.gravity(q) - arm.gravity(q_des))))
     assert worst < 1e-9
     assert gap > 1e-3  # (23) itself is not exact while th != 0
 
@@ -122,8 +122,21 @@ def test_invalid_gains_and_shapes_raise():
 
 def test_unchecked_path_equals_checked():
     for law in (PDSMC(), PDCompensation(), PDCompensation(feedforward='printed')):
-        q, qdot = np.array([0.4, -1.1]), np.array([0.2, 0.9])
+        q, dq = np.array([0.4, -1.1]), np.array([0.2, 0.9])
         d = TRAJ.sample(3.3)
         f = np.array([4.0])
-        assert np.allclose(law.torque(q, qdot, d, f), law.torque_unchecked(q, qdot, d, f),
+        assert np.allclose(law.torque(q, dq, d, f), law.torque_unchecked(q, dq, d, f),
                            rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize('kind', ['pd_comp', 'pdsmc'])
+def test_on_the_desired_trajectory_both_laws_are_the_arms_inverse_dynamics(kind):
+    # q = q_des, dq = dq_des, f_hat = 0: both (22) and (32) reduce to M ddq_des + C dq + g,
+    # eq. (1) of the arm the law was given (here not the default one).
+    arm = TwoLinkArm(l1=0.7, l2=1.3, m1=2.1, m2=0.45, g=9.7)
+    law = make_law(kind, arm=arm)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q, dq, ddq = rng.uniform(-3.0, 3.0, (3, 2))
+        u = law.torque(q, dq, (q, dq, ddq), np.zeros(1))
+        assert np.allclose(u, arm.inverse_dynamics(q, dq, ddq), rtol=1e-12, atol=1e-12)

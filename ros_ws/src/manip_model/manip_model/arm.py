@@ -2,10 +2,15 @@
 
 Joint angles q [rad] are measured from the horizontal (q1) and relative to link 1 (q2); point
 masses m1, m2 [kg] sit at the ends of links of lengths l1, l2 [m]; gravity g [m/s^2] acts along
--y. Torques are in N*m.
+-y. Torques are in N*m. Joint velocity is dq [rad/s], acceleration ddq [rad/s^2].
 
-The paper prints the second row of C(q, qd) qd as m2 l1 l2 sin(q2) qd2^2; the physically
-correct term (and the one for which Mdot - 2C is skew-symmetric) is m2 l1 l2 sin(q2) qd1^2,
+Eq. (1), M(q) ddq + C(q, dq) dq + g(q) = tau, is written once, in the plain scalar functions
+`mass_terms`, `coriolis_coefficient`, `gravity_terms` and `forward_dynamics_scalar` (floats in,
+floats out, params p = (l1, l2, m1, m2, g)). TwoLinkArm's methods call them, and the compiled
+kernels (manip_model.kernels) are compiled from them: change the equations here only.
+
+The paper prints the second row of C(q, dq) dq as m2 l1 l2 sin(q2) dq2^2; the physically
+correct term (and the one for which Mdot - 2C is skew-symmetric) is m2 l1 l2 sin(q2) dq1^2,
 which is what this module implements (DESIGN.md section 3).
 """
 from __future__ import annotations
@@ -29,11 +34,51 @@ def as_vector(value, n: int, name: str) -> np.ndarray:
     return arr
 
 
+# -- eq. (1), scalar: the one implementation (also compiled by manip_model.kernels) ------------
+# p = (l1, l2, m1, m2, g) as a tuple or a float64 array. No validation: the inner loops.
+
+def mass_terms(p, cos_q2):
+    """(m11, m12, m22) of M(q) in eq. (1), section 5 [kg m^2]; cos_q2 a float or an ndarray."""
+    l1, l2, m1, m2 = p[0], p[1], p[2], p[3]
+    m2l1l2 = m2 * l1 * l2
+    m22 = m2 * l2 * l2
+    m11 = (m1 + m2) * l1 * l1 + m22 + 2.0 * m2l1l2 * cos_q2
+    m12 = m22 + m2l1l2 * cos_q2
+    return m11, m12, m22
+
+
+def coriolis_coefficient(p, sin_q2):
+    """h = m2 l1 l2 sin(q2) [kg m^2]: C(q, dq) of eq. (1) is [[-h dq2, -h (dq1 + dq2)],
+    [h dq1, 0]] (section 5, row 2 corrected to dq1, DESIGN.md section 3)."""
+    return p[3] * p[0] * p[1] * sin_q2
+
+
+def gravity_terms(p, q1, q2):
+    """(g1, g2) of g(q) in eq. (1), section 5 [N m]: the gradient of the potential energy."""
+    l1, l2, m1, m2, g = p[0], p[1], p[2], p[3], p[4]
+    g2 = m2 * l2 * g * math.cos(q1 + q2)
+    g1 = (m1 + m2) * l1 * g * math.cos(q1) + g2
+    return g1, g2
+
+
+def forward_dynamics_scalar(p, q1, q2, dq1, dq2, tau1, tau2):
+    """(ddq1, ddq2) [rad/s^2] solving eq. (1), M(q) ddq + C(q, dq) dq + g(q) = tau."""
+    m11, m12, m22 = mass_terms(p, math.cos(q2))
+    h = coriolis_coefficient(p, math.sin(q2))
+    g1, g2 = gravity_terms(p, q1, q2)
+    # rhs = tau - C dq - g
+    r1 = tau1 + h * (2.0 * dq1 * dq2 + dq2 * dq2) - g1
+    r2 = tau2 - h * dq1 * dq1 - g2
+    det = m11 * m22 - m12 * m12
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
 @dataclass(frozen=True)
 class TwoLinkArm:
     """The arm of eq. (1) with the coefficient matrices of section 5.
 
-    All methods take q, qd (shape (2,)) in rad and rad/s and return ndarrays.
+    The matrix methods take q, dq (shape (2,)) in rad and rad/s, validate them and return
+    ndarrays; `params` is the (l1, l2, m1, m2, g) tuple of the scalar functions above.
     """
 
     l1: float = 1.0
@@ -52,60 +97,73 @@ class TwoLinkArm:
         if not (math.isfinite(self.g) and self.g >= 0.0):
             raise ParameterError(f'g must be finite and >= 0, got {self.g}')
 
+    @property
+    def params(self) -> tuple[float, float, float, float, float]:
+        """(l1, l2, m1, m2, g), the p of the scalar functions and of the compiled kernels."""
+        return (self.l1, self.l2, self.m1, self.m2, self.g)
+
     # -- coefficient matrices -------------------------------------------------------------
+    def mass_terms(self, cos_q2):
+        """(m11, m12, m22) of M(q) [kg m^2] from cos(q2), a float or an ndarray (no checks)."""
+        return mass_terms(self.params, cos_q2)
+
+    def mass_matrix_from_cos(self, cos_q2) -> np.ndarray:
+        """M(q) [kg m^2] from cos(q2) (no checks): for callers that hold the cosine already."""
+        m11, m12, m22 = mass_terms(self.params, cos_q2)
+        return np.array([[m11, m12], [m12, m22]])
+
+    def coriolis_matrix_from_sin(self, sin_q2, dq) -> np.ndarray:
+        """C(q, dq) from sin(q2) and dq (no checks); see `coriolis_matrix`."""
+        h = coriolis_coefficient(self.params, sin_q2)
+        return np.array([[-h * dq[1], -h * (dq[0] + dq[1])], [h * dq[0], 0.0]])
+
     def mass_matrix(self, q) -> np.ndarray:
         """M(q) [kg m^2], symmetric positive definite."""
         q = as_vector(q, 2, 'q')
-        m11, m12, m22 = self._mass_terms(math.cos(q[1]))
-        return np.array([[m11, m12], [m12, m22]])
+        return self.mass_matrix_from_cos(math.cos(q[1]))
 
-    def mass_matrix_dot(self, q, qd) -> np.ndarray:
-        """dM/dt along (q, qd) [kg m^2/s]."""
+    def mass_matrix_dot(self, q, dq) -> np.ndarray:
+        """dM/dt along (q, dq) [kg m^2/s]."""
         q = as_vector(q, 2, 'q')
-        qd = as_vector(qd, 2, 'qd')
-        h = self.m2 * self.l1 * self.l2 * math.sin(q[1]) * qd[1]
+        dq = as_vector(dq, 2, 'dq')
+        h = coriolis_coefficient(self.params, math.sin(q[1])) * dq[1]
         return np.array([[-2.0 * h, -h], [-h, 0.0]])
 
-    def coriolis_matrix(self, q, qd) -> np.ndarray:
-        """C(q, qd) from the Christoffel symbols, so that Mdot - 2C is skew-symmetric."""
+    def coriolis_matrix(self, q, dq) -> np.ndarray:
+        """C(q, dq) from the Christoffel symbols, so that Mdot - 2C is skew-symmetric."""
         q = as_vector(q, 2, 'q')
-        qd = as_vector(qd, 2, 'qd')
-        h = self.m2 * self.l1 * self.l2 * math.sin(q[1])
-        return np.array([[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], 0.0]])
+        dq = as_vector(dq, 2, 'dq')
+        return self.coriolis_matrix_from_sin(math.sin(q[1]), dq)
 
     def gravity(self, q) -> np.ndarray:
         """g(q) [N m], the gradient of the potential energy."""
         q = as_vector(q, 2, 'q')
-        c1 = math.cos(q[0])
-        c12 = math.cos(q[0] + q[1])
-        return np.array([
-            (self.m1 + self.m2) * self.l1 * self.g * c1 + self.m2 * self.l2 * self.g * c12,
-            self.m2 * self.l2 * self.g * c12,
-        ])
+        return np.array(gravity_terms(self.params, q[0], q[1]))
 
     # -- dynamics --------------------------------------------------------------------------
-    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
-        """qdd [rad/s^2] solving M(q) qdd + C(q, qd) qd + g(q) = tau.
+    def forward_dynamics(self, q, dq, tau) -> np.ndarray:
+        """ddq [rad/s^2] solving eq. (1), M(q) ddq + C(q, dq) dq + g(q) = tau.
 
         tau is the total generalised torque [N m]: command plus fault plus disturbance.
         """
         q = as_vector(q, 2, 'q')
-        qd = as_vector(qd, 2, 'qd')
+        dq = as_vector(dq, 2, 'dq')
         tau = as_vector(tau, 2, 'tau')
-        a1, a2 = self.accel(q[0], q[1], qd[0], qd[1], tau[0], tau[1])
-        return np.array([a1, a2])
+        return np.array(forward_dynamics_scalar(self.params, q[0], q[1], dq[0], dq[1],
+                                                tau[0], tau[1]))
 
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """tau [N m] = M(q) qdd + C(q, qd) qd + g(q)."""
-        qdd = as_vector(qdd, 2, 'qdd')
-        return (self.mass_matrix(q) @ qdd + self.coriolis_matrix(q, qd) @ np.asarray(qd, float)
+    def inverse_dynamics(self, q, dq, ddq) -> np.ndarray:
+        """tau [N m] = M(q) ddq + C(q, dq) dq + g(q), eq. (1)."""
+        ddq = as_vector(ddq, 2, 'ddq')
+        return (self.mass_matrix(q) @ ddq + self.coriolis_matrix(q, dq) @ np.asarray(dq, float)
                 + self.gravity(q))
 
-    def energy(self, q, qd) -> float:
-        """Total mechanical energy [J]: kinetic 0.5 qd' M qd plus potential (zero at q1 = q1+q2 = 0)."""
+    def energy(self, q, dq) -> float:
+        """Total mechanical energy [J]: kinetic 0.5 dq' M dq plus potential (zero at
+        q1 = q1 + q2 = 0)."""
         q = as_vector(q, 2, 'q')
-        qd = as_vector(qd, 2, 'qd')
-        kinetic = 0.5 * float(qd @ self.mass_matrix(q) @ qd)
+        dq = as_vector(dq, 2, 'dq')
+        kinetic = 0.5 * float(dq @ self.mass_matrix(q) @ dq)
         potential = self.g * ((self.m1 + self.m2) * self.l1 * math.sin(q[0])
                               + self.m2 * self.l2 * math.sin(q[0] + q[1]))
         return kinetic + potential
@@ -118,34 +176,13 @@ class TwoLinkArm:
         densely; the bound is checked, not assumed, by the tests).
         """
         c = np.linspace(-1.0, 1.0, 2001)
-        m11, m12, m22 = self._mass_terms(c)
+        m11, m12, m22 = mass_terms(self.params, c)
         tr = m11 + m22
         det = m11 * m22 - m12 * m12
         disc = np.sqrt(np.maximum(tr * tr / 4.0 - det, 0.0))
         return float(np.min(tr / 2.0 - disc)), float(np.max(tr / 2.0 + disc))
 
-    # -- scalar kernel ---------------------------------------------------------------------
-    def _mass_terms(self, c2):
-        m2l1l2 = self.m2 * self.l1 * self.l2
-        m22 = self.m2 * self.l2 * self.l2
-        m11 = (self.m1 + self.m2) * self.l1 * self.l1 + m22 + 2.0 * m2l1l2 * c2
-        m12 = m22 + m2l1l2 * c2
-        return m11, m12, m22
-
-    def accel(self, q1: float, q2: float, qd1: float, qd2: float,
+    def accel(self, q1: float, q2: float, dq1: float, dq2: float,
               tau1: float, tau2: float) -> tuple[float, float]:
-        """Scalar forward dynamics, no validation: the inner loop of integrators and predictors."""
-        s2 = math.sin(q2)
-        c2 = math.cos(q2)
-        m2l1l2 = self.m2 * self.l1 * self.l2
-        m22 = self.m2 * self.l2 * self.l2
-        m11 = (self.m1 + self.m2) * self.l1 * self.l1 + m22 + 2.0 * m2l1l2 * c2
-        m12 = m22 + m2l1l2 * c2
-        h = m2l1l2 * s2
-        g12 = self.m2 * self.l2 * self.g * math.cos(q1 + q2)
-        g1 = (self.m1 + self.m2) * self.l1 * self.g * math.cos(q1) + g12
-        # rhs = tau - C qd - g
-        r1 = tau1 + h * (2.0 * qd1 * qd2 + qd2 * qd2) - g1
-        r2 = tau2 - h * qd1 * qd1 - g12
-        det = m11 * m22 - m12 * m12
-        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+        """forward_dynamics_scalar with this arm's params: floats in, (ddq1, ddq2) out."""
+        return forward_dynamics_scalar(self.params, q1, q2, dq1, dq2, tau1, tau2)

@@ -1,4 +1,4 @@
-"""Desired joint trajectory of section 5.2: qd(t) = [5.4 sin 0.3t, 3.6 sin 0.2t] rad."""
+"""Desired joint trajectory of section 5.2: q_des(t) = [5.4 sin 0.3t, 3.6 sin 0.2t] rad."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -10,7 +10,7 @@ from .errors import ParameterError
 
 @dataclass(frozen=True)
 class SinusoidalTrajectory:
-    """qd_i(t) = amplitude_i sin(omega_i t + phase_i); amplitude [rad], omega [rad/s]."""
+    """q_des_i(t) = amplitude_i sin(omega_i t + phase_i); amplitude [rad], omega [rad/s]."""
 
     amplitude: tuple[float, float] = (5.4, 3.6)
     omega: tuple[float, float] = (0.3, 0.2)
@@ -24,7 +24,7 @@ class SinusoidalTrajectory:
             object.__setattr__(self, name, tuple(float(e) for e in v))
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(qd, qd_dot, qd_ddot) at time t [s]."""
+        """(q_des, dq_des, ddq_des) at time t [s]: rad, rad/s, rad/s^2."""
         a = np.asarray(self.amplitude)
         w = np.asarray(self.omega)
         arg = w * t + np.asarray(self.phase)

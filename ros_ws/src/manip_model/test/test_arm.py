@@ -12,38 +12,38 @@ RNG = np.random.default_rng(20261212)
 STATES = [(RNG.uniform(-np.pi, np.pi, 2), RNG.uniform(-5.0, 5.0, 2)) for _ in range(200)]
 
 
-@pytest.mark.parametrize('q,qd', STATES[:50])
-def test_mdot_minus_2c_is_skew_symmetric(q, qd):
-    S = ARM.mass_matrix_dot(q, qd) - 2.0 * ARM.coriolis_matrix(q, qd)
+@pytest.mark.parametrize('q,dq', STATES[:50])
+def test_mdot_minus_2c_is_skew_symmetric(q, dq):
+    S = ARM.mass_matrix_dot(q, dq) - 2.0 * ARM.coriolis_matrix(q, dq)
     assert np.allclose(S, -S.T, atol=1e-12)
     kappa = RNG.normal(size=2)
     assert abs(kappa @ S @ kappa) < 1e-10
 
 
-@pytest.mark.parametrize('q,qd', STATES[:50])
-def test_mass_matrix_dot_matches_finite_difference(q, qd):
+@pytest.mark.parametrize('q,dq', STATES[:50])
+def test_mass_matrix_dot_matches_finite_difference(q, dq):
     eps = 1e-6
-    fd = (ARM.mass_matrix(q + eps * qd) - ARM.mass_matrix(q - eps * qd)) / (2 * eps)
-    assert np.allclose(ARM.mass_matrix_dot(q, qd), fd, atol=1e-6)
+    fd = (ARM.mass_matrix(q + eps * dq) - ARM.mass_matrix(q - eps * dq)) / (2 * eps)
+    assert np.allclose(ARM.mass_matrix_dot(q, dq), fd, atol=1e-6)
 
 
-@pytest.mark.parametrize('q,qd', STATES[:50])
-def test_coriolis_torque_matches_lagrangian(q, qd):
-    # Independent of C: C qd = Mdot qd - 0.5 d/dq (qd' M(q) qd), by finite differences.
+@pytest.mark.parametrize('q,dq', STATES[:50])
+def test_coriolis_torque_matches_lagrangian(q, dq):
+    # Independent of C: C dq = Mdot dq - 0.5 grad_q (dq' M(q) dq), by finite differences.
     eps = 1e-6
     grad = np.array([
-        (qd @ ARM.mass_matrix(q + eps * e) @ qd - qd @ ARM.mass_matrix(q - eps * e) @ qd) / (2 * eps)
-        for e in np.eye(2)
+        (dq @ ARM.mass_matrix(q + eps * e) @ dq - dq @ ARM.mass_matrix(q - eps * e) @ dq)
+        / (2 * eps) for e in np.eye(2)
     ])
-    expected = ARM.mass_matrix_dot(q, qd) @ qd - 0.5 * grad
-    assert np.allclose(ARM.coriolis_matrix(q, qd) @ qd, expected, atol=1e-6)
-    # and the corrected second row of section 5: m2 l1 l2 sin(q2) qd1^2
+    expected = ARM.mass_matrix_dot(q, dq) @ dq - 0.5 * grad
+    assert np.allclose(ARM.coriolis_matrix(q, dq) @ dq, expected, atol=1e-6)
+    # and the corrected second row of section 5: m2 l1 l2 sin(q2) dq1^2
     h = ARM.m2 * ARM.l1 * ARM.l2 * np.sin(q[1])
-    assert np.isclose((ARM.coriolis_matrix(q, qd) @ qd)[1], h * qd[0] ** 2)
+    assert np.isclose((ARM.coriolis_matrix(q, dq) @ dq)[1], h * dq[0] ** 2)
 
 
-@pytest.mark.parametrize('q,qd', STATES[:50])
-def test_gravity_is_gradient_of_potential(q, qd):
+@pytest.mark.parametrize('q,dq', STATES[:50])
+def test_gravity_is_gradient_of_potential(q, dq):
     eps = 1e-6
     zero = np.zeros(2)
     grad = np.array([(ARM.energy(q + eps * e, zero) - ARM.energy(q - eps * e, zero)) / (2 * eps)
@@ -61,11 +61,11 @@ def test_mass_matrix_spd_within_property_2_1_bounds():
         assert eig.min() >= m_lo - 1e-9 and eig.max() <= m_hi + 1e-9
 
 
-@pytest.mark.parametrize('q,qd', STATES[:50])
-def test_forward_and_inverse_dynamics_agree(q, qd):
+@pytest.mark.parametrize('q,dq', STATES[:50])
+def test_forward_and_inverse_dynamics_agree(q, dq):
     tau = RNG.normal(scale=20.0, size=2)
-    qdd = ARM.forward_dynamics(q, qd, tau)
-    assert np.allclose(ARM.inverse_dynamics(q, qd, qdd), tau, atol=1e-9)
+    ddq = ARM.forward_dynamics(q, dq, tau)
+    assert np.allclose(ARM.inverse_dynamics(q, dq, ddq), tau, atol=1e-9)
 
 
 def _free_motion(t, x):
@@ -84,13 +84,13 @@ def test_energy_conserved_without_torque_rk4_1ms_10s():
 
 
 def test_printed_coriolis_row_does_not_conserve_energy():
-    # The misprint of section 5 (qd2^2 in row 2) is distinguishable: with it, energy drifts.
+    # The misprint of section 5 (dq2^2 in row 2) is distinguishable: with it, energy drifts.
     def printed(t, x):
-        q, qd = x[:2], x[2:]
+        q, dq = x[:2], x[2:]
         h = ARM.m2 * ARM.l1 * ARM.l2 * np.sin(q[1])
-        cqd = np.array([-2 * h * qd[0] * qd[1] - h * qd[1] ** 2, h * qd[1] ** 2])
-        qdd = np.linalg.solve(ARM.mass_matrix(q), -cqd - ARM.gravity(q))
-        return np.concatenate([qd, qdd])
+        c_dq = np.array([-2 * h * dq[0] * dq[1] - h * dq[1] ** 2, h * dq[1] ** 2])
+        ddq = np.linalg.solve(ARM.mass_matrix(q), -c_dq - ARM.gravity(q))
+        return np.concatenate([dq, ddq])
     x = np.array([0.3, -0.7, 1.0, -0.5])
     e0 = ARM.energy(x[:2], x[2:])
     for k in range(2000):
@@ -99,14 +99,14 @@ def test_printed_coriolis_row_does_not_conserve_energy():
 
 
 def test_power_balance_with_torque():
-    # dE/dt = qd' tau for the rigid body (no dissipation).
-    q, qd = np.array([0.4, 1.1]), np.array([0.7, -1.3])
+    # dE/dt = dq' tau for the rigid body (no dissipation).
+    q, dq = np.array([0.4, 1.1]), np.array([0.7, -1.3])
     tau = np.array([5.0, -3.0])
-    qdd = ARM.forward_dynamics(q, qd, tau)
+    ddq = ARM.forward_dynamics(q, dq, tau)
     eps = 1e-6
-    e_plus = ARM.energy(q + eps * qd, qd + eps * qdd)
-    e_minus = ARM.energy(q - eps * qd, qd - eps * qdd)
-    assert np.isclose((e_plus - e_minus) / (2 * eps), qd @ tau, rtol=1e-6)
+    e_plus = ARM.energy(q + eps * dq, dq + eps * ddq)
+    e_minus = ARM.energy(q - eps * dq, dq - eps * ddq)
+    assert np.isclose((e_plus - e_minus) / (2 * eps), dq @ tau, rtol=1e-6)
 
 
 def test_bad_shapes_and_values_raise_typed_errors():
@@ -123,10 +123,9 @@ def test_bad_shapes_and_values_raise_typed_errors():
 def test_trajectory_derivatives_match_finite_differences():
     traj = SinusoidalTrajectory()
     for t in np.linspace(0.0, 100.0, 37):
-        qd, qdd_, qddd = traj.sample(t)
+        q_des, dq_des, ddq_des = traj.sample(t)
         eps = 1e-5
-        assert np.allclose((traj.sample(t + eps)[0] - traj.sample(t - eps)[0]) / (2 * eps), qdd_,
-                           atol=1e-6)
-        assert np.allclose((traj.sample(t + eps)[1] - traj.sample(t - eps)[1]) / (2 * eps), qddd,
-                           atol=1e-6)
+        plus, minus = traj.sample(t + eps), traj.sample(t - eps)
+        assert np.allclose((plus[0] - minus[0]) / (2 * eps), dq_des, atol=1e-6)
+        assert np.allclose((plus[1] - minus[1]) / (2 * eps), ddq_des, atol=1e-6)
     assert np.allclose(traj.sample(np.pi / 0.6)[0][0], 5.4)

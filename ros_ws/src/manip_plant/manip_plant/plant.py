@@ -43,7 +43,7 @@ class PlantSimulator:
 
     t = steps * h exactly (no accumulated float drift). The command is held between updates;
     if none arrived within `command_timeout` seconds of plant time (or none ever), the
-    timeout policy applies instead: 'gravity_damping' (tau = g(q) - timeout_damping * qd) or
+    timeout policy applies instead: 'gravity_damping' (tau = g(q) - timeout_damping * dq) or
     'zero_torque'. Applied torques saturate at +/- effort_limit per joint.
     """
 

@@ -14,7 +14,8 @@ from ftc_common.stamps import ns_to_stamp, stamp_to_ns
 from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from manip_plant.plant_node import PlantNode
-from netdelay_relay.relay_node import RelayNode, cdr_header_stamp
+from netdelay_relay.relay_node import RelayNode
+from netdelay_relay.runtime import cdr_header_stamp
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -107,7 +108,7 @@ def test_sample_due_at_the_current_tick_is_released_without_another_tick(delay_s
         relay = RelayNode(context=ctx, parameter_overrides=_params(
             use_sim_time=True, delay=delay_steps * h * 1e-9, input_topic='/a',
             output_topic='/a_delayed', message_type='sensor_msgs/msg/JointState',
-            reference_time='header_stamp', release_on_clock=on_clock))
+            reference_time='header_stamp', lockstep=on_clock))
         src = Node('clock_source', context=ctx)
         clock_pub = src.create_publisher(ClockMsg, '/clock', 10)
         js_pub = src.create_publisher(JointState, '/a', QOS)

@@ -1,0 +1,74 @@
+"""The controller's parameters, once (ftc_common.paramspec): declarations, config, README."""
+from __future__ import annotations
+
+from ftc_common.paramspec import Param, Spec, finite_list
+
+from .laws import CONTROLLERS, FEEDFORWARDS
+from .predictor import PREDICTORS
+
+DELAY_COMPENSATIONS = ('none', 'predictor')
+FAULT_SOURCES = ('zero', 'oracle', 'observer')
+# diagonal gains of section 5.2, per law
+GAINS = {'pd_comp': {'KP': [30.0, 30.0], 'KD': [20.0, 20.0], 'Kk': [15.0, 15.0]},
+         'pdsmc': {'KP': [20.0, 30.0], 'KD': [5.0, 10.0], 'c': [3.0, 3.0], 'Ks': [3.0, 5.0]}}
+BIG = 1e9
+
+SPEC = Spec('ftc_controller', (
+    Param('controller', 'pdsmc', 'the law: pdsmc (eqs. 27-32) or pd_comp (eq. 22)',
+          choices=CONTROLLERS),
+    Param('feedforward', 'corrected',
+          "pd_comp: 'corrected' M(q) ddq_des or 'printed' M(q) dq_des", choices=FEEDFORWARDS),
+    Param('fault_compensation', True, 'subtract N f_hat'),
+    Param('delay_compensation', 'predictor',
+          "'none' (the printed scheme: q_des(t) against q(t - td)) or 'predictor'",
+          choices=DELAY_COMPENSATIONS),
+    Param('predictor', 'incremental',
+          'incremental (O(1) per tick) or exact (re-integrates the horizon)',
+          choices=PREDICTORS),
+    Param('command_latency', 0.001, 'from a control tick until its command acts', 's',
+          0.0, 1.0),
+    Param('control_rate', 1000.0, 'command rate', 'Hz', 1.0, 1e5),
+    Param('predictor_step', 0.001, 'longest RK4 step of the predictor (the physics step)', 's',
+          1e-5, 0.1),
+    Param('fault_extrapolation', True,
+          'observer estimate: carry f_hat across the delay by its least-squares slope'),
+    Param('fault_rate_window', 0.5, 'window of the f_hat slope', 's', 1e-3, 60.0),
+    Param('fault_rate_limit', 5.0, 'bound of the f_hat slope', '1/s', 0.0, 1e6),
+    Param('lockstep', False,
+          'sim time: one tick per /clock message, once the relay says its sample for that '
+          'tick is out and it (and its estimate) arrived (ftc_common.lockstep)'),
+    Param('lockstep_timeout', 5.0,
+          "lockstep: wall time to wait for a tick's inputs before computing without them "
+          '(counted as a stall)', 's', 0.01, 3600.0),
+    Param('divergence_threshold', 0.0,
+          'stop commanding when |q_des - q| of a sample exceeds this; 0 = never', 'rad',
+          0.0, 1e6),
+    Param('max_horizon', 2.0,
+          'longest prediction; a sample older than this (or from the future) is not used',
+          's', 1e-3, 60.0),
+    Param('stale_timeout', 0.1, 'no delayed sample for this long -> publish nothing', 's',
+          1e-4, 3600.0, read_only=False, live='stale_timeout'),
+    Param('fault_estimate_source', 'zero',
+          "'observer' (/fault_observer/fault_estimate), 'zero', or 'oracle' (the plant's "
+          'true fault; labelled as such in diagnostics)', choices=FAULT_SOURCES),
+    Param('time_origin', 0.0,
+          'ROS time of plant time 0 (sim time: 0); < 0: the stamp of the first sample', 's',
+          -1.0, 1e10),
+    Param('trajectory_amplitude', [5.4, 3.6], 'q_des amplitudes', 'rad',
+          check=finite_list(2)),
+    Param('trajectory_omega', [0.3, 0.2], 'q_des frequencies', 'rad/s', check=finite_list(2)),
+    Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major'),
+    Param('joint_names', ['joint1', 'joint2'], 'joints in the JointState',
+          check=finite_list(2)),
+    Param('input_topic', '/joint_states_delayed', 'delayed joint states'),
+    Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
+    *(Param(f'{law}.{g}', v, f'{g} of {law} (diagonal), used when controller is {law}',
+            check=finite_list(2))
+      for law, gains in GAINS.items() for g, v in gains.items()),
+))
+
+
+def law_gains(values: dict) -> dict:
+    """The gains of the chosen law from a resolved parameter set."""
+    kind = values['controller']
+    return {g: list(values[f'{kind}.{g}']) for g in GAINS[kind]}

@@ -1,0 +1,203 @@
+"""The controller's whole behaviour, ROS-free: input hygiene, staleness, time origin,
+divergence stop, lockstep readiness, and the control tick (ftc_controller.loop).
+
+controller_node translates messages and clocks into these calls; ftc-sim calls the same ones
+on its time grid. Times are float seconds, stamps int nanoseconds.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
+
+from .fault_rate import FaultRateEstimator
+from .laws import make_law
+from .loop import DelayCompensatedLaw
+from .params import SPEC, law_gains
+from .predictor import HorizonError, make_predictor
+
+
+@dataclass
+class ControllerCounters:
+    samples: int = 0
+    samples_dropped: int = 0
+    ticks: int = 0
+    commands: int = 0
+    stale_ticks: int = 0
+    horizon_rejected: int = 0
+    lockstep_stalls: int = 0
+    estimates_dropped: int = 0
+    last_drop_reason: str = ''
+
+    def __getitem__(self, name: str):
+        return getattr(self, name)
+
+
+@dataclass
+class TickOutcome:
+    """What one tick produced: a command, or None with the reason ('' = computed)."""
+
+    u: np.ndarray | None
+    reason: str = ''
+
+
+@dataclass
+class ControllerRuntime:
+    """Built from a resolved parameter set (ftc_controller.params.SPEC)."""
+
+    params: dict
+    counters: ControllerCounters = field(default_factory=ControllerCounters)
+
+    def __post_init__(self) -> None:
+        p = self.params
+        self.fault_source = p['fault_estimate_source']
+        self.stale_timeout = p['stale_timeout']
+        self.divergence_threshold = p['divergence_threshold']
+        self.origin = p['time_origin']
+        try:
+            arm = TwoLinkArm()
+            self.N = np.reshape(p['fault_distribution'], (2, -1))
+            self.law = make_law(p['controller'], arm, self.N, law_gains(p), p['feedforward'],
+                                p['fault_compensation'])
+            trajectory = SinusoidalTrajectory(tuple(p['trajectory_amplitude']),
+                                              tuple(p['trajectory_omega']))
+            # an oracle knows f as it happens; the observer's estimate is td old on arrival
+            self.predictor = make_predictor(
+                p['predictor'], arm, self.N, h=p['predictor_step'], horizon=p['max_horizon'],
+                fault_history='latest' if self.fault_source == 'observer' else 'recorded')
+            self.loop = DelayCompensatedLaw(self.law, self.predictor, trajectory,
+                                            p['command_latency'],
+                                            p['delay_compensation'] == 'predictor')
+        except (ModelError, ValueError) as exc:
+            raise ValueError(f'invalid controller parameter: {exc}') from exc
+        self.rate = (FaultRateEstimator(self.N.shape[1], p['fault_rate_window'],
+                                        p['fault_rate_limit'])
+                     if self.fault_source == 'observer' and p['fault_extrapolation'] else None)
+        self.latest = None             # (t [s], x (4,), u (2,)) of the newest sample
+        self.last_stamp_ns = -1        # its stamp
+        self.last_rx = None            # when it arrived [s, the node's clock]
+        self.f_hat = np.zeros(self.N.shape[1])
+        self.f_stamp_ns = -1
+        self.diverged_at = None
+        self.horizon = float('nan')
+        self.tick_cost: list[float] = []
+
+    @classmethod
+    def from_overrides(cls, **overrides) -> 'ControllerRuntime':
+        return cls(SPEC.resolve(overrides))
+
+    @property
+    def trajectory(self) -> SinusoidalTrajectory:
+        return self.loop.trajectory
+
+    # -- inputs -------------------------------------------------------------------------
+    def on_sample(self, stamp_ns: int, x: np.ndarray, u: np.ndarray, now: float) -> str:
+        """Take a delayed sample; returns '' or the reason it was dropped."""
+        if stamp_ns < self.last_stamp_ns:
+            return self.drop('stamp went backwards')
+        t = stamp_ns * 1e-9
+        if self.origin < 0.0:
+            self.origin = t
+        self.last_stamp_ns = stamp_ns
+        self.latest = (t, x, u)
+        self.last_rx = now
+        self.counters.samples += 1
+        return ''
+
+    def drop(self, reason: str) -> str:
+        self.counters.samples_dropped += 1
+        self.counters.last_drop_reason = reason
+        return reason
+
+    def on_fault_torque(self, stamp_ns: int, effort) -> bool:
+        """f_hat from N f per joint (the observer's estimate or the plant's truth)."""
+        if len(effort) != 2 or not all(math.isfinite(v) for v in effort):
+            self.counters.estimates_dropped += 1
+            return False
+        self.f_hat = np.linalg.lstsq(self.N, np.asarray(effort), rcond=None)[0]
+        self.f_stamp_ns = stamp_ns
+        if self.rate is not None:
+            self.rate.update(stamp_ns * 1e-9, self.f_hat)
+        return True
+
+    # -- lockstep -----------------------------------------------------------------------
+    def lockstep_ready(self, tick_ns: int, released_through_ns: int | None) -> bool:
+        """Whether tick `tick_ns` can be computed: the relay has said which sample is the
+        newest out at that tick (`released_through_ns`; None = not yet said, < 0 = none yet),
+        and that sample and its estimate are in. An oracle also needs the true fault at the
+        tick (the plant publishes it with the sample)."""
+        if released_through_ns is None:
+            return False
+        if self.fault_source == 'oracle' and self.f_stamp_ns < tick_ns:
+            return False
+        if released_through_ns < 0:
+            return True
+        if self.last_stamp_ns < released_through_ns:
+            return False
+        return self.fault_source != 'observer' or self.f_stamp_ns >= released_through_ns
+
+    # -- the tick -----------------------------------------------------------------------
+    def tick(self, now: float, last_rx: float | None) -> TickOutcome:
+        """The command for a tick at ROS time `now` [s], given when the newest sample arrived
+        (`last_rx`, on the same clock), or None with the reason."""
+        c = self.counters
+        c.ticks += 1
+        if self.diverged_at is not None:
+            return TickOutcome(None, 'diverged')
+        if self.latest is None or now - last_rx > self.stale_timeout:
+            c.stale_ticks += 1
+            return TickOutcome(None, 'stale')
+        c0 = time.perf_counter()
+        origin = max(self.origin, 0.0)
+        t = now - origin
+        t_s, x_s, u_s = self.latest
+        t_s -= origin
+        if self.divergence_threshold > 0.0:
+            error = np.max(np.abs(self.loop.trajectory.sample(t_s)[0] - x_s[:2]))
+            if not error <= self.divergence_threshold:
+                self.diverged_at = t_s
+                return TickOutcome(None, f'diverged: tracking error {error:.3g} rad at t = '
+                                         f'{t_s:.3f} s exceeds {self.divergence_threshold:g} '
+                                         'rad; no more commands')
+        try:
+            tick = self.loop.command(t, t_s, x_s, u_s, self.f_hat,
+                                     None if self.rate is None else self.rate.rate)
+        except HorizonError as exc:
+            c.horizon_rejected += 1
+            return TickOutcome(None, f'no command: {exc}')
+        self.horizon = tick.horizon
+        c.commands += 1
+        self.tick_cost.append(time.perf_counter() - c0)
+        if len(self.tick_cost) > 4000:
+            del self.tick_cost[:2000]
+        return TickOutcome(tick.u)
+
+    def is_stale(self, now: float) -> bool:
+        return self.latest is None or now - self.last_rx > self.stale_timeout
+
+    def health(self, now: float) -> tuple[int, str, dict]:
+        """(level 0 OK / 1 WARN / 2 ERROR as in diagnostic_msgs, message, values)."""
+        c = self.counters
+        cost = np.array(self.tick_cost[-2000:]) * 1e3
+        stale = self.is_stale(now)
+        level = 2 if self.diverged_at is not None or c.lockstep_stalls else (
+            1 if stale or c.samples_dropped else 0)
+        message = (f'diverged at t = {self.diverged_at:.3f} s: no commands'
+                   if self.diverged_at is not None else
+                   f'lockstep stalled {c.lockstep_stalls} times' if c.lockstep_stalls else
+                   'no delayed sample: publishing nothing (plant timeout policy holds the arm)'
+                   if stale else 'dropping bad samples' if c.samples_dropped else 'running')
+        return level, message, {
+            **asdict(c), 'fault_estimate_source': self.fault_source,
+            'delay_compensation': self.params['delay_compensation'],
+            'horizon_s': self.horizon,
+            'tick_cost_ms_mean': float(cost.mean()) if cost.size else float('nan'),
+            'tick_cost_ms_max': float(cost.max()) if cost.size else float('nan'),
+            'predictor_reanchors': getattr(self.predictor, 'reanchors', 0),
+            'diverged_at': self.diverged_at,
+            'fault_rate': None if self.rate is None else self.rate.rate.tolist(),
+        }

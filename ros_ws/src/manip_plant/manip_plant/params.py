@@ -1,0 +1,64 @@
+"""The plant's parameters, once (ftc_common.paramspec): declarations, config, README."""
+from __future__ import annotations
+
+from ftc_common.paramspec import Param, Spec, finite_list
+
+from .faults import CASE3_FORMS
+from .plant import TIMEOUT_POLICIES
+
+BIG = 1e9
+
+SPEC = Spec('plant', (
+    Param('physics_rate', 1000.0, 'RK4 step rate', 'Hz', 1.0, 1e6),
+    Param('publish_rate', 1000.0, 'joint_states rate; must divide physics_rate', 'Hz',
+          1.0, 1e6),
+    Param('truth_rate', 100.0, 'rate of ~/true_fault and ~/true_disturbance; must divide '
+          'physics_rate', 'Hz', 1.0, 1e6),
+    Param('initial_position', [0.0, 0.0], 'q(0), from the horizontal', 'rad',
+          check=finite_list(2)),
+    Param('initial_velocity', [0.0, 0.0], 'dq(0)', 'rad/s', check=finite_list(2)),
+    Param('l1', 1.0, 'link 1 length', 'm', 1e-6, BIG),
+    Param('l2', 0.8, 'link 2 length', 'm', 1e-6, BIG),
+    Param('m1', 1.0, 'mass at the end of link 1', 'kg', 1e-6, BIG),
+    Param('m2', 1.0, 'mass at the end of link 2', 'kg', 1e-6, BIG),
+    Param('gravity', 9.81, 'gravitational acceleration', 'm/s^2', 0.0, BIG),
+    Param('fault_case', 0, '0 none, 1 constant, 2 slow sine, 3 fast ramp (section 5.1)', '',
+          0, 3),
+    Param('fault_case3_form', 'printed',
+          "case 3 on [50, 80]: 'printed' 24 - 0.7(t-20) or 'triangle' 42 - 0.7(t-20)",
+          choices=CASE3_FORMS),
+    Param('fault_scale', 1.0, 'multiplies the fault magnitude', '', -BIG, BIG),
+    Param('fault_time_shift', 0.0, 'moves fault onset and end', 's', -BIG, BIG),
+    Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major (p = 1: [N1, N2])'),
+    Param('disturbance_bound', 0.0, 'bound of ||d(t)||; 0 = no disturbance', 'N m', 0.0, BIG),
+    Param('disturbance_seed', 0, 'seed of the disturbance phases', '', 0, 2**31 - 1),
+    Param('effort_limit', 300.0, 'torque saturation', 'N m', 1e-6, BIG, read_only=False,
+          live='effort_limit'),
+    Param('command_timeout', 0.1, 'no command for this long -> timeout policy', 's', 1e-6,
+          BIG, read_only=False, live='command_timeout'),
+    Param('timeout_policy', 'gravity_damping', 'what to apply without commands: '
+          'gravity_damping tau = g(q) - timeout_damping dq, or zero_torque',
+          choices=TIMEOUT_POLICIES, read_only=False, live='timeout_policy'),
+    Param('timeout_damping', 5.0, 'joint damping of the timeout policy', 'N m s/rad', 0.0,
+          BIG, read_only=False, live='timeout_damping'),
+    Param('sim_time', False, 'be the clock source: publish /clock, pace by real_time_factor'),
+    Param('real_time_factor', 1.0, 'sim-time speed; 0 = as fast as possible (no switching '
+          'between 0 and > 0 at run time)', '', 0.0, 1e4, read_only=False,
+          live='real_time_factor'),
+    Param('duration', 0.0, 'stop after this much plant time; 0 = run until shut down', 's',
+          0.0, BIG),
+    Param('lockstep', False, "sim time: wait at each sample for the controller's stamped "
+          'command (deterministic runs; ftc_common.lockstep)'),
+    Param('lockstep_participants', ['ftc_controller'],
+          'lockstep: the nodes that must have joined before t = 0'),
+    Param('lockstep_settle', 1.0, 'lockstep: wall time between the last join and the first '
+          'sample', 's', 0.0, 600.0),
+    Param('safety_velocity_limit', 0.0, 'stop the run when a joint speed exceeds this (a '
+          'diverging loop); 0 = never', 'rad/s', 0.0, BIG),
+    Param('progress_period', 0.0, 'log the plant time every this much of it; 0 = never', 's',
+          0.0, BIG),
+    Param('run_status_file', '', 'write the run status (JSON: state, plant time, reason, '
+          "counters) here when the run ends; '' = nowhere"),
+    Param('joint_names', ['joint1', 'joint2'], 'names in joint_states', check=finite_list(2)),
+    Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
+))

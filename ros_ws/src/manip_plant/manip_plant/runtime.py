@@ -1,0 +1,169 @@
+"""The plant's whole behaviour, ROS-free: the simulator built from its parameters, what is due
+at each physics step (sample, truth), the run policy (duration, safety stop), pacing, the
+lockstep round, and the typed run status.
+
+plant_node turns emissions into messages and clocks into calls. Times are float seconds of
+plant time.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from manip_model import ModelError, TwoLinkArm
+
+from .faults import BoundedDisturbance, ZeroDisturbance, fault_case
+from .plant import PlantSimulator
+
+RUN_STATES = ('starting', 'running', 'completed', 'safety_stop', 'interrupted')
+
+
+@dataclass
+class Emission:
+    """What the plant publishes at step k (before taking it)."""
+
+    k: int
+    t: float
+    sample: tuple[np.ndarray, np.ndarray] | None  # (x, the torque held over the step)
+    fault: np.ndarray | None
+    disturbance: np.ndarray | None
+
+
+@dataclass
+class RunStatus:
+    """How a run stands or ended: what the runner and the report read (run_status_file)."""
+
+    state: str
+    plant_time_s: float
+    reason: str
+    q: list
+    energy_j: float
+    steps: int
+    commands_accepted: int
+    commands_rejected: int
+    saturated_steps: int
+    timeout_steps: int
+    lockstep_rounds: int
+    unexpected_commands: int
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _divides(rate: float, physics_rate: float, name: str) -> int:
+    ratio = physics_rate / rate
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ValueError(f'{name} {rate} must divide physics_rate {physics_rate}')
+    return int(round(ratio))
+
+
+class PlantRuntime:
+    """Built from a resolved parameter set (manip_plant.params.SPEC)."""
+
+    def __init__(self, p: dict) -> None:
+        self.decimation = _divides(p['publish_rate'], p['physics_rate'], 'publish_rate')
+        self.truth_decimation = _divides(p['truth_rate'], p['physics_rate'], 'truth_rate')
+        try:
+            arm = TwoLinkArm(l1=p['l1'], l2=p['l2'], m1=p['m1'], m2=p['m2'], g=p['gravity'])
+            fault = fault_case(p['fault_case'], p['fault_case3_form'], p['fault_scale'],
+                               p['fault_time_shift'])
+            if len(p['fault_distribution']) != 2 * fault.dim:
+                raise ModelError(f'fault_distribution must have {2 * fault.dim} values (2 x p, '
+                                 'row-major)')
+            self.has_disturbance = p['disturbance_bound'] > 0.0
+            disturbance = (BoundedDisturbance(p['disturbance_bound'], seed=p['disturbance_seed'])
+                           if self.has_disturbance else ZeroDisturbance())
+            self.sim = PlantSimulator(
+                arm=arm, fault=fault, disturbance=disturbance,
+                N=np.reshape(p['fault_distribution'], (2, -1)), D=np.eye(2),
+                physics_rate=p['physics_rate'],
+                x0=np.concatenate([p['initial_position'], p['initial_velocity']]),
+                effort_limit=p['effort_limit'], command_timeout=p['command_timeout'],
+                timeout_policy=p['timeout_policy'], timeout_damping=p['timeout_damping'])
+        except ModelError as exc:
+            raise ValueError(f'invalid plant parameter: {exc}') from exc
+        self.duration = p['duration']
+        self.velocity_limit = p['safety_velocity_limit']
+        self.state = 'starting'
+        self.reason = ''
+        self.lockstep_rounds = 0
+        self.unexpected_commands = 0
+        self.max_lag_steps = 0
+
+    @property
+    def finished(self) -> bool:
+        return self.state in ('completed', 'safety_stop', 'interrupted')
+
+    # -- one step -----------------------------------------------------------------------
+    def emission(self) -> Emission | None:
+        """What is due at the current step, before it is taken: the sample (state and the
+        torque held over the step) every `decimation` steps, the truth topics every
+        `truth_decimation`."""
+        sim = self.sim
+        k = sim.counters.steps
+        sample_due = k % self.decimation == 0
+        truth_due = k % self.truth_decimation == 0
+        if not (sample_due or truth_due):
+            return None
+        t = sim.t
+        return Emission(
+            k, t, (sim.x, sim.held_torque()) if sample_due else None,
+            sim.fault_torque(t) if truth_due else None,
+            sim.disturbance_torque(t) if truth_due and self.has_disturbance else None)
+
+    def step(self) -> None:
+        """One physics step, then the run policy: a joint speed beyond the safety limit stops
+        the run (a diverging loop), as does reaching the duration."""
+        sim = self.sim
+        sim.step()
+        self.state = 'running'
+        if self.velocity_limit > 0.0 and not np.all(np.abs(sim.x[2:]) <= self.velocity_limit):
+            self.state = 'safety_stop'
+            self.reason = (f'safety stop: joint speed {np.round(sim.x[2:], 1).tolist()} rad/s '
+                           f'beyond {self.velocity_limit:g} at t = {sim.t:.3f} s')
+        elif self.duration > 0.0 and sim.t >= self.duration - 0.5 * sim.h:
+            self.state = 'completed'
+
+    def set_command(self, torques) -> str | None:
+        return self.sim.set_command(torques)
+
+    # -- lockstep -----------------------------------------------------------------------
+    def lockstep_round(self, effort, emit, on_rejected) -> None:
+        """The answer for the awaited sample: `decimation` physics steps; the answer acts from
+        the next physics step (as in the reference simulation). `emit(Emission)` is called for
+        what is due at the steps inside the round, `on_rejected(reason)` for a bad command."""
+        self.lockstep_rounds += 1
+        for i in range(self.decimation):
+            if i > 0:
+                e = self.emission()
+                if e is not None:
+                    emit(e)
+            self.step()
+            if i == 0 and len(effort):
+                reason = self.set_command(effort)
+                if reason is not None:
+                    on_rejected(reason)
+            if self.finished:
+                return
+
+    # -- pacing -------------------------------------------------------------------------
+    def steps_due(self, elapsed: float, speed: float, base_steps: int) -> int:
+        """How many physics steps should have been taken `elapsed` seconds (of the pacing
+        clock) after step `base_steps`, at `speed` times real time. +1: the step starting at
+        a sample time may be taken as soon as that time is reached."""
+        return base_steps + int(math.floor(elapsed * speed / self.sim.h + 1e-9)) + 1
+
+    # -- status -------------------------------------------------------------------------
+    def interrupt(self) -> None:
+        if not self.finished:
+            self.state = 'interrupted'
+
+    def status(self) -> RunStatus:
+        sim, c = self.sim, self.sim.counters
+        return RunStatus(self.state, round(sim.t, 9), self.reason, np.round(sim.x[:2], 6).tolist(),
+                         float(sim.arm.energy(sim.x[:2], sim.x[2:]))
+                         if np.all(np.isfinite(sim.x)) else math.nan,
+                         c.steps, c.commands_accepted, c.commands_rejected, c.saturated_steps,
+                         c.timeout_steps, self.lockstep_rounds, self.unexpected_commands)
