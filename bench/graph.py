@@ -74,12 +74,12 @@ def main() -> int:
         relay = np.abs(dl.log - dl.stamp - 0.5)
         tick = np.abs(np.diff(cmd.stamp) - 1.0 / rate)
         traj = SinusoidalTrajectory()
-        qd = np.array([traj.sample(t)[0] for t in js.stamp])
+        q_des = np.array([traj.sample(t)[0] for t in js.stamp])
         late = js.stamp > 5.0
-        wall = tracking_metrics(js.stamp[late], js.position[late, :2], qd[late])['rms_error']
+        wall = tracking_metrics(js.stamp[late], js.position[late, :2], q_des[late])['rms_error']
         sim = simulate(from_dict(scn))
         late_s = sim.t > 5.0
-        ref = tracking_metrics(sim.t[late_s], sim.q[late_s], sim.qd[late_s])['rms_error']
+        ref = tracking_metrics(sim.t[late_s], sim.q[late_s], sim.q_des[late_s])['rms_error']
         print(f'  {rate:5.0f}  {len(js.stamp) / span:8.1f} {len(acted) / span:7.1f} | '
               f'{ms(hop)} | {ms(relay)} | {ms(tick)} | {wall[0]:.4f} / {wall[1]:.4f} | '
               f'{ref[0]:.4f} / {ref[1]:.4f}', flush=True)

@@ -30,7 +30,7 @@ def main() -> None:
             err = ef - np.array([fault_case(case)(t)[0] for t in et])
             on, off = WINDOWS[case]
             m = (et >= on + 3.0) & (et <= off)
-            e = np.abs(r.qd - r.q)[r.t >= 5.0]
+            e = np.abs(r.q_des - r.q)[r.t >= 5.0]
             est = (f'RMS {np.sqrt(np.mean(err[m] ** 2)):.3f} max {np.abs(err[m]).max():.3f}'
                    if m.any() else 'n/a (run stopped)')
             print(f"td={td:g} {comp} gains={gains} Ga={gamma_a:g} case {case}: estimate {est}; "

@@ -101,8 +101,8 @@ def test_graph_agrees_with_the_reference_simulation(runs):
     # the same modules on the same time grid; they part at round-off level (stamps in integer
     # ns against k h in floats), which the loop amplifies to ~1e-4 rad over seconds
     assert np.max(np.abs(js.position[:, :2] - sim.q)) < 5e-3
-    ros = tracking_metrics(js.stamp, js.position[:, :2], sim.qd)
-    ref = tracking_metrics(sim.t, sim.q, sim.qd)
+    ros = tracking_metrics(js.stamp, js.position[:, :2], sim.q_des)
+    ref = tracking_metrics(sim.t, sim.q, sim.q_des)
     for r, s in zip(ros['rms_error'], ref['rms_error']):
         assert r == pytest.approx(s, rel=0.02)
 

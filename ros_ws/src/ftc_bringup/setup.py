@@ -26,6 +26,7 @@ setup(
             'ftc-run = ftc_bringup.runner:main',
             'ftc-replay = ftc_bringup.replay:main',
             'ftc-bag = ftc_bringup.bagtool:main',
+            'ftc-params = ftc_bringup.paramdocs:main',
         ],
     },
 )

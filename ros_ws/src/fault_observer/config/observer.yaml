@@ -1,3 +1,5 @@
+# Generated from fault_observer/params.py by `ftc-params --write`; edit the spec, not this file.
+# Every parameter at its default.
 fault_observer:
   ros__parameters:
     gains_source: paper
@@ -9,3 +11,5 @@ fault_observer:
     max_substep: 0.001
     input_step: 0.001
     fault_distribution: [1.0, 1.0]
+    joint_names: [joint1, joint2]
+    diagnostics_period: 1.0

@@ -34,8 +34,8 @@ def test_estimate_is_stamped_with_the_sample_and_converges():
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0)
         t0 = 1_000_000_000
         sent = []
-        for k, (t, q, qd, u) in enumerate(zip(run.t, run.q, run.qdot, run.u)):
-            msg = JointState(name=['joint1', 'joint2'], position=list(q), velocity=list(qd),
+        for k, (t, q, dq, u) in enumerate(zip(run.t, run.q, run.dq, run.u)):
+            msg = JointState(name=['joint1', 'joint2'], position=list(q), velocity=list(dq),
                              effort=list(u))
             msg.header.stamp = ns_to_stamp(t0 + int(round(t * 1e9)))
             sent.append(stamp_to_ns(msg.header.stamp))

@@ -35,7 +35,7 @@ def run_summary(result) -> dict:
         'fault_case': scn['plant']['fault_case'],
         'fault_case3_form': scn['plant']['fault_case3_form'],
         'fault_estimate': scn['fault_estimate'],
-        'tracking': tracking_metrics(result.t, result.q, result.qd),
+        'tracking': tracking_metrics(result.t, result.q, result.q_des),
         'stability': divergence_summary(result.diverged_at, scn['duration']),
         'real_time_factor': result.real_time_factor,
         'wall_time_s': result.wall_time,

@@ -28,11 +28,10 @@ from typing import Any
 import yaml
 
 from ftc_controller.laws import CONTROLLERS, FEEDFORWARDS
+from ftc_controller.params import DELAY_COMPENSATIONS, FAULT_SOURCES as FAULT_ESTIMATES
 from ftc_controller.predictor import PREDICTORS
 from manip_plant.faults import CASE3_FORMS
 
-DELAY_COMPENSATIONS = ('none', 'predictor')
-FAULT_ESTIMATES = ('oracle', 'zero', 'observer')
 
 DEFAULTS: dict[str, Any] = {
     'name': 'scenario',

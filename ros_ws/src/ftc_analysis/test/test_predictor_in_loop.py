@@ -7,7 +7,7 @@ import pytest
 
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
-import ftc_analysis.sim as sim_module
+import ftc_controller.runtime as runtime_module
 from ftc_controller.predictor import CommandHistory, ExactPredictor, IncrementalPredictor
 
 
@@ -66,7 +66,8 @@ def test_incremental_stays_close_to_exact_in_the_loop(monkeypatch):
     def make(kind, arm, N, h, horizon, fault_history):
         checked.append(_Checked(arm, N, h, horizon, fault_history=fault_history))
         return checked[-1]
-    monkeypatch.setattr(sim_module, 'make_predictor', make)
+    # the controller runtime, which the reference loop composes, builds its predictor
+    monkeypatch.setattr(runtime_module, 'make_predictor', make)
     scn = from_dict({'duration': 30.0, 'network': {'delay': 0.5},
                      'fault_estimate': 'oracle', 'controller': {'type': 'pdsmc'},
                      'plant': {'fault_case': 3, 'fault_time_shift': -15.0}})

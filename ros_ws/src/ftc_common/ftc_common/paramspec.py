@@ -100,11 +100,13 @@ def _num(v) -> str:
     if isinstance(v, str):
         return repr(v)
     if isinstance(v, float):
-        return f'{v:g}' if abs(v) < 1e6 or v == 0 else f'{v:.0e}'
+        if v.is_integer() and abs(v) < 1e6:
+            return f'{v:.1f}'
+        return f'{v:g}' if abs(v) < 1e6 else f'{v:.0e}'
     return str(v)
 
 
-def finite_list(length: int) -> Check:
+def of_length(length: int) -> Check:
     def check(value) -> str | None:
         if len(value) != length:
             return f'need {length} values, got {len(value)}'

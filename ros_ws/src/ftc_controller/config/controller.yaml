@@ -1,3 +1,5 @@
+# Generated from ftc_controller/params.py by `ftc-params --write`; edit the spec, not this file.
+# Every parameter at its default.
 ftc_controller:
   ros__parameters:
     controller: pdsmc
@@ -7,13 +9,26 @@ ftc_controller:
     predictor: incremental
     command_latency: 0.001
     control_rate: 1000.0
+    predictor_step: 0.001
+    fault_extrapolation: true
+    fault_rate_window: 0.5
+    fault_rate_limit: 5.0
+    lockstep: false
+    lockstep_timeout: 5.0
+    divergence_threshold: 0.0
+    max_horizon: 2.0
     stale_timeout: 0.1
     fault_estimate_source: zero
     time_origin: 0.0
-    input_topic: /joint_states_delayed
     trajectory_amplitude: [5.4, 3.6]
     trajectory_omega: [0.3, 0.2]
     fault_distribution: [1.0, 1.0]
+    joint_names: [joint1, joint2]
+    input_topic: /joint_states_delayed
+    diagnostics_period: 1.0
+    pd_comp.KP: [30.0, 30.0]
+    pd_comp.KD: [20.0, 20.0]
+    pd_comp.Kk: [15.0, 15.0]
     pdsmc.KP: [20.0, 30.0]
     pdsmc.KD: [5.0, 10.0]
     pdsmc.c: [3.0, 3.0]

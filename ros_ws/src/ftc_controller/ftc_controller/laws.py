@@ -90,13 +90,24 @@ class FaultCompensation:
                 arm.coriolis_matrix_from_sin(np.sin(q[1]), dq))
 
 
+# The diagonal gains of section 5.2, per law: the one home of these defaults (the controller's
+# parameter spec declares them from here).
+PAPER_GAINS = {'pd_comp': {'KP': [30.0, 30.0], 'KD': [20.0, 20.0], 'Kk': [15.0, 15.0]},
+               'pdsmc': {'KP': [20.0, 30.0], 'KD': [5.0, 10.0], 'c': [3.0, 3.0],
+                         'Ks': [3.0, 5.0]}}
+
+
+def _paper(law: str, gain: str):
+    return field(default_factory=lambda: np.array(PAPER_GAINS[law][gain]))
+
+
 @dataclass
 class PDCompensation(FaultCompensation):
     """Eq. (22). Defaults: KP = 30 I, KD = 20 I, Kk = 15 I (section 5.2)."""
 
-    KP: np.ndarray = 30.0
-    KD: np.ndarray = 20.0
-    Kk: np.ndarray = 15.0
+    KP: np.ndarray = _paper('pd_comp', 'KP')
+    KD: np.ndarray = _paper('pd_comp', 'KD')
+    Kk: np.ndarray = _paper('pd_comp', 'Kk')
     feedforward: str = 'corrected'
 
     def __post_init__(self) -> None:
@@ -125,10 +136,10 @@ class PDSMC(FaultCompensation):
     """Eqs. (27)-(32). Defaults: KP = diag(20, 30), KD = diag(5, 10), c = 3 I,
     Ks = diag(3, 5) (section 5.2)."""
 
-    KP: np.ndarray = field(default_factory=lambda: np.array([20.0, 30.0]))
-    KD: np.ndarray = field(default_factory=lambda: np.array([5.0, 10.0]))
-    c: np.ndarray = 3.0
-    Ks: np.ndarray = field(default_factory=lambda: np.array([3.0, 5.0]))
+    KP: np.ndarray = _paper('pdsmc', 'KP')
+    KD: np.ndarray = _paper('pdsmc', 'KD')
+    c: np.ndarray = _paper('pdsmc', 'c')
+    Ks: np.ndarray = _paper('pdsmc', 'Ks')
 
     def __post_init__(self) -> None:
         self._post()

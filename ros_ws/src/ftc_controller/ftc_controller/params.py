@@ -1,16 +1,13 @@
 """The controller's parameters, once (ftc_common.paramspec): declarations, config, README."""
 from __future__ import annotations
 
-from ftc_common.paramspec import Param, Spec, finite_list
+from ftc_common.paramspec import Param, Spec, of_length
 
-from .laws import CONTROLLERS, FEEDFORWARDS
+from .laws import CONTROLLERS, FEEDFORWARDS, PAPER_GAINS as GAINS
 from .predictor import PREDICTORS
 
 DELAY_COMPENSATIONS = ('none', 'predictor')
 FAULT_SOURCES = ('zero', 'oracle', 'observer')
-# diagonal gains of section 5.2, per law
-GAINS = {'pd_comp': {'KP': [30.0, 30.0], 'KD': [20.0, 20.0], 'Kk': [15.0, 15.0]},
-         'pdsmc': {'KP': [20.0, 30.0], 'KD': [5.0, 10.0], 'c': [3.0, 3.0], 'Ks': [3.0, 5.0]}}
 BIG = 1e9
 
 SPEC = Spec('ftc_controller', (
@@ -55,15 +52,15 @@ SPEC = Spec('ftc_controller', (
           'ROS time of plant time 0 (sim time: 0); < 0: the stamp of the first sample', 's',
           -1.0, 1e10),
     Param('trajectory_amplitude', [5.4, 3.6], 'q_des amplitudes', 'rad',
-          check=finite_list(2)),
-    Param('trajectory_omega', [0.3, 0.2], 'q_des frequencies', 'rad/s', check=finite_list(2)),
+          check=of_length(2)),
+    Param('trajectory_omega', [0.3, 0.2], 'q_des frequencies', 'rad/s', check=of_length(2)),
     Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major'),
     Param('joint_names', ['joint1', 'joint2'], 'joints in the JointState',
-          check=finite_list(2)),
+          check=of_length(2)),
     Param('input_topic', '/joint_states_delayed', 'delayed joint states'),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
     *(Param(f'{law}.{g}', v, f'{g} of {law} (diagonal), used when controller is {law}',
-            check=finite_list(2))
+            check=of_length(2))
       for law, gains in GAINS.items() for g, v in gains.items()),
 ))
 

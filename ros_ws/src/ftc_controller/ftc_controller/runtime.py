@@ -16,7 +16,7 @@ from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
 
 from .fault_rate import FaultRateEstimator
 from .laws import make_law
-from .loop import DelayCompensatedLaw
+from .loop import ControlTick, DelayCompensatedLaw
 from .params import SPEC, law_gains
 from .predictor import HorizonError, make_predictor
 
@@ -43,6 +43,7 @@ class TickOutcome:
 
     u: np.ndarray | None
     reason: str = ''
+    tick: ControlTick | None = None   # the law's state and when the command acts
 
 
 @dataclass
@@ -174,7 +175,7 @@ class ControllerRuntime:
         self.tick_cost.append(time.perf_counter() - c0)
         if len(self.tick_cost) > 4000:
             del self.tick_cost[:2000]
-        return TickOutcome(tick.u)
+        return TickOutcome(tick.u, tick=tick)
 
     def is_stale(self, now: float) -> bool:
         return self.latest is None or now - self.last_rx > self.stale_timeout

@@ -1,3 +1,5 @@
+# Generated from manip_plant/params.py by `ftc-params --write`; edit the spec, not this file.
+# Every parameter at its default.
 plant:
   ros__parameters:
     physics_rate: 1000.0
@@ -5,12 +7,18 @@ plant:
     truth_rate: 100.0
     initial_position: [0.0, 0.0]
     initial_velocity: [0.0, 0.0]
-    fault_case: 3
+    l1: 1.0
+    l2: 0.8
+    m1: 1.0
+    m2: 1.0
+    gravity: 9.81
+    fault_case: 0
     fault_case3_form: printed
     fault_scale: 1.0
     fault_time_shift: 0.0
     fault_distribution: [1.0, 1.0]
     disturbance_bound: 0.0
+    disturbance_seed: 0
     effort_limit: 300.0
     command_timeout: 0.1
     timeout_policy: gravity_damping
@@ -18,3 +26,11 @@ plant:
     sim_time: false
     real_time_factor: 1.0
     duration: 0.0
+    lockstep: false
+    lockstep_participants: [ftc_controller]
+    lockstep_settle: 1.0
+    safety_velocity_limit: 0.0
+    progress_period: 0.0
+    run_status_file: ''
+    joint_names: [joint1, joint2]
+    diagnostics_period: 1.0

@@ -1,7 +1,7 @@
 """The plant's parameters, once (ftc_common.paramspec): declarations, config, README."""
 from __future__ import annotations
 
-from ftc_common.paramspec import Param, Spec, finite_list
+from ftc_common.paramspec import Param, Spec, of_length
 
 from .faults import CASE3_FORMS
 from .plant import TIMEOUT_POLICIES
@@ -15,8 +15,8 @@ SPEC = Spec('plant', (
     Param('truth_rate', 100.0, 'rate of ~/true_fault and ~/true_disturbance; must divide '
           'physics_rate', 'Hz', 1.0, 1e6),
     Param('initial_position', [0.0, 0.0], 'q(0), from the horizontal', 'rad',
-          check=finite_list(2)),
-    Param('initial_velocity', [0.0, 0.0], 'dq(0)', 'rad/s', check=finite_list(2)),
+          check=of_length(2)),
+    Param('initial_velocity', [0.0, 0.0], 'dq(0)', 'rad/s', check=of_length(2)),
     Param('l1', 1.0, 'link 1 length', 'm', 1e-6, BIG),
     Param('l2', 0.8, 'link 2 length', 'm', 1e-6, BIG),
     Param('m1', 1.0, 'mass at the end of link 1', 'kg', 1e-6, BIG),
@@ -59,6 +59,6 @@ SPEC = Spec('plant', (
           0.0, BIG),
     Param('run_status_file', '', 'write the run status (JSON: state, plant time, reason, '
           "counters) here when the run ends; '' = nowhere"),
-    Param('joint_names', ['joint1', 'joint2'], 'names in joint_states', check=finite_list(2)),
+    Param('joint_names', ['joint1', 'joint2'], 'names in joint_states', check=of_length(2)),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
 ))
