@@ -48,9 +48,9 @@ def test_pdsmc_through_the_delay(td, compensation, rms_bound, max_bound):
         assert done, logs
         t = np.array([stamp_to_ns(m.header.stamp) * 1e-9 for m in states])
         q = np.array([m.position for m in states])
-        qd = np.array([SinusoidalTrajectory().sample(ti)[0] for ti in t])
+        q_des = np.array([SinusoidalTrajectory().sample(ti)[0] for ti in t])
         late = t > 3.0
-        e = qd[late] - q[late]
+        e = q_des[late] - q[late]
         rms = np.sqrt(np.mean(e ** 2, axis=0))
         worst = np.max(np.abs(e))
         if max_bound is None:

@@ -98,9 +98,10 @@ def test_graph_agrees_with_the_reference_simulation(runs):
     sim = simulate(scn)
     js = read_run(runs[0] / 'short_case1' / 'bag').get('/joint_states')
     assert np.allclose(js.stamp, sim.t, atol=1e-9)
-    # the same modules on the same time grid; they part at round-off level (stamps in integer
-    # ns against k h in floats), which the loop amplifies to ~1e-4 rad over seconds
-    assert np.max(np.abs(js.position[:, :2] - sim.q)) < 5e-3
+    # the same runtimes on the same grid with the same integer-ns stamps: the same numbers
+    assert np.array_equal(js.position[:, :2], sim.q)
+    assert np.array_equal(js.velocity[:, :2], sim.dq)
+    assert np.array_equal(js.effort[:, :2], sim.u)
     ros = tracking_metrics(js.stamp, js.position[:, :2], sim.q_des)
     ref = tracking_metrics(sim.t, sim.q, sim.q_des)
     for r, s in zip(ros['rms_error'], ref['rms_error']):

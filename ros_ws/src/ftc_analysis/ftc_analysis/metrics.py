@@ -1,7 +1,7 @@
 """Metrics of a run from its sampled time series (arrays in, floats out; no ROS, no files).
 
 Table 1 of the paper gives a "mean" and a "norm" of the tracking error without defining them
-or the sample rate. Here, with e = qd - q sampled at `sample_rate` over both joints:
+or the sample rate. Here, with e = q_des - q sampled at `sample_rate` over both joints:
 mean = mean of |e| over all samples and joints [rad]; norm = 2-norm of the stacked samples
 [rad], which grows with sqrt(sample_rate), so compare ratios across controllers.
 """
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def tracking_metrics(t: np.ndarray, q: np.ndarray, qd: np.ndarray) -> dict:
-    e = np.asarray(qd, float) - np.asarray(q, float)
+def tracking_metrics(t: np.ndarray, q: np.ndarray, q_des: np.ndarray) -> dict:
+    e = np.asarray(q_des, float) - np.asarray(q, float)
     rate = (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 else float('nan')
     return {
         'sample_rate_hz': float(rate),

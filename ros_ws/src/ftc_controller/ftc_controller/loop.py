@@ -20,7 +20,7 @@ class ControlTick:
 
 @dataclass
 class DelayCompensatedLaw:
-    """`use_predictor` False is the printed scheme, eq. (20): qd(t) against q(t - td)."""
+    """`use_predictor` False is the printed scheme, eq. (20): q_des(t) against q(t - td)."""
 
     law: object
     predictor: object

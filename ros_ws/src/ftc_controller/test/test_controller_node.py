@@ -28,8 +28,8 @@ class Rig(Node):
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
         self.pub = self.create_publisher(JointState, '/joint_states_delayed', STATE_QOS)
 
-    def sample(self, t_ns, q, qd, effort=(0.0, 0.0), names=('joint1', 'joint2')):
-        msg = JointState(name=list(names), position=list(q), velocity=list(qd),
+    def sample(self, t_ns, q, dq, effort=(0.0, 0.0), names=('joint1', 'joint2')):
+        msg = JointState(name=list(names), position=list(q), velocity=list(dq),
                          effort=list(effort))
         msg.header.stamp = ns_to_stamp(t_ns)
         self.pub.publish(msg)
@@ -62,7 +62,7 @@ def test_commands_follow_samples_and_stop_when_they_go_stale():
                                                            (0.1, 0.2), (0.0, 0.0)))
         assert spin_until(ex, lambda: len(rig.cmds) > 50, 10.0)
         timer.cancel()
-        # with q = (0.1, 0.2), qd(0+) ~ 0 the torque is about gravity plus PD on -q
+        # with q = (0.1, 0.2), dq(0+) ~ 0 the torque is about gravity plus PD on -q
         assert all(len(c) == 2 and all(math.isfinite(v) for v in c) for c in rig.cmds)
         spin_until(ex, lambda: False, 0.2)
         n = len(rig.cmds)

@@ -126,8 +126,8 @@ def test_timeout_policy_holds_the_arm_before_and_after_commands():
         assert spin_until(ex, lambda: len(probe.states) > 200, 10.0)
         arm = plant.sim.arm
         for m in probe.states[:200]:
-            q, qd = np.array(m.position), np.array(m.velocity)
-            assert np.allclose(m.effort, arm.gravity(q) - 5.0 * qd, atol=1e-9)
+            q, dq = np.array(m.position), np.array(m.velocity)
+            assert np.allclose(m.effort, arm.gravity(q) - 5.0 * dq, atol=1e-9)
         # commands for a while, then silence: the policy comes back after command_timeout
         timer = probe.create_timer(0.01, lambda: probe.send((1.5, -0.5)))
         assert spin_until(ex, lambda: sum(1 for m in probe.states if
