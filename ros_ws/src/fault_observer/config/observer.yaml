@@ -2,6 +2,12 @@
 # Every parameter at its default.
 fault_observer:
   ros__parameters:
+    design: adaptive
+    certified_alpha: 20.0
+    certified_bandwidth: 150.0
+    gain_scale: 1.0
+    jump_detection: false
+    jump_min: 6.0
     gains_source: paper
     gamma_a: 1000.0
     fmax: 50.0

@@ -6,18 +6,41 @@ gamma = gamma1 + gamma2 fmax fixed beforehand, so (9) is linear:
 
     Pi = [[Pi11, Pi12, Pi13], [Pi12', Pi22, 0], [Pi13', 0, Pi33]] <= -epsilon I
     Pi11 = A'P + PA - C'Y' - YC + 2 gamma P + Mx I
-    Pi12 = +P N_bar + C' Ra'  (as printed; cross_sign='derived' gives -P N_bar, see below)
+    Pi12 = +P N_bar + C' Ra'  (as printed; cross_sign='derived' gives -P N_bar, see 1. below)
     Pi13 = P D_bar,  Pi22 = (2/mu - rho Ma) I,  Pi33 = -rho Md I
 
-The sign of Pi12: with e = x - x_hat and Delta f = f_hat - f (the paper's convention), the
-error dynamics (6) carry -N(x_hat) Delta f, so V = e'Pe + Delta f' Ga^-1 Delta f gives the
-cross term 2 e'(-P N) Delta f + 2 Delta f' Ra C e: Pi12 = -P N_bar + C' Ra' ('derived'). The
-paper prints +P N (its (12)). Exact cancellation (C'Ra' = P N) is impossible here (it needs
-the velocity rows of P N to vanish), so the LMI only bounds the coupling, and either sign
-gives a certified solution. But with the derived sign the solution has Ra < 0 and the
-observer it gives diverges on all three fault cases in the reference loop, while the printed
-sign gives Ra > 0 and an observer as good as the paper's gains (the tests show both). So
-the default is 'printed', the derived sign one parameter away; which is right is open.
+This is the 'paper_lmi' design, kept for fidelity with the paper. What an analysis of (9)
+found (each checked numerically by the functions at the end of this module and by
+test/test_paper_findings.py; `design-gains --check-paper` prints them):
+
+1. The sign of Pi12. With e = x - x_hat and Delta f = f_hat - f (the paper's convention), the
+   error dynamics (6) carry -N(x_hat) Delta f, so V = e'Pe + Delta f' Ga^-1 Delta f gives the
+   cross term 2 e'(-P N + C'Ra') Delta f: the derived sign is -P N_bar ('derived'); the paper
+   prints +P N (its (12) drops the minus). But conjugating Pi by T = diag(I4, -1, I2) maps
+   Pi(+P N_bar, Ra) to Pi(-P N_bar, -Ra) (same eigenvalues): the two signs are the same LMI with
+   Ra's sign flipped, so feasibility cannot choose between them (`conjugation_gap`).
+2. (9) does not certify that f_hat converges, with either sign: lambda_min(-Pi) <= -Pi22 =
+   rho Ma - 2/mu = 0.8 < rho Ma = 1.2, so after moving the supply rate rho Delta f' Ma Delta f
+   back, V' keeps a positive coefficient on |Delta f|^2; what (9) bounds is an L2 gain from
+   Delta f to e. The root cause is structural: the fault enters the velocity rows, only
+   positions are measured, C N = 0, so C'Ra' = P N (which would cancel the cross term) has no
+   solution (`matching_residual`: the velocity rows of P N_bar, nonzero for every P > 0).
+   Whether the observer works is decided by the DC loop gain Ra L_v^-1 M(q2)^-1 N of the
+   frozen error dynamics (`dc_loop_gain`, L_v the velocity rows of L): positive at every q2
+   for the paper's gains and for the printed-sign solution (they work), negative for the
+   derived-sign solution (its observer diverges). The printed sign works on this arm by
+   accident. The certified design is fault_observer.certified.
+3. The 2 gamma P term of Pi11 (from (12)) is not a valid Lipschitz bound: with
+   ||phi|| <= gamma ||e||, 2 e'P phi can reach 2 gamma ||e|| ||P e|| (up to 2 gamma
+   lambda_max(P) ||e||^2), more than 2 gamma e'P e by up to (1 + cond P) / (2 sqrt(cond P))
+   (`lipschitz_excess`); the sound form is a Schur block [[.. + mu gamma^2 I, P], [P, -mu I]].
+4. Gamma_a has a critical value although Theorem 3.1 says any Gamma_a > 0 works: the frozen-q2
+   error dynamics [[A - L C, -N(q2)], [Gamma_a Ra C, 0]] with the paper's L, Ra lose stability
+   at Gamma_a ~ 1435 (worst at q2 = +-pi; `critical_gamma_a`); at Gamma_a = 1000 the slowest
+   mode is about -1.46 1/s (`slowest_mode`): a time constant of 0.7 s after a fault jump.
+
+The default cross_sign stays 'printed' (the working one, as the paper prints it); 'derived' is
+one parameter away.
 
 Numerics (DESIGN.md section 3): strictness as Pi <= -eps I and P >= I (without a normalisation
 minimising trace(P) drives P to eps I and L = P^-1 Y to 1/eps); the objective minimises
@@ -202,3 +225,98 @@ def find_p_for_gains(L: np.ndarray, Ra: np.ndarray, inp: LMIInputs) -> Design:
                     solve_time=elapsed)
     check(result)
     return result
+
+
+# -- the findings of the module docstring, as checkable functions --------------------------
+
+def cross_term(P, L, Ra, N_col, e, delta_f, gamma_a: float = 1.0, C=None) -> tuple[float, float]:
+    """(V', e'He(P(A - L C))e + 2 e'(-P N + C'Ra') delta_f) for the linear error dynamics
+    e' = (A - L C) e - N delta_f, delta_f' = Gamma_a Ra C e (f constant, delta_f = f_hat - f),
+    V = e'Pe + delta_f' Gamma_a^-1 delta_f: equal when the derived sign is right (finding 1)."""
+    A, C0 = state_matrices()
+    C = C0 if C is None else C
+    e, df = np.asarray(e, float), np.atleast_1d(np.asarray(delta_f, float))
+    e_dot = (A - L @ C) @ e - N_col @ df
+    df_dot = gamma_a * Ra @ C @ e
+    v_dot = 2.0 * e @ P @ e_dot + 2.0 * df @ df_dot / gamma_a
+    Acl = A - L @ C
+    form = e @ (Acl.T @ P + P @ Acl) @ e + 2.0 * e @ (-P @ N_col + C.T @ Ra.T) @ df
+    return float(v_dot), float(form)
+
+
+def conjugation_gap(P, Y, Ra, inp: LMIInputs) -> float:
+    """max |T Pi(+P N_bar, Ra) T - Pi(-P N_bar, -Ra)| with T = diag(I, -I_p, I): 0 (finding 1)."""
+    from dataclasses import replace
+    printed = pi_matrix(P, Y, Ra, replace(inp, cross_sign='printed'))
+    derived = pi_matrix(P, Y, -np.asarray(Ra), replace(inp, cross_sign='derived'))
+    nx, p = inp.A.shape[0], inp.N_bar.shape[1]
+    T = np.diag(np.concatenate([np.ones(nx), -np.ones(p), np.ones(inp.D_bar.shape[1])]))
+    return float(np.max(np.abs(T @ printed @ T - derived)))
+
+
+def matching_residual(P, inp: LMIInputs) -> float:
+    """min over Ra of ||C'Ra' - P N_bar||_F: > 0 for every P > 0 since C N = 0 (finding 2).
+    C'Ra' has zero velocity rows, so the minimum is the norm of the velocity rows of P N_bar."""
+    C, PN = inp.C, np.asarray(P) @ inp.N_bar
+    sol, *_ = np.linalg.lstsq(C.T, PN, rcond=None)
+    return float(np.linalg.norm(C.T @ sol - PN))
+
+
+def dc_loop_gain(L, Ra, arm: TwoLinkArm | None = None, N=None,
+                 q2=np.linspace(-np.pi, np.pi, 361)) -> np.ndarray:
+    """Ra L_v^-1 M(q2)^-1 N at each q2 (p = 1: scalars), L_v the velocity rows of L: the
+    frozen error dynamics need it > 0 for every q2 (finding 2)."""
+    arm = arm or TwoLinkArm()
+    N = np.ones((2, 1)) if N is None else np.asarray(N, float).reshape(2, -1)
+    Lv = np.asarray(L)[2:, :]
+    return np.array([(np.asarray(Ra) @ np.linalg.solve(Lv, np.linalg.solve(
+        arm.mass_matrix([0.0, v]), N))).ravel() for v in np.atleast_1d(q2)])
+
+
+def lipschitz_excess(P) -> tuple[float, np.ndarray]:
+    """max over e of ||e|| ||P e|| / e'P e, and the maximising e: with phi = gamma ||e||
+    P e / ||P e|| (||phi|| = gamma ||e||, an admissible Lipschitz term) 2 e'P phi exceeds the
+    2 gamma e'P e of (12) by this factor (finding 3). Kantorovich: (1 + c) / (2 sqrt c), c =
+    cond(P), reached at e = v_min / sqrt(l_min) + v_max / sqrt(l_max)."""
+    lam, V = np.linalg.eigh(0.5 * (np.asarray(P) + np.asarray(P).T))
+    e = V[:, 0] / np.sqrt(lam[0]) + V[:, -1] / np.sqrt(lam[-1])
+    ratio = np.linalg.norm(e) * np.linalg.norm(P @ e) / (e @ P @ e)
+    return float(ratio), e
+
+
+def frozen_error_matrix(L, Ra, gamma_a: float, q2: float, arm: TwoLinkArm | None = None,
+                        N=None) -> np.ndarray:
+    """[[A - L C, -N(q2)], [Gamma_a Ra C, 0]]: the error dynamics of (5), (10) in
+    (e, delta_f = f_hat - f) with q2 frozen (exact for the linear part; finding 4)."""
+    arm = arm or TwoLinkArm()
+    N = np.ones((2, 1)) if N is None else np.asarray(N, float).reshape(2, -1)
+    A, C = state_matrices()
+    Nq = np.vstack([np.zeros_like(N), np.linalg.solve(arm.mass_matrix([0.0, q2]), N)])
+    p = N.shape[1]
+    return np.block([[A - L @ C, -Nq], [gamma_a * np.asarray(Ra) @ C, np.zeros((p, p))]])
+
+
+def slowest_mode(L, Ra, gamma_a: float, arm: TwoLinkArm | None = None, N=None,
+                 q2=np.linspace(-np.pi, np.pi, 361)) -> tuple[float, float]:
+    """(max over the q2 grid of max Re lambda of the frozen error dynamics, the worst q2)."""
+    worst = max((np.linalg.eigvals(frozen_error_matrix(L, Ra, gamma_a, v, arm, N)).real.max(),
+                 v) for v in np.atleast_1d(q2))
+    return float(worst[0]), float(worst[1])
+
+
+def critical_gamma_a(L=PAPER_L, Ra=PAPER_RA, arm: TwoLinkArm | None = None, N=None,
+                     q2=np.linspace(-np.pi, np.pi, 361), lo: float = 1.0, hi: float = 1e5,
+                     rtol: float = 1e-7) -> float:
+    """The Gamma_a at which the frozen error dynamics lose stability at some q2 of the grid
+    (bisection between a stable lo and an unstable hi); inf if hi is still stable."""
+    def stable(g):
+        return slowest_mode(L, Ra, g, arm, N, q2)[0] < 0.0
+
+    if not stable(lo):
+        raise DesignError(f'the frozen error dynamics are unstable already at Gamma_a = {lo:g}')
+    if stable(hi):
+        return float('inf')
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo

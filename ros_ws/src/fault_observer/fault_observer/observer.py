@@ -118,6 +118,19 @@ class FaultObserver:
         self.f_hat = np.zeros(self.N.shape[1])
         self._last = None
 
+    def apply_jump(self, delta, dq=None) -> None:
+        """A fault jump reported by a detector (fault_observer.jump_detector): f_hat += delta
+        (projected onto ||f_hat|| <= fmax); with the measured velocity dq of the last sample,
+        x_hat is re-anchored to that sample ([q; dq]) so the error starts near 0. Not called
+        by update(): without it the observer behaves exactly as before."""
+        delta = as_vector(delta, self.N.shape[1], 'delta')
+        f = self.f_hat + delta
+        norm = float(np.linalg.norm(f))
+        self.saturated = norm > self.fmax
+        self.f_hat = f * (self.fmax / norm) if self.saturated else f
+        if dq is not None and self._last is not None:
+            self.x_hat = np.concatenate([self._last[1], as_vector(dq, 2, 'dq')])
+
     def _derivatives(self, x_hat, f_hat, y, u):
         arm, L = self.arm, self.gains.L
         q, qd = x_hat[:2], x_hat[2:]

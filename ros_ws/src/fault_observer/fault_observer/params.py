@@ -6,7 +6,23 @@ from ftc_common.paramspec import Param, Spec, of_length
 
 from .observer import ObserverGains
 
+DESIGNS = ('adaptive', 'certified')
+
 SPEC = Spec('fault_observer', (
+    Param('design', 'adaptive',
+          "'adaptive': the paper's observer (5) + (10), positions only, gains from "
+          "gains_source; 'certified': the extended-state observer on the measured state, "
+          'certified to converge at certified_alpha for every q2 (fault_observer.certified)',
+          choices=DESIGNS),
+    Param('certified_alpha', 20.0, 'certified decay rate of [e; f - f_hat]', '1/s', 0.1, 1e3),
+    Param('certified_bandwidth', 150.0, 'bandwidth of the certified design (> alpha)', '1/s',
+          0.2, 1e4),
+    Param('gain_scale', 1.0, 'certified design: its fault-row gain scaled by this (refused '
+          'outside the range the certificate holds for)', '', 1e-3, 1e3),
+    Param('jump_detection', False,
+          'CUSUM on the momentum-balance fault measurement: on a detected jump the estimate '
+          'moves to the new level at once (fault_observer.jump_detector)'),
+    Param('jump_min', 6.0, 'smallest jump the detector is tuned for', 'N m', 1e-3, 1e6),
     Param('gains_source', 'paper',
           "'paper' (L, Ra of section 5.1), 'lmi' (solve (9) at start-up), or the path of a "
           'design-gains YAML file'),

@@ -3,6 +3,7 @@ gains from `gains_source`), input hygiene, and its health. observer_node and ftc
 it. Times are float seconds."""
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -13,12 +14,35 @@ from .lmi import DesignError, LMIInputs, design
 from .observer import FAULT_DETECTED, SATURATED, FaultObserver, ObserverGains
 
 
-def build_observer(p: dict, arm: TwoLinkArm | None = None) -> FaultObserver:
-    """The adaptive observer (5) + (10) of a resolved parameter set (fault_observer.params)."""
+@functools.lru_cache(maxsize=8)
+def _certified_design(arm: TwoLinkArm, N: tuple, alpha: float, bandwidth: float,
+                      substep: float):
+    """The certified design (a few LMIs at the q2 vertices, ~2 s): once per process."""
+    from .certified import CertifiedSpec, design_certified
+    spec = CertifiedSpec(alpha=alpha, bandwidth=bandwidth, substep=substep)
+    return spec, design_certified(arm, np.reshape(N, (2, -1)), spec)
+
+
+def build_observer(p: dict, arm: TwoLinkArm | None = None):
+    """The observer of a resolved parameter set (fault_observer.params): the paper's adaptive
+    observer (5) + (10), or the certified extended-state one."""
     arm = arm or TwoLinkArm()
     N = np.reshape(p['fault_distribution'], (2, -1))
     source, gamma_a = p['gains_source'], p['gamma_a']
     try:
+        if p['design'] == 'certified':
+            from .certified import certify_gains
+            from .certified_observer import CertifiedFaultObserver
+            spec, d = _certified_design(arm, tuple(N.ravel()), p['certified_alpha'],
+                                        p['certified_bandwidth'], p['max_substep'])
+            gains = d.gains
+            if p['gain_scale'] != 1.0:
+                gains = gains.scaled(p['gain_scale'])
+                certify_gains(gains, spec.alpha, arm, N, spec.substep, spec.segments)
+            return CertifiedFaultObserver(gains, arm, N, fmax=p['fmax'],
+                                          threshold=p['detection_threshold'],
+                                          hold_time=p['detection_hold_time'],
+                                          max_substep=spec.substep, input_step=p['input_step'])
         if source == 'paper':
             gains = ObserverGains(gamma_a=gamma_a)
         elif source == 'lmi':
@@ -40,8 +64,15 @@ class ObserverRuntime:
         self.params = p
         self.observer = build_observer(p)
         self.N = self.observer.N
-        self.counters = {'samples': 0, 'dropped': 0, 'last_drop_reason': ''}
+        self.certified = p['design'] == 'certified'
+        self.counters = {'samples': 0, 'dropped': 0, 'last_drop_reason': '', 'jumps': 0}
         self._last_stamp = -math.inf
+        self.innovation = self.detector = None
+        if p['jump_detection']:
+            from .jump_detector import JumpDetector, MomentumInnovation
+            self.innovation = MomentumInnovation(self.observer.arm, self.N,
+                                                 input_step=p['input_step'])
+            self.detector = JumpDetector(self.N.shape[1], jump_min=p['jump_min'])
 
     def drop(self, reason: str) -> str:
         self.counters['dropped'] += 1
@@ -53,7 +84,21 @@ class ObserverRuntime:
         if t <= self._last_stamp:
             return self.drop('stamp not after the previous one')
         self._last_stamp = t
-        self.observer.update(t, x[:2], u)
+        obs = self.observer
+        if self.certified:
+            obs.update(t, x[:2], u, x[2:])
+        else:
+            obs.update(t, x[:2], u)
+        if self.detector is not None:
+            f_bar = self.innovation.update(t, x[:2], x[2:], u)
+            event = self.detector.update(t, f_bar) if f_bar is not None else None
+            if event is not None:
+                # a step is not a ramp: move the estimate to the new level now
+                if self.certified:
+                    obs.apply_jump(event.level - obs.f_hat)
+                else:
+                    obs.apply_jump(event.level - obs.f_hat, dq=x[2:])
+                self.counters['jumps'] += 1
         self.counters['samples'] += 1
         return ''
 

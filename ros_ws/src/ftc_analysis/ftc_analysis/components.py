@@ -50,8 +50,13 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
     unknown = set(o) - set(SCENARIO_KEYS) - set(OBSERVER_SPEC.defaults())
     if unknown:
         raise ScenarioError(f'unknown observer keys {sorted(unknown)}')
-    observer = {SCENARIO_KEYS.get(k, k): (str(v) if k == 'gains' else _f(v))
-                for k, v in o.items()}
+    observer = {}
+    for k, v in o.items():
+        name = SCENARIO_KEYS.get(k, k)
+        default = OBSERVER_SPEC[name].default
+        observer[name] = (str(v) if isinstance(default, str) else
+                          float(v) if isinstance(default, float) and not isinstance(v, bool)
+                          else v)
     observer.setdefault('input_step', 1.0 / float(r['physics']))
     controller = {
         'controller': c['type'], 'feedforward': c['feedforward'],
@@ -65,6 +70,7 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
         'fault_rate_window': _f(c['fault_rate_window']),
         'fault_rate_limit': _f(c['fault_rate_limit']),
         'divergence_threshold': _f(scn['divergence']['tracking_error']),
+        'effort_limit': _f(p['effort_limit']),
     }
     for gain, value in c['gains'].items():
         controller[f"{c['type']}.{gain}"] = _f(value)

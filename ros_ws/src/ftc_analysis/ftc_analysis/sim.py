@@ -103,7 +103,7 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
                     diverged_at = e.t
                 sec, nanosec = divmod(stamp_ns, 1_000_000_000)
                 relay.push((stamp_ns, x.copy(), held), sec + nanosec * 1e-9)
-            if e.fault is not None and source == 'oracle':
+            if e.fault is not None and source in ('oracle', 'delayed_oracle'):
                 ctl.on_fault_torque(stamp_ns, e.fault)
         tick_ns = seconds_to_ns(sim.t)
         for s_ns, x_s, u_s in relay.pop_due(tick_ns * 1e-9):

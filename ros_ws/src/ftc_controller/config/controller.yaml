@@ -13,8 +13,10 @@ ftc_controller:
     fault_extrapolation: true
     fault_rate_window: 0.5
     fault_rate_limit: 5.0
+    fault_jump_threshold: 1.0
     lockstep: false
     lockstep_timeout: 5.0
+    effort_limit: 300.0
     divergence_threshold: 0.0
     max_horizon: 2.0
     stale_timeout: 0.1

@@ -29,7 +29,8 @@ from ftc_common.stamps import ns_to_stamp, stamp_to_ns
 from .params import SPEC
 from .runtime import ControllerRuntime
 
-FAULT_TOPICS = {'oracle': '/plant/true_fault', 'observer': '/fault_observer/fault_estimate'}
+FAULT_TOPICS = {'oracle': '/plant/true_fault', 'delayed_oracle': '/plant/true_fault',
+                'observer': '/fault_observer/fault_estimate'}
 
 
 class ControllerNode(Node):
@@ -68,7 +69,7 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"{p['controller']} ({p['feedforward']}), delay compensation "
             f"{p['delay_compensation']}, {p['control_rate']:g} Hz, f_hat "
-            f"{'ORACLE (true fault)' if source == 'oracle' else source}")
+            f"{source.upper() + ' (true fault)' if 'oracle' in source else source}")
 
     @property
     def counters(self):

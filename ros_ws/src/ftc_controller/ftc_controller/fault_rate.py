@@ -9,6 +9,7 @@ units per second.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -18,13 +19,23 @@ from manip_model import ParameterError
 
 class FaultRateEstimator:
     """Least-squares slope of (t, f_hat) over the last `window` seconds, each component
-    clipped to +-max_rate. Until `window` / 2 of history exists the slope is 0."""
+    clipped to +-max_rate. Until `window` / 2 of history exists the slope is 0.
 
-    def __init__(self, dim: int, window: float = 0.5, max_rate: float = 5.0) -> None:
-        if not window > 0.0 or not max_rate >= 0.0:
-            raise ParameterError(f'need window > 0 and max_rate >= 0, got {window}, {max_rate}')
+    A jump is not a ramp: an estimate further than `jump_threshold` from the line through the
+    window (extrapolated to its time) restarts the window at it, so a step in f yields slope
+    0 until the new level has history, instead of a clipped slope for a whole window
+    (`jumps` counts them). jump_threshold = inf keeps every point."""
+
+    def __init__(self, dim: int, window: float = 0.5, max_rate: float = 5.0,
+                 jump_threshold: float = math.inf) -> None:
+        if not window > 0.0 or not max_rate >= 0.0 or not jump_threshold > 0.0:
+            raise ParameterError(f'need window > 0, max_rate >= 0 and jump_threshold > 0, '
+                                 f'got {window}, {max_rate}, {jump_threshold}')
         self.window = window
         self.max_rate = max_rate
+        self.jump_threshold = jump_threshold
+        self.jumps = 0
+        self._line = None  # (t0, f0, slope) of the last fit, to extrapolate
         self._t: deque[float] = deque()
         self._f: deque[np.ndarray] = deque()
         self._rate = np.zeros(dim)
@@ -39,8 +50,15 @@ class FaultRateEstimator:
                 self.reset()
             else:
                 return self._rate
+        f = np.asarray(f_hat, float)
+        if self._line is not None or self._f:
+            t0, f0, slope = self._line if self._line is not None else (self._t[-1],
+                                                                        self._f[-1], 0.0)
+            if np.max(np.abs(f - (f0 + slope * (t - t0)))) > self.jump_threshold:
+                self.jumps += 1
+                self.reset()
         self._t.append(float(t))
-        self._f.append(np.asarray(f_hat, float).copy())
+        self._f.append(f.copy())
         while self._t[0] < t - self.window:
             self._t.popleft()
             self._f.popleft()
@@ -50,9 +68,11 @@ class FaultRateEstimator:
             fs = np.array(self._f)
             slope = ts @ (fs - fs.mean(axis=0)) / (ts @ ts)
             self._rate = np.clip(slope, -self.max_rate, self.max_rate)
+            self._line = (t, fs.mean(axis=0) + slope * ts[-1], self._rate)
         return self._rate
 
     def reset(self) -> None:
         self._t.clear()
         self._f.clear()
         self._rate = np.zeros_like(self._rate)
+        self._line = None

@@ -27,6 +27,7 @@ class DelayCompensatedLaw:
     trajectory: SinusoidalTrajectory
     latency: float
     use_predictor: bool
+    effort_limit: float = float('inf')  # [N m] the plant's saturation, applied here too
 
     def command(self, t: float, t_sample: float, x_sample, u_sample, f_hat,
                 f_rate=None) -> ControlTick:
@@ -45,5 +46,8 @@ class DelayCompensatedLaw:
             x_law = x_sample
             desired, horizon = self.trajectory.sample(t), t - t_sample
         u = self.law.torque_unchecked(x_law[:2], x_law[2:], desired, f_hat)
+        if not np.all(np.abs(u) <= self.effort_limit):
+            # what the plant will apply: the predictor must integrate that, not the demand
+            u = np.clip(u, -self.effort_limit, self.effort_limit)
         self.predictor.record(t_act, u, f_hat)
         return ControlTick(u, x_law, t_act, horizon)

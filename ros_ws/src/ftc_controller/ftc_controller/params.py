@@ -2,12 +2,15 @@
 from __future__ import annotations
 
 from ftc_common.paramspec import Param, Spec, of_length
+from manip_plant.params import SPEC as PLANT_SPEC
 
 from .laws import CONTROLLERS, FEEDFORWARDS, PAPER_GAINS as GAINS
 from .predictor import PREDICTORS
 
 DELAY_COMPENSATIONS = ('none', 'predictor')
-FAULT_SOURCES = ('zero', 'oracle', 'observer')
+FAULT_SOURCES = ('zero', 'oracle', 'observer', 'delayed_oracle')
+# sources whose estimate refers to the delayed sample's time (the delayed frame)
+DELAYED_FRAME_SOURCES = ('observer', 'delayed_oracle')
 BIG = 1e9
 
 SPEC = Spec('ftc_controller', (
@@ -31,12 +34,18 @@ SPEC = Spec('ftc_controller', (
           'observer estimate: carry f_hat across the delay by its least-squares slope'),
     Param('fault_rate_window', 0.5, 'window of the f_hat slope', 's', 1e-3, 60.0),
     Param('fault_rate_limit', 5.0, 'bound of the f_hat slope', '1/s', 0.0, 1e6),
+    Param('fault_jump_threshold', 1.0,
+          'an estimate this far from the slope line through its window is a jump, not a '
+          'ramp: the slope window restarts there', 'N m', 1e-6, 1e9),
     Param('lockstep', False,
           'sim time: one tick per /clock message, once the relay says its sample for that '
           'tick is out and it (and its estimate) arrived (ftc_common.lockstep)'),
     Param('lockstep_timeout', 5.0,
           "lockstep: wall time to wait for a tick's inputs before computing without them "
           '(counted as a stall)', 's', 0.01, 3600.0),
+    Param('effort_limit', PLANT_SPEC['effort_limit'].default,
+          "the plant's torque saturation: commands are clipped to it, so the predictor "
+          'integrates the torque the plant applies', 'N m', 1e-6, 1e9),
     Param('divergence_threshold', 0.0,
           'stop commanding when |q_des - q| of a sample exceeds this; 0 = never', 'rad',
           0.0, 1e6),
@@ -46,8 +55,10 @@ SPEC = Spec('ftc_controller', (
     Param('stale_timeout', 0.1, 'no delayed sample for this long -> publish nothing', 's',
           1e-4, 3600.0, read_only=False, live='stale_timeout'),
     Param('fault_estimate_source', 'zero',
-          "'observer' (/fault_observer/fault_estimate), 'zero', or 'oracle' (the plant's "
-          'true fault; labelled as such in diagnostics)', choices=FAULT_SOURCES),
+          "'observer' (/fault_observer/fault_estimate), 'zero', 'oracle' (the plant's true "
+          "fault as it happens; labelled as such in diagnostics) or 'delayed_oracle' (the true "
+          'fault at the time of the newest delayed sample and nothing later: the information '
+          'limit of any estimator on td-late data)', choices=FAULT_SOURCES),
     Param('time_origin', 0.0,
           'ROS time of plant time 0 (sim time: 0); < 0: the stamp of the first sample', 's',
           -1.0, 1e10),

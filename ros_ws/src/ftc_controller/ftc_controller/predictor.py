@@ -164,11 +164,17 @@ class IncrementalPredictor(ExactPredictor):
     """
 
     def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
-                 chunk: int = 20, fault_history: str = 'recorded') -> None:
+                 chunk: int = 20, fault_history: str = 'recorded',
+                 refresh: float = 0.05) -> None:
         super().__init__(arm, N, h, horizon, fault_history)
         if chunk < 2:
             raise ParameterError(f'chunk must be >= 2, got {chunk}')
         self.chunk = chunk
+        # 'latest': an estimate that moved by more than this [the fault's unit] since the
+        # last call re-integrates the whole horizon with it at once (a jump must not wait
+        # for the shadow to catch up)
+        self.refresh = refresh
+        self._f_last: np.ndarray | None = None
         self._t: list[float] = []       # running model times
         self._x: list[np.ndarray] = []  # running model states minus the offset
         self._offset = np.zeros(4)
@@ -203,7 +209,13 @@ class IncrementalPredictor(ExactPredictor):
         x_sample = np.asarray(x_sample, dtype=float)
         ext = self._ext(t_sample, f_hat, f_rate)
         before = self._before(u_sample, f_hat)
-        if (not self._t or t_target < self._t[-1] or t_target - self._t[-1] > 0.1
+        moved = False
+        if self.fault_history == 'latest':
+            f = np.asarray(f_hat, float)
+            moved = self._f_last is not None and bool(
+                np.max(np.abs(f - self._f_last)) > self.refresh)
+            self._f_last = f.copy()
+        if (moved or not self._t or t_target < self._t[-1] or t_target - self._t[-1] > 0.1
                 or self._model_at(self._t, self._x, t_sample) is None):
             self.reanchors += 1
             self._t, self._x, self._offset = [t_sample], [x_sample.copy()], np.zeros(4)

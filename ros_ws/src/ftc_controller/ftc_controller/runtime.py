@@ -17,7 +17,7 @@ from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
 from .fault_rate import FaultRateEstimator
 from .laws import make_law
 from .loop import ControlTick, DelayCompensatedLaw
-from .params import SPEC, law_gains
+from .params import DELAYED_FRAME_SOURCES, SPEC, law_gains
 from .predictor import HorizonError, make_predictor
 
 
@@ -66,18 +66,22 @@ class ControllerRuntime:
                                 p['fault_compensation'])
             trajectory = SinusoidalTrajectory(tuple(p['trajectory_amplitude']),
                                               tuple(p['trajectory_omega']))
-            # an oracle knows f as it happens; the observer's estimate is td old on arrival
+            # an oracle knows f as it happens; the observer's estimate (and the delayed
+            # oracle's) is td old on arrival
+            self.delayed_frame = self.fault_source in DELAYED_FRAME_SOURCES
             self.predictor = make_predictor(
                 p['predictor'], arm, self.N, h=p['predictor_step'], horizon=p['max_horizon'],
-                fault_history='latest' if self.fault_source == 'observer' else 'recorded')
+                fault_history='latest' if self.delayed_frame else 'recorded')
             self.loop = DelayCompensatedLaw(self.law, self.predictor, trajectory,
                                             p['command_latency'],
-                                            p['delay_compensation'] == 'predictor')
+                                            p['delay_compensation'] == 'predictor',
+                                            p['effort_limit'])
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
         self.rate = (FaultRateEstimator(self.N.shape[1], p['fault_rate_window'],
-                                        p['fault_rate_limit'])
-                     if self.fault_source == 'observer' and p['fault_extrapolation'] else None)
+                                        p['fault_rate_limit'], p['fault_jump_threshold'])
+                     if self.delayed_frame and p['fault_extrapolation'] else None)
+        self._truth: list[tuple[int, np.ndarray]] = []  # delayed oracle: (stamp, f), in order
         self.latest = None             # (t [s], x (4,), u (2,)) of the newest sample
         self.last_stamp_ns = -1        # its stamp
         self.last_rx = None            # when it arrived [s, the node's clock]
@@ -107,7 +111,19 @@ class ControllerRuntime:
         self.latest = (t, x, u)
         self.last_rx = now
         self.counters.samples += 1
+        if self.fault_source == 'delayed_oracle':
+            self._take_truth(stamp_ns)
         return ''
+
+    def _take_truth(self, stamp_ns: int) -> None:
+        """The delayed oracle: the true fault at the sample's time (the newest at or before
+        it), as an estimate in the delayed frame."""
+        truth, i = self._truth, 0
+        while i + 1 < len(truth) and truth[i + 1][0] <= stamp_ns:
+            i += 1
+        if truth and truth[i][0] <= stamp_ns:
+            self._set_estimate(stamp_ns, truth[i][1])
+            del truth[:i]
 
     def drop(self, reason: str) -> str:
         self.counters.samples_dropped += 1
@@ -119,11 +135,20 @@ class ControllerRuntime:
         if len(effort) != 2 or not all(math.isfinite(v) for v in effort):
             self.counters.estimates_dropped += 1
             return False
-        self.f_hat = np.linalg.lstsq(self.N, np.asarray(effort), rcond=None)[0]
+        f = np.linalg.lstsq(self.N, np.asarray(effort), rcond=None)[0]
+        if self.fault_source == 'delayed_oracle':
+            self._truth.append((stamp_ns, f))
+            if self.last_stamp_ns >= stamp_ns:
+                self._take_truth(self.last_stamp_ns)
+        else:
+            self._set_estimate(stamp_ns, f)
+        return True
+
+    def _set_estimate(self, stamp_ns: int, f: np.ndarray) -> None:
+        self.f_hat = f
         self.f_stamp_ns = stamp_ns
         if self.rate is not None:
-            self.rate.update(stamp_ns * 1e-9, self.f_hat)
-        return True
+            self.rate.update(stamp_ns * 1e-9, f)
 
     # -- lockstep -----------------------------------------------------------------------
     def lockstep_ready(self, tick_ns: int, released_through_ns: int | None) -> bool:
@@ -139,7 +164,7 @@ class ControllerRuntime:
             return True
         if self.last_stamp_ns < released_through_ns:
             return False
-        return self.fault_source != 'observer' or self.f_stamp_ns >= released_through_ns
+        return not self.delayed_frame or self.f_stamp_ns >= released_through_ns
 
     # -- the tick -----------------------------------------------------------------------
     def tick(self, now: float, last_rx: float | None) -> TickOutcome:

@@ -1,0 +1,112 @@
+"""The jump detector: the momentum residual against the plant, the CUSUM rules on synthetic
+sequences, and an 18 N m step detected within 50 ms of data with either observer (whose
+estimate then re-converges at once). The 100 s no-false-alarm check on case 2 is in
+test_certified_observer (it shares the runs)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fault_observer.certified_observer import make_certified_observer
+from fault_observer.jump_detector import JumpDetector, MomentumInnovation
+from fault_observer.observer import FaultObserver
+from fault_observer.openloop import run_open_loop, settle_time
+from manip_model import ParameterError
+from manip_plant.faults import ConstantFault, fault_case
+
+T = 0.005  # 200 Hz
+
+
+def _feed(det, values, t0=0.0):
+    return [(k, ev) for k, v in enumerate(values)
+            if (ev := det.update(t0 + k * T, [v])) is not None]
+
+
+def test_momentum_residual_measures_the_fault():
+    inn = MomentumInnovation()
+    r = run_open_loop(None, fault_case(2, time_shift=-24.0), duration=6.0)
+    f_bar = [(t, inn.update(t, x[:2], x[2:], u)) for t, x, u in zip(r.t, r.x, r.u)]
+    t = np.array([a for a, b in f_bar if b is not None])
+    fb = np.array([b[0] for a, b in f_bar if b is not None])
+    f_mid = np.array([fault_case(2, time_shift=-24.0)(s - 0.5 * T)[0] for s in t])
+    on = t > 1.01                     # fault on from 1 s: the interval mean of f
+    assert np.max(np.abs(fb[on] - f_mid[on])) < 2e-3
+    assert np.max(np.abs(fb[t < 0.999])) < 1e-3
+    assert np.max(np.abs(inn.consistency)) < 1e-3   # N = [1, 1] explains it
+
+
+def test_step_is_reported_one_sample_after_it_shows():
+    det = JumpDetector()
+    hits = _feed(det, [2.0] * 20 + [20.0] * 20)
+    assert len(hits) == 1
+    k, ev = hits[0]
+    assert k == 21 and ev.onset == pytest.approx(20 * T) and ev.samples == 2
+    assert ev.level[0] == 20.0 and ev.delta[0] == pytest.approx(18.0)
+
+
+def test_step_inside_an_interval_gives_the_full_level():
+    # the first sample holds 30 % of the jump, the second the whole of it
+    det = JumpDetector()
+    hits = _feed(det, [0.0] * 10 + [-5.4] + [-18.0] * 10)
+    assert len(hits) == 1 and hits[0][0] == 11 and hits[0][1].level[0] == -18.0
+
+
+def test_no_alarm_while_the_residual_stays_below_the_drift():
+    rng = np.random.default_rng(5)
+    det = JumpDetector(jump_min=6.0)
+    assert det.kappa == 1.5
+    steps = rng.uniform(-1.5, 1.5, 20000)            # |r| <= kappa at every sample
+    assert _feed(det, np.cumsum(steps)) == []
+    t = np.arange(20000) * T                         # case 2 at 200 Hz, onset and end jumps
+    f = np.where((t >= 25) & (t <= 75), 13.5 * np.sin(0.5 * t), 0.0)
+    assert _feed(JumpDetector(), f) == []
+
+
+def test_every_jump_of_jump_min_is_flagged_split_or_not():
+    for first in np.linspace(0.0, 1.0, 11):          # share of the jump in the first sample
+        det = JumpDetector(jump_min=6.0)
+        hits = _feed(det, [1.0] * 5 + [1.0 + 6.01 * first] + [7.01] * 5)
+        assert len(hits) == 1 and hits[0][1].level[0] == pytest.approx(7.01)
+    assert len(_feed(JumpDetector(jump_min=6.0), [0.0] * 5 + [4.6] * 5)) == 1
+    assert _feed(JumpDetector(jump_min=6.0), [0.0] * 5 + [4.4] * 5) == []  # < 3/4 jump_min
+
+
+def test_estimate_reference_needs_the_prior():
+    det = JumpDetector(reference='estimate')
+    with pytest.raises(ParameterError):
+        det.update(0.0, [1.0])
+    assert det.update(0.0, [20.0], [0.0]) is None
+    ev = det.update(T, [20.0], [0.0])
+    assert ev is not None and ev.level[0] == 20.0
+    with pytest.raises(ParameterError):
+        JumpDetector(reference='nope')
+    with pytest.raises(ParameterError):
+        JumpDetector(jump_min=0.0)
+
+
+@pytest.fixture(scope='module')
+def certified_gains():
+    return make_certified_observer()[0].gains
+
+
+@pytest.mark.parametrize('observer', ['certified', 'paper'])
+@pytest.mark.parametrize('case', ['case3_printed_jump', 'step_18_off_grid'])
+def test_18_nm_step_detected_within_50_ms(observer, case, certified_gains):
+    if case == 'case3_printed_jump':
+        # the printed case 3 jumps from 21 to 3 N m at its t = 50 s: moved to t = 5 s
+        fault, t_jump, level = fault_case(3, time_shift=-45.0), 5.0, 3.0
+    else:
+        # 0 -> 18 N m between two samples (at 2.0023 s)
+        fault, t_jump, level = ConstantFault(magnitude=18.0, t_on=2.0023, t_off=1e9), 2.0023, 18.0
+    obs = (make_certified_observer(gains=certified_gains)[0] if observer == 'certified'
+           else FaultObserver())
+    r = run_open_loop(obs, fault, duration=t_jump + 0.5, detector=JumpDetector(),
+                      innovation=MomentumInnovation(), use_velocity=observer == 'certified')
+    after = [ev for ev in r.events if ev.t > t_jump]
+    assert len(after) == 1, r.events
+    ev = after[0]
+    assert ev.t - t_jump <= 0.05 and ev.onset <= t_jump + T + 1e-9
+    assert abs(ev.level[0] - level) < 0.05
+    # the estimate is at the new level (within 1 % of 18 N m) from the event on, for the
+    # 0.2 s after it (the paper's gains then lag a ramp by more than that)
+    assert settle_time(r, t_jump, t_jump + 0.2, 0.18) <= ev.t - t_jump + 1e-9
