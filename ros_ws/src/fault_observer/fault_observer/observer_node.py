@@ -17,7 +17,7 @@ from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare_spec
-from ftc_common.qos import LOSSLESS_QOS, STATE_QOS
+from ftc_common.qos import LOSSLESS_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
 
 from .params import SPEC
@@ -34,9 +34,9 @@ class ObserverNode(Node):
         self._names = list(p['joint_names'])
         sub = self.create_subscription(JointState, '/joint_states_delayed', self._on_sample,
                                        LOSSLESS_QOS)
-        self._pub_est = self.create_publisher(JointState, '~/fault_estimate', STATE_QOS)
-        self._pub_f = self.create_publisher(JointState, '~/fault', STATE_QOS)
-        self._pub_res = self.create_publisher(JointState, '~/residual', STATE_QOS)
+        self._pub_est = self.create_publisher(JointState, '~/fault_estimate', OUTPUT_QOS)
+        self._pub_f = self.create_publisher(JointState, '~/fault', OUTPUT_QOS)
+        self._pub_res = self.create_publisher(JointState, '~/residual', OUTPUT_QOS)
         self._msg_est = JointState(name=self._names)
         self._msg_f = JointState(name=[f'fault{i + 1}' for i in range(self.N.shape[1])])
         self._msg_res = JointState(name=self._names)

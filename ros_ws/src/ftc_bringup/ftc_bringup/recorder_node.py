@@ -15,9 +15,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
+from ftc_common import lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.msgtypes import import_message_type
-from ftc_common import lockstep
 from ftc_common.params import declare_spec
 
 from .bag import BagError, BagWriter, make_qos
@@ -87,10 +87,13 @@ class RecorderNode(Node):
                 self.get_logger().warn(f'not recording {topic}: {exc}')
                 continue
             q = [i.qos_profile for i in infos]
+            reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in q)
+            # reliable topics KEEP_ALL: a stalled recorder holds its writers back (their
+            # histories, ftc_common.qos.OUTPUT_DEPTH) instead of losing samples
             qos = QoSProfile(
+                history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
                 depth=self._depth,
-                reliability=(ReliabilityPolicy.RELIABLE
-                             if all(p.reliability == ReliabilityPolicy.RELIABLE for p in q)
+                reliability=(ReliabilityPolicy.RELIABLE if reliable
                              else ReliabilityPolicy.BEST_EFFORT),
                 durability=(DurabilityPolicy.TRANSIENT_LOCAL
                             if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in q)

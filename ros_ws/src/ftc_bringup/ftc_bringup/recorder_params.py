@@ -8,8 +8,9 @@ SPEC = Spec('recorder', (
           '/rosout, /parameter_events)'),
     Param('output', '', "bag directory to create; '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the "
           'working directory'),
-    Param('qos_depth', 1000, 'subscription history depth; reliability and durability follow '
-          'what every publisher offers', '', 1, 1_000_000),
+    Param('qos_depth', 1000, 'history depth of best-effort subscriptions (reliable ones keep '
+          'all); reliability and durability follow what every publisher offers', '', 1,
+          1_000_000),
     Param('discovery_period', 0.2, 'graph polling period', 's', 0.01, 60.0),
     Param('flush_period', 1.0, 'how often the bag is put on disk', 's', 0.05, 3600.0),
     Param('lockstep_join', False, "join the plant's lockstep (ftc_common.lockstep) once every "

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from typing import Callable
 
 import rclpy
@@ -30,6 +31,19 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+def flush_publishers(node: Node, timeout: float = 2.0) -> bool:
+    """Wait until every reliable reader acknowledged what `node` published (at most
+    `timeout` s in all): a node that ends its own run must not take samples that a slower
+    reader (the recorder) has not yet received with it. True if all were acknowledged."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout
+    ok = True
+    for pub in list(node.publishers):
+        left = max(0.0, deadline - time.monotonic())
+        ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+    return ok
+
+
 def run_node(make_node: Callable[[], Node], args=None) -> int:
     """Spin the node until shutdown, or until its `finished` future (if any) completes.
 
@@ -49,6 +63,8 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
         finished = getattr(node, 'finished', None)
         while rclpy.ok() and not (finished is not None and finished.done()):
             executor.spin_once(timeout_sec=0.1)
+        if rclpy.ok():
+            flush_publishers(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

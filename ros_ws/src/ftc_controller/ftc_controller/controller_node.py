@@ -22,7 +22,7 @@ from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare_spec
-from ftc_common.qos import STATE_QOS
+from ftc_common.qos import OUTPUT_QOS, STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns
 
@@ -47,9 +47,9 @@ class ControllerNode(Node):
                 JointState, FAULT_TOPICS[self.runtime.fault_source], self._on_fault_torque,
                 STATE_QOS))
         self._pub = self.create_publisher(Float64MultiArray, '/ftc_controller/commands',
-                                          STATE_QOS)
+                                          OUTPUT_QOS)
         self._pub_stamped = self.create_publisher(
-            JointState, '/ftc_controller/command_stamped', STATE_QOS)
+            JointState, '/ftc_controller/command_stamped', OUTPUT_QOS)
         self._pending_ns = None        # lockstep: the tick awaiting its inputs
         self._ready: dict[int, int] = {}   # lockstep: tick -> the relay's released-through
         if self._lockstep:

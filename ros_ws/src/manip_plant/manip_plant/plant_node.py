@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common import lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare_spec
-from ftc_common.qos import STATE_QOS
+from ftc_common.qos import OUTPUT_QOS, STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 
@@ -58,9 +58,9 @@ class PlantNode(Node):
         self.add_on_set_parameters_callback(self._check_rtf)
 
         names = list(p['joint_names'])
-        self._pub_state = self.create_publisher(JointState, 'joint_states', STATE_QOS)
-        self._pub_fault = self.create_publisher(JointState, '~/true_fault', STATE_QOS)
-        self._pub_dist = (self.create_publisher(JointState, '~/true_disturbance', STATE_QOS)
+        self._pub_state = self.create_publisher(JointState, 'joint_states', OUTPUT_QOS)
+        self._pub_fault = self.create_publisher(JointState, '~/true_fault', OUTPUT_QOS)
+        self._pub_dist = (self.create_publisher(JointState, '~/true_disturbance', OUTPUT_QOS)
                           if rt.has_disturbance else None)
         # Reused messages: rclpy serialises at publish(), so this is safe and saves allocations.
         self._state_msg, self._truth_msg = JointState(name=names), JointState(name=names)

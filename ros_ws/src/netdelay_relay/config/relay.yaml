@@ -15,5 +15,5 @@ relay:
     use_wall_clock: false
     reference_time: arrival
     lockstep: false
-    qos_depth: 1000
+    qos_depth: 5000
     diagnostics_period: 1.0

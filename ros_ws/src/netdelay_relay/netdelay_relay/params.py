@@ -32,6 +32,7 @@ SPEC = Spec('relay', (
     Param('lockstep', False,
           "sim time: release at each /clock message of the plant's lockstep and answer "
           'ready(k) (ftc_common.lockstep); needs reference_time header_stamp'),
-    Param('qos_depth', 1000, 'depth of the reliable in/out QoS', '', 1, 100000),
+    Param('qos_depth', 5000, 'depth of the reliable in/out QoS (ftc_common.qos.OUTPUT_DEPTH)',
+          '', 1, 100000),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
 ))

@@ -5,7 +5,7 @@ name: pdsmc_td05_predictor_observer_triangle
 duration: 100.0
 rates: {physics: 1000.0, publish: 200.0, control: 200.0}
 fault_estimate: observer
-observer: {gains: paper}
+observer: {design: certified, jump_detection: true}
 plant: {fault_case: 3, fault_case3_form: triangle}
 network: {delay: 0.5}
 controller: {type: pdsmc, feedforward: corrected, delay_compensation: predictor}
