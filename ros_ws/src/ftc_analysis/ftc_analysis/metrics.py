@@ -86,6 +86,32 @@ def estimation_metrics(t: np.ndarray, f_hat: np.ndarray, t_true: np.ndarray,
     }
 
 
+def fault_jumps(t_true: np.ndarray, f_true: np.ndarray, jump: float = 5.0) -> list[float]:
+    """Times [s] at which the true fault jumps by more than `jump` between two samples."""
+    f = np.asarray(f_true, float)
+    return [float(t_true[i + 1]) for i in np.nonzero(np.abs(np.diff(f)) > jump)[0]]
+
+
+def jump_recovery(t: np.ndarray, q: np.ndarray, q_des: np.ndarray, jumps: list[float],
+                  window: float = 10.0, tolerance: float = 0.05) -> list[dict]:
+    """Per fault jump at t_j: the peak deviation max |q_des - q| over [t_j, t_j + window)
+    (or the next jump) [rad], and the time from t_j until the deviation stays below
+    `tolerance` [s] (None: not within the window)."""
+    e = np.max(np.abs(np.asarray(q_des, float) - np.asarray(q, float)), axis=1)
+    out = []
+    for k, tj in enumerate(jumps):
+        end = min(tj + window, jumps[k + 1] if k + 1 < len(jumps) else np.inf)
+        m = (t >= tj) & (t < end)
+        if not m.any():
+            continue
+        tt, ee = t[m], e[m]
+        above = np.nonzero(ee >= tolerance)[0]
+        settled = (0.0 if not len(above) else
+                   None if above[-1] == len(ee) - 1 else float(tt[above[-1] + 1] - tj))
+        out.append({'t': tj, 'peak_rad': float(ee.max()), 'reconverged_s': settled})
+    return out
+
+
 def delay_statistics(stamp: np.ndarray, log: np.ndarray) -> dict:
     """Receive time - sample stamp of a delayed topic [s]: what the relay imposed (plus the
     hop, and the recorder's clock resolution in sim time)."""

@@ -20,7 +20,8 @@ import yaml
 from manip_model import SinusoidalTrajectory
 
 from .bagdata import BagReadError, RunData, read_run
-from .metrics import delay_statistics, estimation_metrics, tracking_metrics
+from .metrics import (delay_statistics, estimation_metrics, fault_jumps, jump_recovery,
+                      tracking_metrics)
 from .scenario import ScenarioError, from_dict
 
 PAPER_TABLE1 = {'pd_comp': {'mean': 0.0351, 'norm': 248.306},
@@ -63,12 +64,13 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
                            'fault_case': scn['plant']['fault_case'],
                            'fault_case3_form': scn['plant']['fault_case3_form'],
                            'fault_estimate': scn['fault_estimate'],
+                           'observer_design': scn['observer'].get('design', 'adaptive'),
                            'rates': scn['rates'], 'duration': scn['duration']}
     js = data.get('/joint_states')
     if js is not None and len(js.stamp) > 1:
         traj = SinusoidalTrajectory()
-        qd = np.array([traj.sample(t)[0] for t in js.stamp])
-        e = np.abs(qd - js.position[:, :2])
+        q_des = np.array([traj.sample(t)[0] for t in js.stamp])
+        e = np.abs(q_des - js.position[:, :2])
         threshold = scn['divergence']['tracking_error'] if scn is not None else 10.0
         bad = np.nonzero(~(np.max(e, axis=1) <= threshold))[0]
         end = bad[0] if len(bad) else len(js.stamp)
@@ -80,8 +82,11 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
                 out['diverged_at'] = stop
                 end = int(np.searchsorted(js.stamp, stop))
         sl = slice(0, max(end, 2))
-        out['tracking'] = tracking_metrics(js.stamp[sl], js.position[sl, :2], qd[sl])
+        out['tracking'] = tracking_metrics(js.stamp[sl], js.position[sl, :2], q_des[sl])
     est, truth = data.get('/fault_observer/fault'), data.get('/plant/true_fault')
+    if js is not None and len(js.stamp) > 1 and truth is not None and len(truth.stamp):
+        out['jumps'] = jump_recovery(js.stamp, js.position[:, :2], q_des,
+                                     fault_jumps(truth.stamp, truth.effort[:, 0]))
     if est is not None and truth is not None and len(est.stamp) and len(truth.stamp):
         # the observer estimates f; the truth topic carries N f (N = [1, 1]^T by default)
         out['estimation'] = estimation_metrics(est.stamp, est.effort[:, 0], truth.stamp,
@@ -98,10 +103,14 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
         if run_info.get('wall_time_s'):
             out['loop']['tick_rate_hz_wall'] = len(cmd.stamp) / run_info['wall_time_s']
     ctl = data.diagnostics.get('ftc_controller', {})
-    plant = data.diagnostics.get('manip_plant: physics', {})
+    # the plant's typed run status (ftc-run's run.json); a bare bag has only /diagnostics
+    plant = run_info.get('plant') or {}
+    if not plant:
+        d = data.diagnostics.get('manip_plant: physics', {})
+        plant = {'reason': d.get('stopped_reason'), 'commands_rejected': d.get('commands_rejected')}
     out['health'] = {'lockstep_stalls': ctl.get('lockstep_stalls'),
                      'controller_diverged_at': ctl.get('diverged_at'),
-                     'plant_stopped': plant.get('stopped_reason') or None,
+                     'plant_stopped': plant.get('reason') or None,
                      'commands_rejected': plant.get('commands_rejected')}
     return out
 
@@ -164,7 +173,9 @@ def _label(m: dict) -> str:
     ctl = 'PD + comp' if s['controller'] == 'pd_comp' else 'PDSMC'
     if s['controller'] == 'pd_comp':
         ctl += f" ({s['feedforward']} ff)"
-    comp = {'oracle': 'compensating the true fault', 'observer': 'compensating f_hat',
+    comp = {'oracle': 'compensating the true fault (oracle)',
+            'delayed_oracle': 'compensating the true fault td late (delayed oracle)',
+            'observer': f"compensating f_hat ({s.get('observer_design', 'adaptive')} observer)",
             'zero': 'no fault compensation'}[s['fault_estimate']]
     case = f"fault case {s['fault_case']}" + (f" ({s['fault_case3_form']})"
                                              if s['fault_case'] == 3 else '')
@@ -190,8 +201,12 @@ def paper_figures(runs: dict[str, tuple[RunData, dict]], fig_dir: Path) -> dict[
                 return name, data, m
         return None
 
-    # the paper's setting: td = 0.5 s with the predictor; case 3 in its printed form
-    base = dict(td=0.5, delay_compensation='predictor')
+    # the paper's setting: td = 0.5 s with the predictor, the loop closed on the observer's
+    # own estimate (the certified design where there is one); case 3 in its printed form
+    base = dict(td=0.5, delay_compensation='predictor', fault_estimate='observer')
+    if any((m.get('scenario') or {}).get('observer_design') == 'certified'
+           for _, m in runs.values()):
+        base['observer_design'] = 'certified'
     for n, case in ((1, 1), (2, 2), (3, 3)):
         form = {'fault_case3_form': 'printed'} if case == 3 else {}
         hit = pick(fault_case=case, controller='pdsmc', **base, **form)
@@ -223,9 +238,9 @@ def write_report(metrics: dict, figures: dict, path: Path) -> str:
     lines += ['## Table 1 beside the paper', '',
               'Fault case 3; "bounded" no: stopped at the tracking limit or by the plant\'s '
               'safety stop, metrics up to then.', '',
-              '| run | controller | td [s] | delay comp. | rate [Hz] | mean [rad] | norm [rad] '
-              '| RMS q1 / q2 [rad] | bounded | paper mean | paper norm |',
-              '|---|---|---|---|---|---|---|---|---|---|---|']
+              '| run | controller | f_hat | td [s] | delay comp. | rate [Hz] | mean [rad] | '
+              'norm [rad] | RMS q1 / q2 [rad] | bounded | paper mean | paper norm |',
+              '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for m in runs:
         s, tr = m.get('scenario') or {}, m.get('tracking')
         if not tr or s.get('fault_case', 3) != 3:
@@ -236,16 +251,17 @@ def write_report(metrics: dict, figures: dict, path: Path) -> str:
         bounded = ('yes' if m.get('diverged_at') is None
                    else f"diverged at {m['diverged_at']:.2f} s")
         lines.append(
-            f"| {m['name']} | {ctl} | {_fmt(s.get('td'), 'g')} | "
+            f"| {m['name']} | {ctl} | {_source(s)} | {_fmt(s.get('td'), 'g')} | "
             f"{s.get('delay_compensation', '?')} | {tr['sample_rate_hz']:.0f} | "
             f"{tr['mean_abs_error']:.4f} | {tr['norm_error']:.3f} | "
             f"{tr['rms_error'][0]:.4f} / {tr['rms_error'][1]:.4f} | {bounded} | "
             f"{_fmt(paper.get('mean'))} | {_fmt(paper.get('norm'), '.3f')} |")
     ratio = _table_ratio(runs)
     if ratio:
-        lines += ['', f"PD + comp / PDSMC at td = 0.5 s with the predictor: mean "
-                      f"{ratio['mean']:.2f}x, norm {ratio['norm']:.2f}x (paper: 4.39x, 4.15x).",
-                  '']
+        lines += ['', f"PD + comp / PDSMC at td = 0.5 s with the predictor, compensating the "
+                      f"observer's estimate: mean {ratio['mean']:.2f}x, norm "
+                      f"{ratio['norm']:.2f}x (paper: 4.39x, 4.15x).", '']
+    lines += jump_section(runs)
     lines += ['## Fault estimation', '',
               '| run | fault case | RMS error [N m] | detected at [s] | detection delay [s] | '
               'max error after convergence [N m] |', '|---|---|---|---|---|---|']
@@ -283,12 +299,59 @@ def write_report(metrics: dict, figures: dict, path: Path) -> str:
     return text
 
 
+def _source(s: dict) -> str:
+    src = s.get('fault_estimate', '?')
+    return f"observer ({s.get('observer_design', 'adaptive')})" if src == 'observer' else src
+
+
+def _reference(runs: list[dict], m: dict, source: str) -> dict | None:
+    """The run that differs from `m` only in compensating `source` instead."""
+    keys = ('controller', 'feedforward', 'td', 'delay_compensation', 'fault_case',
+            'fault_case3_form', 'rates')
+    s = m.get('scenario') or {}
+    for r in runs:
+        o = r.get('scenario') or {}
+        if o.get('fault_estimate') == source and all(o.get(k) == s.get(k) for k in keys):
+            return r
+    return None
+
+
+def jump_section(runs: list[dict]) -> list[str]:
+    """Per fault jump: peak deviation and time to re-converge below 0.05 rad, beside the
+    delayed oracle's (the information limit on td-late data) as a ratio."""
+    rows = []
+    for m in runs:
+        s = m.get('scenario') or {}
+        if not m.get('jumps') or s.get('fault_estimate') == 'delayed_oracle':
+            continue
+        ref = _reference(runs, m, 'delayed_oracle')
+        ref_jumps = {round(j['t'], 3): j for j in (ref or {}).get('jumps', [])}
+        for j in m['jumps']:
+            r = ref_jumps.get(round(j['t'], 3))
+            ratio = f"{j['peak_rad'] / r['peak_rad']:.2f}" if r and r['peak_rad'] > 0 else '-'
+            rows.append(f"| {m['name']} | {_source(s)} | {j['t']:.2f} | {j['peak_rad']:.3f} | "
+                        f"{_fmt(j['reconverged_s'], '.2f')} | "
+                        f"{_fmt(r and r['peak_rad'], '.3f')} | "
+                        f"{_fmt(r and r['reconverged_s'], '.2f')} | {ratio} |")
+    if not rows:
+        return []
+    return ['## Fault jumps', '',
+            'Per jump of the true fault: peak of max |q_des - q| until the next jump (10 s at '
+            'most) and the time until it stays below 0.05 rad ("-": not within the window), '
+            'beside the run that compensates the delayed oracle instead.', '',
+            '| run | f_hat | jump at [s] | peak [rad] | re-converged after [s] | delayed oracle '
+            'peak [rad] | its re-convergence [s] | peak / delayed oracle |',
+            '|---|---|---|---|---|---|---|---|', *rows, '']
+
+
 def _table_ratio(runs: list[dict]) -> dict | None:
     def find(ctl, ff=None):
         for m in runs:
             s = m.get('scenario') or {}
             if (s.get('controller') == ctl and s.get('td') == 0.5 and s.get('fault_case') == 3
                     and s.get('delay_compensation') == 'predictor' and m.get('tracking')
+                    and s.get('fault_estimate', 'observer') == 'observer'
+                    and s.get('observer_design', 'certified') == 'certified'
                     and (ff is None or s.get('feedforward') == ff)):
                 return m['tracking']
         return None
@@ -339,6 +402,9 @@ def main(argv=None) -> int:
                         None if args.quiet else progress)
     except (BagReadError, ReportError) as exc:
         print(f'ftc-report: {exc}', file=sys.stderr)
+        return 1
+    except OSError as exc:  # e.g. a file given for a directory, an unreadable directory
+        print(f'ftc-report: {exc.filename or path}: {exc.strerror or exc}', file=sys.stderr)
         return 1
     out = Path(args.out) if args.out else path
     print((out / 'report.md').read_text().split('## Fault estimation')[0].rstrip())
