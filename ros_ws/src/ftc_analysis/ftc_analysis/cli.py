@@ -84,47 +84,63 @@ def cmd_run(args) -> int:
     return 0
 
 
-def sweep_delay(duration: float, grid, base: dict | None = None, progress=None) -> list[dict]:
-    """For each controller, with and without prediction: the largest td on the grid such that
-    it and every smaller grid value stay bounded, and the first unbounded td."""
+SWEEP_CONFIGS = (('pd_comp', 'corrected'), ('pd_comp', 'printed'), ('pdsmc', 'corrected'))
+
+
+def sweep_delay(duration: float, grid, base: dict | None = None, progress=None,
+                configs=SWEEP_CONFIGS, compensations=('none', 'predictor'),
+                sources=(None,)) -> list[dict]:
+    """For each controller, delay compensation and fault-estimate source (None: the base
+    scenario's): the largest td on the grid such that it and every smaller grid value stay
+    bounded, and the first unbounded td."""
     rows = []
-    configs = [('pd_comp', 'corrected'), ('pd_comp', 'printed'), ('pdsmc', 'corrected')]
     for kind, ff in configs:
-        for comp in ('none', 'predictor'):
-            largest, first_bad = None, None
-            for td in grid:
-                scn = from_dict(base).with_changes(**{
-                    'duration': duration, 'controller.type': kind, 'controller.feedforward': ff,
-                    'controller.delay_compensation': comp, 'network.delay': float(td),
-                    'name': f'{kind}-{ff}-{comp}-td{td:g}'})
-                res = simulate(scn)
-                if progress:
-                    progress(f'{kind} {ff} {comp} td={td:g}: '
-                             f"{'bounded' if res.diverged_at is None else 'diverged'}")
-                if res.diverged_at is None:
-                    largest = td
-                else:
-                    first_bad = td
-                    break
-            rows.append({'controller': kind, 'feedforward': ff, 'delay_compensation': comp,
-                         'largest_bounded_td': largest, 'first_unbounded_td': first_bad})
+        for comp in compensations:
+            for source in sources:
+                largest, first_bad = None, None
+                for td in grid:
+                    changes = {'duration': duration, 'controller.type': kind,
+                               'controller.feedforward': ff,
+                               'controller.delay_compensation': comp,
+                               'network.delay': float(td), 'name': f'{kind}-{ff}-{comp}-td{td:g}'}
+                    if source is not None:
+                        changes['fault_estimate'] = source
+                    scn = from_dict(base).with_changes(**changes)
+                    res = simulate(scn)
+                    if progress:
+                        progress(f"{kind} {ff} {comp} {scn['fault_estimate']} td={td:g}: "
+                                 f"{'bounded' if res.diverged_at is None else 'diverged'}")
+                    if res.diverged_at is None:
+                        largest = td
+                    else:
+                        first_bad = td
+                        break
+                rows.append({'controller': kind, 'feedforward': ff, 'delay_compensation': comp,
+                             'fault_estimate': scn['fault_estimate'],
+                             'largest_bounded_td': largest, 'first_unbounded_td': first_bad})
     return rows
 
 
 def cmd_sweep(args) -> int:
     grid = [float(v) for v in args.grid.split(',')] if args.grid else list(SWEEP_GRID)
     base = load(args.scenario).data if args.scenario else None
+    configs = SWEEP_CONFIGS
+    if args.controllers:
+        configs = [c for c in SWEEP_CONFIGS if c[0] in args.controllers.split(',')]
     rows = sweep_delay(args.duration, grid, base,
-                       progress=None if args.quiet else lambda s: print(s, file=sys.stderr))
-    print(f'largest td [s] on the grid {grid} staying bounded over {args.duration:g} s '
-          '(fault case 3, oracle fault estimate):')
-    print(f"{'controller':10s} {'feed-forward':12s} {'compensation':12s} {'bounded up to':>14s}"
-          f" {'diverges at':>12s}")
+                       progress=None if args.quiet else lambda s: print(s, file=sys.stderr),
+                       configs=configs,
+                       compensations=tuple(args.compensations.split(',')),
+                       sources=tuple(args.fault_estimates.split(',')) if args.fault_estimates
+                       else (None,))
+    print(f'largest td [s] on the grid {grid} staying bounded over {args.duration:g} s:')
+    print(f"{'controller':10s} {'feed-forward':12s} {'compensation':12s} {'f_hat':15s} "
+          f"{'bounded up to':>14s} {'diverges at':>12s}")
     for r in rows:
         lb = '-' if r['largest_bounded_td'] is None else f"{r['largest_bounded_td']:g}"
         fb = '-' if r['first_unbounded_td'] is None else f"{r['first_unbounded_td']:g}"
         print(f"{r['controller']:10s} {r['feedforward']:12s} {r['delay_compensation']:12s} "
-              f'{lb:>14s} {fb:>12s}')
+              f"{r['fault_estimate']:15s} {lb:>14s} {fb:>12s}")
     if args.out:
         with open(args.out, 'w') as f:
             json.dump(rows, f, indent=2)
@@ -193,6 +209,12 @@ def sim_main(argv=None) -> int:
         ap.add_argument('--scenario', help='base scenario (default: the paper defaults)')
         ap.add_argument('--duration', type=float, default=100.0)
         ap.add_argument('--grid', help='comma-separated td values [s]')
+        ap.add_argument('--controllers', help='comma-separated: pd_comp, pdsmc (default both)')
+        ap.add_argument('--compensations', default='none,predictor',
+                        help='comma-separated delay compensations (default none,predictor)')
+        ap.add_argument('--fault-estimates',
+                        help="comma-separated sources, e.g. oracle,delayed_oracle,observer "
+                             "(default: the scenario's)")
         ap.add_argument('--out', help='write the table as JSON')
         ap.add_argument('--quiet', action='store_true')
         handler, args = cmd_sweep, ap.parse_args(argv[1:])

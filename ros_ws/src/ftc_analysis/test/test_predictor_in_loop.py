@@ -11,12 +11,12 @@ import ftc_controller.runtime as runtime_module
 from ftc_controller.predictor import CommandHistory, ExactPredictor, IncrementalPredictor
 
 
-def _prediction_error(scn) -> float:
-    """Largest |q_predicted(t_act) - q_true(t_act)| [rad] over the run."""
+def _prediction_error(scn, after: float = 0.0) -> float:
+    """Largest |q_predicted(t_act) - q_true(t_act)| [rad] over the run, for t_act >= after."""
     r = simulate(scn, record_predictions=True)
     pred = r.extras['predictions']
     idx = np.rint(pred[:, 0] / (r.t[1] - r.t[0])).astype(int)
-    ok = idx < len(r.t)
+    ok = (idx < len(r.t)) & (pred[:, 0] >= after)
     return float(np.max(np.abs(pred[ok, 1:3] - r.q[idx[ok]])))
 
 
@@ -25,6 +25,20 @@ def test_prediction_equals_true_state_with_exact_model_no_fault(predictor):
     scn = from_dict({'duration': 3.0, 'plant': {'fault_case': 0},
                      'network': {'delay': 0.5}, 'controller': {'predictor': predictor}})
     assert _prediction_error(scn) < 1e-6
+
+
+@pytest.mark.parametrize('predictor', ['incremental', 'exact'])
+def test_prediction_equals_true_state_while_the_effort_saturates(predictor):
+    """Effort limit 12 N m, below what holding the arm up takes at times: the controller
+    clips its commands as the plant does, so the predictor integrates the applied torque.
+    (Until the first command acts, at td, the plant's saturated timeout policy is a torque of
+    the state that no sample reports: predictions from before then are left out.)"""
+    scn = from_dict({'duration': 4.0, 'plant': {'fault_case': 0, 'effort_limit': 12.0},
+                     'network': {'delay': 0.5}, 'controller': {'predictor': predictor}})
+    r = simulate(scn, record_predictions=True)
+    saturated = np.mean(np.any(np.abs(r.u) >= 12.0 - 1e-12, axis=1))
+    assert saturated > 0.2, saturated  # saturation is active over a good part of the run
+    assert _prediction_error(scn, after=1.1) < 1e-6
 
 
 def test_with_jitter_the_horizon_follows_the_stamps():
