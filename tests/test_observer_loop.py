@@ -1,11 +1,11 @@
-"""The paper's whole scheme end to end (issue 5): plant, relay, observer, controller (and the
-recorder) as separate processes in lockstep sim time; fault case 3, PDSMC with the predictor
-compensating with the observer's estimate, td = 0.5 s, 100 s.
+"""Fault tolerance on the loop's own diagnosis, end to end (issue 11): plant, relay, observer,
+controller (and the recorder) as separate processes in lockstep sim time; the paper's fault
+case 3 in its printed form (18 N m jumps at 50 s and 80 s), PDSMC with the predictor
+compensating the certified observer's estimate (jump detection on), td = 0.5 s, 200 Hz, 100 s.
 
-The continuous (triangle) reading of case 3 is used: the printed profile jumps by 18 N m at
-50 s and 80 s, and a delayed-frame estimate cannot know a jump for td; the arm meanwhile
-moves by about M^-1 N df td^2 / 2, several rad here, to the divergence limit (the main job
-runs both readings and reports that one as diverged)."""
+Measured against the information limit: the same loop compensating the delayed oracle (the
+true fault at the newest delayed sample's time, nothing later), from ftc-sim, which computes
+the same numbers as the graph (asserted here to the bit)."""
 from __future__ import annotations
 
 import json
@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from ftc_analysis.bagdata import read_run
+from ftc_analysis.metrics import fault_jumps, jump_recovery, tracking_metrics
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
 from ftc_common.testing import node_executable
@@ -25,19 +26,19 @@ from ftc_common.testing import node_executable
 LOCKSTEP_ENV = {**os.environ, 'FTC_EXECUTOR': 'events'}
 
 SCENARIO = {
-    'name': 'observer_loop', 'duration': 100.0,
+    'name': 'own_diagnosis', 'duration': 100.0,
     'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
-    'plant': {'fault_case': 3, 'fault_case3_form': 'triangle'},
+    'plant': {'fault_case': 3, 'fault_case3_form': 'printed'},
     'network': {'delay': 0.5},
     'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
-    'fault_estimate': 'observer', 'observer': {'gains': 'paper'},
+    'fault_estimate': 'observer', 'observer': {'design': 'certified', 'jump_detection': True},
 }
 
 
 @pytest.fixture(scope='module')
 def run(tmp_path_factory):
-    base = tmp_path_factory.mktemp('observer_loop')
-    scenario = base / 'observer_loop.yaml'
+    base = tmp_path_factory.mktemp('own_diagnosis')
+    scenario = base / 'own_diagnosis.yaml'
     scenario.write_text(yaml.safe_dump(SCENARIO))
     r = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
                         str(base / 'out')], capture_output=True, text=True, env=LOCKSTEP_ENV,
@@ -46,29 +47,40 @@ def run(tmp_path_factory):
     return base / 'out'
 
 
-def test_estimate_converges_and_the_loop_stays_bounded(run):
+@pytest.fixture(scope='module')
+def limit():
+    """The delayed oracle's run of the same scenario (reference simulation)."""
+    return simulate(from_dict({**SCENARIO, 'fault_estimate': 'delayed_oracle'}))
+
+
+def test_bounded_and_reconverges_after_each_jump_near_the_information_limit(run, limit):
     m = json.loads((run / 'metrics.json').read_text())['runs'][0]
     assert m['run']['status'] == 'completed', m['run']
     assert m['health']['lockstep_stalls'] in ('0', 0)
     assert m['diverged_at'] is None
-    # reference simulation of the same scenario: 0.073 / 0.056 rad RMS, max 0.88 / 0.39 rad
-    assert max(m['tracking']['rms_error']) < 0.15
-    assert max(m['tracking']['max_abs_error']) < 1.0
+    ref = jump_recovery(limit.t, limit.q, limit.q_des,
+                        fault_jumps(limit.t, limit.fault_torque[:, 0]))
+    assert [round(j['t']) for j in m['jumps']] == [50, 80] == [round(j['t']) for j in ref]
+    for own, best in zip(m['jumps'], ref):
+        # measured: re-converged after 2.84 / 2.30 s; peaks 1.007 / 1.012 x the limit's
+        assert own['reconverged_s'] is not None and own['reconverged_s'] <= 3.0, own
+        assert own['peak_rad'] <= 1.2 * best['peak_rad'], (own, best)
+    best_rms = tracking_metrics(limit.t, limit.q, limit.q_des)['rms_error']
+    for own, best in zip(m['tracking']['rms_error'], best_rms):
+        assert own <= 1.5 * best, (m['tracking']['rms_error'], best_rms)
     est = m['estimation']
-    # in the delayed frame, against the true fault at the same sample time; 0.7 N m/s ramp
-    # up to 21 N m: RMS 0.017 N m, 0.075 N m at worst outside 3 s after the onset
-    assert est['rms_error_relative'] < 0.005
-    assert est['max_error_after_convergence'] < 0.2
-    # the 1 N m threshold is reached 1.43 s into the ramp, then held 0.1 s (less the lag)
-    assert est['detection_delay'] == pytest.approx(1.45, abs=0.05)
+    # outside 3 s after the onset and the jumps: 0.024 N m at worst against the truth at the
+    # same sample time; the 1 N m threshold is reached 1.43 s into the 0.7 N m/s ramp
+    assert est['max_error_after_convergence'] < 0.1
+    assert est['detection_delay'] == pytest.approx(1.44, abs=0.05)
 
 
-def test_matches_the_reference_simulation(run):
+def test_the_graph_computes_what_ftc_sim_computes(run):
     sim = simulate(from_dict(SCENARIO))
-    data = read_run(run / 'observer_loop' / 'bag')
+    data = read_run(run / 'own_diagnosis' / 'bag')
     js = data.get('/joint_states')
     assert np.allclose(js.stamp, sim.t, atol=1e-9)
-    assert np.max(np.abs(js.position[:, :2] - sim.q)) < 0.05
+    assert np.array_equal(js.position[:, :2], sim.q)
     est = data.get('/fault_observer/fault')
     assert np.allclose(est.stamp, sim.extras['estimate_t'], atol=1e-9)
-    assert np.max(np.abs(est.effort[:, 0] - sim.extras['estimate_f'][:, 0])) < 0.05
+    assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
