@@ -215,3 +215,143 @@ def test_replay_of_a_missing_bag_is_one_line(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and out.stderr.startswith('ftc-replay: cannot read')
     assert out.stderr.count('\n') == 1
+
+
+def _bagtool(*argv: str) -> tuple[int, str, str]:
+    """ftc-bag in process (its main), as (status, stdout, stderr)."""
+    import contextlib
+    import io
+
+    from ftc_bringup import bagtool
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = bagtool.main(list(argv))
+    return rc, out.getvalue(), err.getvalue()
+
+
+def test_bag_info_gives_what_ros2_bag_info_gives(tmp_path):
+    bag = tmp_path / 'bag'
+    _synthetic_bag(bag)  # 200 messages, log times 0 .. 1.99 s
+    out = subprocess.run([node_executable('ftc_bringup', 'ftc-bag'), 'info', str(bag)],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    fields = {k.strip(): v.strip() for k, _, v in (ln.partition(':') for ln in lines
+                                                   if not ln.startswith('  '))}
+    assert fields['Files'] == 'bag.mcap'
+    assert fields['Bag size'].endswith('KiB')
+    assert fields['Storage id'].startswith('mcap (rosbag2 version 9')
+    assert fields['Integrity'].startswith('CRCs verified')
+    assert fields['Duration'] == '1.990000000 s'
+    assert fields['Start'].endswith('(0.000000000)') and fields['End'].endswith('(1.990000000)')
+    assert fields['Messages'] == '200' and fields['Topics'] == '1'
+    topic = [ln.split() for ln in lines if ln.startswith('  ')]
+    assert topic == [[TOPIC, 'sensor_msgs/msg/JointState', '200', 'cdr,', 'reliable,',
+                      'volatile']]
+
+
+def test_bag_writer_puts_crcs_that_the_mcap_library_checks(tmp_path):
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+    bag = tmp_path / 'bag'
+    _synthetic_bag(bag)
+    with open(bag / 'bag.mcap', 'rb') as f:
+        records = list(StreamReader(f, validate_crcs=True).records)  # chunk and data CRCs
+        f.seek(0)
+        assert len(list(make_reader(f, validate_crcs=True).iter_messages())) == 200
+    from mcap.records import Chunk, DataEnd, Footer
+    assert all(r.uncompressed_crc for r in records if isinstance(r, Chunk))
+    assert [r.data_section_crc != 0 for r in records if isinstance(r, DataEnd)] == [True]
+    assert [r.summary_crc != 0 for r in records if isinstance(r, Footer)] == [True]
+
+
+def test_corrupt_payload_is_detected_not_read(tmp_path):
+    from ftc_bringup.replay import open_replay_bag
+    bag = tmp_path / 'bag'
+    _synthetic_bag(bag)
+    mcap = bag / 'bag.mcap'
+    data = bytearray(mcap.read_bytes())
+    data[len(data) // 3] ^= 0x04  # inside a message of the chunk
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(BagReadError, match='data CRC mismatch'):
+        read_run(bag)
+    with pytest.raises(BagReadError, match='data CRC mismatch'):
+        open_replay_bag(str(bag))
+    rc, out, err = _bagtool('info', str(bag))
+    assert rc == 1 and not out and err.count('\n') == 1 and 'data CRC mismatch' in err
+
+
+def _chunked_bag(bag: Path, n: int = 400, every: int = 50, close: bool = True) -> bytes:
+    """n JointStates (position k) in chunks of `every`; without `close`, the file as a killed
+    writer leaves it (no summary, no footer)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from ftc_bringup.bag import BagWriter, make_qos
+    store = get_typestore(Stores.ROS2_JAZZY)
+    T = store.types
+    w = BagWriter(bag)
+    w.add_topic(TOPIC, 'sensor_msgs/msg/JointState',
+                [make_qos(reliable=True, transient_local=False, depth=10)])
+    for k in range(n):
+        msg = T['sensor_msgs/msg/JointState'](
+            header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+                sec=0, nanosec=k), frame_id=''), name=['j'], position=np.array([float(k)]),
+            velocity=np.array([]), effort=np.array([]))
+        w.write(TOPIC, k * 1000, bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/JointState')))
+        if k % every == every - 1:
+            w.flush()
+    if close:
+        w.close()
+    return (bag / 'bag.mcap').read_bytes()
+
+
+def test_recover_reads_through_the_index_past_a_damaged_start(tmp_path):
+    """Damaged opening records (header, the first chunk's length): the chunk index in the
+    summary still leads to every chunk, and the summary has the channel."""
+    bag = tmp_path / 'bag'
+    data = bytearray(_chunked_bag(bag))
+    for pos in (10, 12, 8 + 9 + 26 + 3):  # the header's length and profile, chunk 1's length
+        data[pos] ^= 0x5A
+    (bag / 'bag.mcap').write_bytes(bytes(data))
+    rc, out, err = _bagtool('recover', str(bag))
+    assert rc == 0, err
+    assert 'recovered 400 of 400 messages on 1 topics' in out, out
+    s = read_run(bag).get(TOPIC)
+    assert np.array_equal(s.position[:, 0], np.arange(400))
+    assert (bag / 'bag.mcap.damaged').exists() and (bag / 'metadata.yaml.damaged').exists()
+
+
+def test_recover_of_a_killed_writer_skips_a_damaged_chunk_and_goes_on(tmp_path):
+    """No summary (the writer was killed) and a flipped byte in the second chunk: the stream
+    of records resynchronises on the third chunk; only the damaged chunk is lost."""
+    bag = tmp_path / 'bag'
+    data = bytearray(_chunked_bag(bag, close=False))
+    chunks, pos = [], 8  # the chunk records' offsets, walking the records (no summary)
+    while pos + 9 <= len(data):
+        opcode, length = data[pos], int.from_bytes(data[pos + 1:pos + 9], 'little')
+        if opcode == 0x06:
+            chunks.append(pos)
+        pos += 9 + length
+    assert len(chunks) == 8
+    data[chunks[1] + 9 + 8] ^= 0xFF     # chunk 2's end time: not covered by its CRC
+    data[chunks[1] + 200] ^= 0x01       # and its data: its CRC fails
+    (bag / 'bag.mcap').write_bytes(bytes(data))
+    rc, out, err = _bagtool('recover', str(bag))
+    assert rc == 0, err
+    assert 'recovered 350 messages on 1 topics' in out and '1 damaged chunks skipped' in out
+    s = read_run(bag).get(TOPIC)
+    assert np.array_equal(s.position[:, 0], np.r_[0:50, 100:400])
+
+
+def test_damaged_metadata_is_rebuilt_by_recover(tmp_path):
+    bag = tmp_path / 'bag'
+    _synthetic_bag(bag)
+    meta = bag / 'metadata.yaml'
+    meta.write_text(meta.read_text().replace('message_count: 200', 'message_count: 199'))
+    with pytest.raises(BagReadError, match='metadata.yaml does not match the MCAP index'):
+        read_run(bag)
+    rc, out, _ = _bagtool('recover', str(bag))
+    assert rc == 0 and 'recovered 200 of 200 messages' in out
+    assert read_run(bag).counts == {TOPIC: 200}
+    assert _bagtool('recover', str(bag))[1].endswith('complete already (200 messages); '
+                                                     'nothing to do\n')

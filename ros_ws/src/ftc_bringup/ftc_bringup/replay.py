@@ -14,6 +14,10 @@ what it was sent, or MS milliseconds: the replay then never outruns its own hist
 acknowledges on heartbeats, so waiting after every message would cap the rate near one message
 per heartbeat.) Waits that time out are counted and printed. A subscriber's own history is the
 subscriber's business: the analysis paths use KEEP_ALL (ftc_common.qos).
+
+The bag is opened with ftc_analysis.bagdata.open_bag, which verifies it (MCAP CRCs, metadata)
+before anything is published: a corrupt or unreadable bag is one line on stderr and exit
+status 1, also when the damage is only found while replaying.
 """
 from __future__ import annotations
 
@@ -30,8 +34,31 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from ftc_analysis.bagdata import BagReadError, BagReader, open_bag
 from ftc_common.msgtypes import import_message_type
 from ftc_common.stamps import ns_to_stamp
+
+
+class MissingTopics(ValueError):
+    """--topics named topics the bag does not have."""
+
+
+def open_replay_bag(path: str, topics=None) -> tuple[BagReader, list]:
+    """The verified bag and the connections to replay (all, or those on `topics`). Raises
+    BagReadError for a bag that cannot be read, MissingTopics for unknown topics."""
+    reader = open_bag(path)
+    connections = [c for c in reader.connections if not topics or c.topic in topics]
+    missing = set(topics or ()) - {c.topic for c in connections}
+    if missing:
+        reader.close()
+        raise MissingTopics(', '.join(sorted(missing)))
+    return reader, connections
+
+
+def replay_messages(reader: BagReader, connections, offset_ns: int = 0):
+    """(connection, log time ns, raw CDR) from `offset_ns` after the bag's first message, in
+    log time order; BagReadError if the bag turns out damaged on the way."""
+    return reader.messages(connections=connections, start=reader.start_time + offset_ns)
 
 
 def _publisher_qos(conn) -> QoSProfile:
@@ -86,9 +113,8 @@ class ReplayNode(Node):
         self._begin_pass()
 
     def _begin_pass(self) -> None:
-        start = self._reader.start_time + self._offset_ns
-        self._it = self._reader.messages(connections=self._connections, start=start)
-        self._bag_t0 = start
+        self._it = replay_messages(self._reader, self._connections, self._offset_ns)
+        self._bag_t0 = self._reader.start_time + self._offset_ns
         self._wall_t0 = time.monotonic()
         self._next = next(self._it, None)
         self._schedule()
@@ -161,21 +187,17 @@ def main(argv=None) -> int:
     if args.wait_for_all_acked is not None and not args.wait_for_all_acked > 0:
         print('ftc-replay: --wait-for-all-acked must be > 0 [ms]', file=sys.stderr)
         return 2
-    from rosbags.rosbag2 import Reader
     try:
-        reader = Reader(args.bag)
-        reader.open()
-    except Exception as exc:  # noqa: BLE001 - one line for any unreadable bag
-        print(f'ftc-replay: cannot read {args.bag}: {exc}', file=sys.stderr)
+        reader, connections = open_replay_bag(args.bag, args.topics)
+    except BagReadError as exc:
+        print(f'ftc-replay: cannot read {exc}', file=sys.stderr)
         return 1
-    connections = [c for c in reader.connections
-                   if not args.topics or c.topic in args.topics]
-    missing = set(args.topics or ()) - {c.topic for c in connections}
-    if missing:
-        print(f"ftc-replay: not in the bag: {', '.join(sorted(missing))}", file=sys.stderr)
+    except MissingTopics as exc:
+        print(f'ftc-replay: not in the bag: {exc}', file=sys.stderr)
         return 2
     rclpy.init(args=ros_args)
     node = None
+    status = 0
     try:
         node = ReplayNode(reader, connections, args)
         print(f'ftc-replay: {args.bag}: {len(connections)} topics at x{args.rate:g}',
@@ -190,6 +212,9 @@ def main(argv=None) -> int:
         acks = (f', {node.ack_timeouts} not acknowledged in time'
                 if args.wait_for_all_acked is not None else '')
         print(f'ftc-replay: published {node.published} messages{acks}', flush=True)
+    except BagReadError as exc:  # damage found while replaying (a bag without CRCs)
+        print(f'ftc-replay: stopped: {exc}', file=sys.stderr)
+        status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -197,7 +222,7 @@ def main(argv=None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return status
 
 
 if __name__ == '__main__':
