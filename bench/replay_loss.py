@@ -27,7 +27,8 @@ def trial(run_dir: Path, rate: float, acked: float | None) -> tuple[int, int]:
     bag = run_dir / 'bag'
     n = len(read_run(bag).get('/fault_observer/fault').stamp)
     with ros_context() as (ctx, ex), NodeProcess(
-            'fault_observer', 'observer_node', {'use_sim_time': False},
+            'fault_observer', 'observer_node',
+            {'use_sim_time': False, 'max_stamp_offset': 0.0},  # bag stamps on a wall clock
             params_file=str(run_dir / 'params' / 'fault_observer.yaml')):
         node = Node('probe', context=ctx)
         got = []

@@ -117,7 +117,8 @@ def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs, pacing):
     bag = run_dir / 'bag'
     recorded = read_run(bag).get('/fault_observer/fault')
     with ros_context() as (ctx, ex), NodeProcess(
-            'fault_observer', 'observer_node', {'use_sim_time': False},
+            'fault_observer', 'observer_node',
+            {'use_sim_time': False, 'max_stamp_offset': 0.0},  # bag stamps on a wall clock
             params_file=str(run_dir / 'params' / 'fault_observer.yaml')) as obs:
         node = Node('probe', context=ctx)
         got = []

@@ -16,6 +16,7 @@ fault_observer:
     lmi_gamma: 0.5
     max_substep: 0.001
     input_step: 0.001
+    max_stamp_offset: 10.0
     fault_distribution: [1.0, 1.0]
     joint_names: [joint1, joint2]
     diagnostics_period: 1.0

@@ -49,8 +49,8 @@ class ObserverNode(Node):
     def _on_sample(self, msg: JointState) -> None:
         parsed = parse_joint_state(msg, self._names)
         resets = self.observer.resets
-        reason = (self.runtime.drop(parsed) if isinstance(parsed, str)
-                  else self.runtime.on_sample(*parsed))
+        reason = (self.runtime.drop(parsed) if isinstance(parsed, str) else
+                  self.runtime.on_sample(*parsed, now=self.get_clock().now().nanoseconds * 1e-9))
         if reason:
             self.get_logger().warn(f'dropped sample: {reason}', throttle_duration_sec=1.0)
             return

@@ -35,6 +35,10 @@ SPEC = Spec('fault_observer', (
           1e-6, 1.0),
     Param('input_step', 0.001, "how long a sample's effort acts before the next command (the "
           'plant physics step)', 's', 0.0, 1.0),
+    Param('max_stamp_offset', 10.0,
+          'a sample stamped further than this from the clock (future or past) is dropped and '
+          'counted, never adopted; 0 = no bound (replaying a bag into a wall-clock observer)',
+          's', 0.0, 1e10),
     Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major'),
     Param('joint_names', ['joint1', 'joint2'], 'joints', check=of_length(2)),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),

@@ -79,8 +79,12 @@ class ObserverRuntime:
         self.counters['last_drop_reason'] = reason
         return reason
 
-    def on_sample(self, t: float, x: np.ndarray, u: np.ndarray) -> str:
-        """Integrate up to the sample at t [s]; returns '' or the reason it was dropped."""
+    def on_sample(self, t: float, x: np.ndarray, u: np.ndarray, now: float | None = None) -> str:
+        """Integrate up to the sample at t [s]; returns '' or the reason it was dropped.
+        `now` [s]: the clock, against which a stamp may be at most max_stamp_offset off."""
+        bound = self.params['max_stamp_offset']
+        if now is not None and bound > 0.0 and not abs(now - t) <= bound:
+            return self.drop(f'stamp {t:.3f} s is {now - t:+.3f} s from the clock')
         if t <= self._last_stamp:
             return self.drop('stamp not after the previous one')
         self._last_stamp = t

@@ -22,7 +22,9 @@ def test_estimate_is_stamped_with_the_sample_and_converges():
                               'plant': {'fault_case': 1, 'fault_time_shift': -28.0},
                               'controller': {'delay_compensation': 'none'}}))
     with ros_context() as (ctx, ex):
-        obs = ObserverNode(context=ctx)
+        # synthetic stamps from 1 s on against the wall clock: no stamp bound here
+        obs = ObserverNode(context=ctx, parameter_overrides=[Parameter('max_stamp_offset',
+                                                                        value=0.0)])
         src = Node('src', context=ctx)
         pub = src.create_publisher(JointState, '/joint_states_delayed', STATE_QOS)
         est, fault = [], []

@@ -8,6 +8,7 @@ slow machine, and those of `ftc-sim` on the same scenario.
 from __future__ import annotations
 
 from ftc_analysis.components import component_parameters
+from manip_plant.params import SPEC as PLANT_SPEC
 from ftc_analysis.scenario import Scenario, ScenarioError
 
 # What every bag of a run holds (the analysis reads these). Left out, as derived copies that
@@ -63,6 +64,10 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
     params['plant'].update({
         'use_sim_time': False, 'sim_time': lock, 'real_time_factor': 0.0 if lock else 1.0,
         'lockstep': lock, 'lockstep_participants': [n for _, _, n in NODES if n != 'plant']})
+    if not lock:
+        # on the wall clock a dead controller must not leave its last torque applied: the
+        # plant's own default timeout (its timeout policy holds the arm until commands come)
+        params['plant']['command_timeout'] = PLANT_SPEC['command_timeout'].default
     params['relay'].update({
         'use_sim_time': lock, 'input_topic': '/joint_states',
         'output_topic': '/joint_states_delayed', 'message_type': 'sensor_msgs/msg/JointState',

@@ -55,7 +55,8 @@ def _node(kind: str, ctx):
 
 LIVE_VALUES = {'effort_limit': 50.0, 'command_timeout': 0.25, 'timeout_policy': 'zero_torque',
                'timeout_damping': 2.0, 'delay': 0.2, 'jitter': 0.1, 'drop_probability': 0.3,
-               'stale_timeout': 0.5, 'real_time_factor': 2.0}
+               'stale_timeout': 0.5, 'real_time_factor': 2.0, 'max_stamp_offset': 30.0,
+               'estimate_timeout': 1.0}
 
 
 @pytest.mark.parametrize('kind', ['plant', 'relay', 'ftc_controller'])

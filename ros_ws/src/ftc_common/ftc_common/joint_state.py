@@ -18,8 +18,10 @@ def parse_joint_state(msg: JointState, names: list[str]):
         return 'position or velocity missing'
     x = np.array([msg.position[idx[0]], msg.position[idx[1]],
                   msg.velocity[idx[0]], msg.velocity[idx[1]]], dtype=float)
-    u = (np.array([msg.effort[idx[0]], msg.effort[idx[1]]], dtype=float)
-         if len(msg.effort) > max(idx) else np.zeros(2))
+    if len(msg.effort) <= max(idx):
+        # the applied torque is part of the sample (DESIGN.md section 1): never assume zero
+        return 'effort missing'
+    u = np.array([msg.effort[idx[0]], msg.effort[idx[1]]], dtype=float)
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
         return 'non-finite value'
     return stamp_to_ns(msg.header.stamp) * 1e-9, x, u

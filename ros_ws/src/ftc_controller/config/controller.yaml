@@ -19,6 +19,8 @@ ftc_controller:
     effort_limit: 300.0
     divergence_threshold: 0.0
     max_horizon: 2.0
+    max_stamp_offset: 10.0
+    estimate_timeout: 0.5
     stale_timeout: 0.1
     fault_estimate_source: zero
     time_origin: 0.0

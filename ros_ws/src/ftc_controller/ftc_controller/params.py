@@ -52,6 +52,14 @@ SPEC = Spec('ftc_controller', (
     Param('max_horizon', 2.0,
           'longest prediction; a sample older than this (or from the future) is not used',
           's', 1e-3, 60.0),
+    Param('max_stamp_offset', 10.0,
+          'a sample stamped further than this from the clock (future or past) is dropped and '
+          'counted, never adopted', 's', 1e-3, 1e10, read_only=False,
+          live='max_stamp_offset'),
+    Param('estimate_timeout', 0.5,
+          'an estimate older than the newest sample by more than this is stale: the law then '
+          'compensates nothing (f_hat = 0) and says so on /diagnostics (WARN)', 's', 1e-3,
+          1e6, read_only=False, live='estimate_timeout'),
     Param('stale_timeout', 0.1, 'no delayed sample for this long -> publish nothing', 's',
           1e-4, 3600.0, read_only=False, live='stale_timeout'),
     Param('fault_estimate_source', 'zero',

@@ -31,6 +31,7 @@ class ControllerCounters:
     horizon_rejected: int = 0
     lockstep_stalls: int = 0
     estimates_dropped: int = 0
+    stale_estimate_ticks: int = 0
     last_drop_reason: str = ''
 
     def __getitem__(self, name: str):
@@ -57,6 +58,8 @@ class ControllerRuntime:
         p = self.params
         self.fault_source = p['fault_estimate_source']
         self.stale_timeout = p['stale_timeout']
+        self.max_stamp_offset = p['max_stamp_offset']
+        self.estimate_timeout = p['estimate_timeout']
         self.divergence_threshold = p['divergence_threshold']
         self.origin = p['time_origin']
         try:
@@ -102,9 +105,11 @@ class ControllerRuntime:
     # -- inputs -------------------------------------------------------------------------
     def on_sample(self, stamp_ns: int, x: np.ndarray, u: np.ndarray, now: float) -> str:
         """Take a delayed sample; returns '' or the reason it was dropped."""
+        t = stamp_ns * 1e-9
+        if not abs(now - t) <= self.max_stamp_offset:
+            return self.drop(f'stamp {t:.3f} s is {now - t:+.3f} s from the clock')
         if stamp_ns < self.last_stamp_ns:
             return self.drop('stamp went backwards')
-        t = stamp_ns * 1e-9
         if self.origin < 0.0:
             self.origin = t
         self.last_stamp_ns = stamp_ns
@@ -189,9 +194,13 @@ class ControllerRuntime:
                 return TickOutcome(None, f'diverged: tracking error {error:.3g} rad at t = '
                                          f'{t_s:.3f} s exceeds {self.divergence_threshold:g} '
                                          'rad; no more commands')
+        f_hat, f_rate = self.f_hat, None if self.rate is None else self.rate.rate
+        if self.estimate_stale():
+            # documented fallback: no compensation rather than an old one
+            c.stale_estimate_ticks += 1
+            f_hat, f_rate = np.zeros_like(self.f_hat), None
         try:
-            tick = self.loop.command(t, t_s, x_s, u_s, self.f_hat,
-                                     None if self.rate is None else self.rate.rate)
+            tick = self.loop.command(t, t_s, x_s, u_s, f_hat, f_rate)
         except HorizonError as exc:
             c.horizon_rejected += 1
             return TickOutcome(None, f'no command: {exc}')
@@ -202,6 +211,13 @@ class ControllerRuntime:
             del self.tick_cost[:2000]
         return TickOutcome(tick.u, tick=tick)
 
+    def estimate_stale(self) -> bool:
+        """The estimate lags the newest sample by more than estimate_timeout (a dead or
+        stalled observer). Sources with no estimate (zero) are never stale."""
+        if self.fault_source == 'zero' or self.last_stamp_ns < 0:
+            return False
+        return (self.last_stamp_ns - self.f_stamp_ns) * 1e-9 > self.estimate_timeout
+
     def is_stale(self, now: float) -> bool:
         return self.latest is None or now - self.last_rx > self.stale_timeout
 
@@ -210,13 +226,17 @@ class ControllerRuntime:
         c = self.counters
         cost = np.array(self.tick_cost[-2000:]) * 1e3
         stale = self.is_stale(now)
+        stale_estimate = self.estimate_stale()
         level = 2 if self.diverged_at is not None or c.lockstep_stalls else (
-            1 if stale or c.samples_dropped else 0)
+            1 if stale or stale_estimate or c.samples_dropped else 0)
         message = (f'diverged at t = {self.diverged_at:.3f} s: no commands'
                    if self.diverged_at is not None else
                    f'lockstep stalled {c.lockstep_stalls} times' if c.lockstep_stalls else
                    'no delayed sample: publishing nothing (plant timeout policy holds the arm)'
-                   if stale else 'dropping bad samples' if c.samples_dropped else 'running')
+                   if stale else
+                   f'fault estimate stale (older than {self.estimate_timeout:g} s): '
+                   'compensating nothing' if stale_estimate else
+                   'dropping bad samples' if c.samples_dropped else 'running')
         return level, message, {
             **asdict(c), 'fault_estimate_source': self.fault_source,
             'delay_compensation': self.params['delay_compensation'],

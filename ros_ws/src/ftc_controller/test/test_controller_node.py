@@ -72,7 +72,8 @@ def test_commands_follow_samples_and_stop_when_they_go_stale():
 
 def test_bad_samples_dropped_and_counted():
     with ros_context() as (ctx, ex):
-        ctl = ControllerNode(context=ctx)
+        # synthetic stamps of a few seconds against the wall clock: no stamp bound here
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(max_stamp_offset=1e10))
         rig = Rig(ctx)
         ex.add_node(ctl)
         ex.add_node(rig)
@@ -80,9 +81,10 @@ def test_bad_samples_dropped_and_counted():
         rig.sample(2_000_000_000, (0.1, math.nan), (0.0, 0.0))
         rig.sample(2_000_000_000, (0.1, 0.2), (0.0,))
         rig.sample(2_000_000_000, (0.1, 0.2), (0.0, 0.0), names=('a', 'b'))
+        rig.sample(2_000_000_000, (0.1, 0.2), (0.0, 0.0), effort=())  # no torque: not zero
         rig.sample(3_000_000_000, (0.1, 0.2), (0.0, 0.0))
         rig.sample(2_500_000_000, (0.1, 0.2), (0.0, 0.0))  # older than the last one
-        assert spin_until(ex, lambda: ctl.counters['samples_dropped'] == 4
+        assert spin_until(ex, lambda: ctl.counters['samples_dropped'] == 5
                           and ctl.counters['samples'] == 1, 5.0)
         assert np.allclose(ctl.runtime.latest[1], [0.1, 0.2, 0.0, 0.0])
 
@@ -100,9 +102,32 @@ def test_invalid_parameters_rejected_with_reason(overrides, reason):
             ControllerNode(context=ctx, parameter_overrides=_params(**overrides))
 
 
+def test_a_future_stamp_is_dropped_and_never_becomes_the_reference():
+    """One sample stamped an hour ahead must not make every real sample after it 'older'."""
+    with ros_context() as (ctx, ex):
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(
+            delay_compensation='none', time_origin=-1.0))
+        rig = Rig(ctx)
+        ex.add_node(ctl)
+        ex.add_node(rig)
+        assert spin_until(ex, lambda: rig.pub.get_subscription_count() > 0
+                          and ctl._pub.get_subscription_count() > 0, 10.0)
+        clock = rig.get_clock()
+        rig.sample(clock.now().nanoseconds + 3600 * 10**9, (0.1, 0.2), (0.0, 0.0))
+        assert spin_until(ex, lambda: ctl.counters['samples_dropped'] == 1, 5.0)
+        assert 'from the clock' in ctl.counters['last_drop_reason']
+        timer = rig.create_timer(0.002, lambda: rig.sample(clock.now().nanoseconds,
+                                                           (0.1, 0.2), (0.0, 0.0)))
+        assert spin_until(ex, lambda: len(rig.cmds) > 20, 10.0)
+        timer.cancel()
+        assert ctl.counters['samples_dropped'] == 1 and ctl.counters['samples'] > 5
+
+
 def test_sample_far_from_the_clock_is_not_predicted_from():
     with ros_context() as (ctx, ex):
-        ctl = ControllerNode(context=ctx)  # wall clock: a stamp of 3 s is decades old
+        # wall clock: a stamp of 3 s is decades old (the stamp bound off: the predictor's own
+        # horizon check is what is tested)
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(max_stamp_offset=1e10))
         rig = Rig(ctx)
         ex.add_node(ctl)
         ex.add_node(rig)

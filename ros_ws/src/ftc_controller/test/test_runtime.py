@@ -1,0 +1,43 @@
+"""ControllerRuntime without ROS: input hygiene and the staleness rule for estimates."""
+from __future__ import annotations
+
+import numpy as np
+
+from ftc_controller.runtime import ControllerRuntime
+
+X = np.array([0.1, 0.2, 0.0, 0.0])
+U = np.zeros(2)
+
+
+def _runtime(**overrides) -> ControllerRuntime:
+    return ControllerRuntime.from_overrides(delay_compensation='none',
+                                            fault_estimate_source='observer', **overrides)
+
+
+def test_a_dead_observer_is_noticed_and_its_last_estimate_not_applied():
+    rt = _runtime(estimate_timeout=0.5)
+    rt.on_fault_torque(0, [5.0, 5.0])
+    with_estimate = without = None
+    for k in range(200):  # samples every 5 ms for 1 s, the estimate never again
+        t_ns = k * 5_000_000
+        assert rt.on_sample(t_ns, X, U, t_ns * 1e-9) == ''
+        out = rt.tick(t_ns * 1e-9, t_ns * 1e-9)
+        if k == 50:
+            with_estimate = out.u
+        if k == 150:
+            without = out.u
+    assert rt.counters.stale_estimate_ticks == 200 - 101  # from 0.505 s on
+    level, message, _ = rt.health(1.0)
+    assert level == 1 and 'estimate stale' in message
+    # the same state and desired sample differ only by N f_hat = 5 N m per joint
+    ref = _runtime().law.torque(X[:2], X[2:], rt.trajectory.sample(0.75), np.zeros(1))
+    assert np.allclose(without, ref)
+    assert not np.allclose(with_estimate, without)
+
+
+def test_samples_far_from_the_clock_are_dropped_and_later_ones_taken():
+    rt = _runtime(max_stamp_offset=10.0)
+    assert 'from the clock' in rt.on_sample(3600 * 10**9, X, U, 1.0)
+    assert rt.on_sample(1_000_000_000, X, U, 1.0) == ''
+    assert 'from the clock' in rt.on_sample(0, X, U, 20.0)
+    assert rt.counters.samples == 1 and rt.counters.samples_dropped == 2
