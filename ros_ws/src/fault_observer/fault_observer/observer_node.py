@@ -15,6 +15,7 @@ from sensor_msgs.msg import JointState
 
 from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
+from ftc_common.guard import CallbackGuard
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare_spec
 from ftc_common.qos import LOSSLESS_QOS, OUTPUT_QOS
@@ -32,8 +33,9 @@ class ObserverNode(Node):
         self.observer, self.N, self.counters = (self.runtime.observer, self.runtime.N,
                                                 self.runtime.counters)
         self._names = list(p['joint_names'])
-        sub = self.create_subscription(JointState, '/joint_states_delayed', self._on_sample,
-                                       LOSSLESS_QOS)
+        self.guard = CallbackGuard(self)
+        sub = self.create_subscription(JointState, '/joint_states_delayed',
+                                       self.guard(self._on_sample), LOSSLESS_QOS)
         self._pub_est = self.create_publisher(JointState, '~/fault_estimate', OUTPUT_QOS)
         self._pub_f = self.create_publisher(JointState, '~/fault', OUTPUT_QOS)
         self._pub_res = self.create_publisher(JointState, '~/residual', OUTPUT_QOS)
@@ -68,7 +70,11 @@ class ObserverNode(Node):
 
     def _diagnostics(self):
         level, message, values = self.runtime.health()
-        yield status('fault_observer', level, message, values, hardware_id='fault_observer')
+        if self.guard.total:
+            level, message = max(level, 1), f'callback errors: {self.guard.last}'
+        yield status('fault_observer', level, message,
+                     {**values, 'callback_errors': self.guard.total},
+                     hardware_id='fault_observer')
 
 
 def main(args=None) -> int:

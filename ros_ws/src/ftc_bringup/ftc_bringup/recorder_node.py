@@ -151,9 +151,11 @@ def main(args=None) -> int:
         executor.add_node(node)
         while rclpy.ok() and not stop:
             executor.spin_once(timeout_sec=0.1)
-        quiet_since = time.monotonic()
+        quiet_since = drain_start = time.monotonic()
         count = sum(node.bag.counts.values())
-        while time.monotonic() - quiet_since < 0.3:
+        # drain what the middleware already holds: until 0.3 s of silence, but at most 3 s
+        # (topics that stay live would otherwise keep a stopped recorder running)
+        while time.monotonic() - quiet_since < 0.3 and time.monotonic() - drain_start < 3.0:
             executor.spin_once(timeout_sec=0.05)
             n = sum(node.bag.counts.values())
             if n != count:

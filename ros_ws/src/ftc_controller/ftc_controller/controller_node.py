@@ -20,6 +20,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
+from ftc_common.guard import CallbackGuard
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare_spec
 from ftc_common.qos import OUTPUT_QOS, STATE_QOS
@@ -38,14 +39,15 @@ class ControllerNode(Node):
         super().__init__('ftc_controller', **kwargs)
         p = declare_spec(self, SPEC, lambda name, v: setattr(self.runtime, SPEC[name].live, v))
         self.runtime = ControllerRuntime(p)
+        guard = self.guard = CallbackGuard(self)
         self._names = list(p['joint_names'])
         self._lockstep = p['lockstep']
-        inputs = [self.create_subscription(JointState, p['input_topic'], self._on_sample,
-                                           STATE_QOS)]
+        inputs = [self.create_subscription(JointState, p['input_topic'],
+                                           guard(self._on_sample), STATE_QOS)]
         if self.runtime.fault_source in FAULT_TOPICS:
             inputs.append(self.create_subscription(
-                JointState, FAULT_TOPICS[self.runtime.fault_source], self._on_fault_torque,
-                STATE_QOS))
+                JointState, FAULT_TOPICS[self.runtime.fault_source],
+                guard(self._on_fault_torque), STATE_QOS))
         self._pub = self.create_publisher(Float64MultiArray, '/ftc_controller/commands',
                                           OUTPUT_QOS)
         self._pub_stamped = self.create_publisher(
@@ -55,15 +57,15 @@ class ControllerNode(Node):
         if self._lockstep:
             if not self.get_parameter('use_sim_time').value:
                 raise ValueError('lockstep needs use_sim_time: true (the plant drives /clock)')
-            inputs.append(self.create_subscription(ClockMsg, '/clock', self._on_clock,
+            inputs.append(self.create_subscription(ClockMsg, '/clock', guard(self._on_clock),
                                                    STATE_QOS))
-            lockstep.subscribe_ready(self, self._on_ready)
+            lockstep.subscribe_ready(self, guard(self._on_ready))
             lockstep.Participant(self, lambda: all(s.get_publisher_count() for s in inputs))
             self._timeout = p['lockstep_timeout']
             self.create_timer(0.1, self._check_stall,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
-            self.create_timer(1.0 / p['control_rate'], self._on_timer)
+            self.create_timer(1.0 / p['control_rate'], guard(self._on_timer))
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         source = self.runtime.fault_source
         self.get_logger().info(
@@ -151,8 +153,11 @@ class ControllerNode(Node):
 
     def _diagnostics(self):
         level, message, values = self.runtime.health(self._now())
-        yield status('ftc_controller', level, message, {**values, 'lockstep': self._lockstep},
-                     hardware_id='ftc_controller')
+        if self.guard.total:
+            level, message = max(level, 1), f'callback errors: {self.guard.last}'
+        yield status('ftc_controller', level, message, {
+            **values, 'lockstep': self._lockstep, 'callback_errors': self.guard.total},
+            hardware_id='ftc_controller')
 
 
 def main(args=None) -> int:

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from manip_model import ParameterError, TwoLinkArm
+from manip_model import NonFiniteError, ParameterError, TwoLinkArm
 from manip_model.kernels import arm_params, rk4_hold_jit
 
 PREDICTORS = ('exact', 'incremental')
@@ -148,6 +148,8 @@ class ExactPredictor:
         before = self._before(u_sample, f_hat)
         for a, b, tau in self.history.segments(t_sample, t_target, before):
             x = _integrate(self._params, x, a, b, tau + ext(a, b), self.h)
+        if not np.all(np.isfinite(x)):
+            raise NonFiniteError(f'prediction went non-finite from the sample at {t_sample:.6g} s')
         return x
 
 
@@ -228,7 +230,13 @@ class IncrementalPredictor(ExactPredictor):
         if cut > 256:
             del self._t[:cut]
             del self._x[:cut]
-        return self._x[-1] + self._offset
+        x = self._x[-1] + self._offset
+        if not np.all(np.isfinite(x)):
+            # a sample (or a command) the model cannot carry: forget the running model, so
+            # the next call re-anchors on its own sample instead of staying poisoned
+            self._t, self._x, self._offset, self._shadow = [], [], np.zeros(4), None
+            raise NonFiniteError(f'prediction went non-finite from the sample at {t_sample:.6g} s')
+        return x
 
     def _advance_shadow(self, t_sample, x_sample, before, ext, t_target) -> None:
         if self._shadow is None:

@@ -32,6 +32,7 @@ class ControllerCounters:
     lockstep_stalls: int = 0
     estimates_dropped: int = 0
     stale_estimate_ticks: int = 0
+    model_errors: int = 0
     last_drop_reason: str = ''
 
     def __getitem__(self, name: str):
@@ -204,6 +205,14 @@ class ControllerRuntime:
         except HorizonError as exc:
             c.horizon_rejected += 1
             return TickOutcome(None, f'no command: {exc}')
+        except ModelError as exc:
+            # e.g. a prediction that went non-finite: no command this tick, counted; the
+            # node goes on (the plant's timeout policy holds the arm meanwhile)
+            c.model_errors += 1
+            return TickOutcome(None, f'no command: {type(exc).__name__}: {exc}')
+        if not np.all(np.isfinite(tick.u)):
+            c.model_errors += 1  # never publish what the plant would have to reject
+            return TickOutcome(None, 'no command: the law gave a non-finite torque')
         self.horizon = tick.horizon
         c.commands += 1
         self.tick_cost.append(time.perf_counter() - c0)

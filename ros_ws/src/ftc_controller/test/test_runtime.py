@@ -41,3 +41,14 @@ def test_samples_far_from_the_clock_are_dropped_and_later_ones_taken():
     assert rt.on_sample(1_000_000_000, X, U, 1.0) == ''
     assert 'from the clock' in rt.on_sample(0, X, U, 20.0)
     assert rt.counters.samples == 1 and rt.counters.samples_dropped == 2
+
+
+def test_a_sample_that_breaks_the_model_gives_no_command_and_the_next_one_works():
+    rt = ControllerRuntime.from_overrides(fault_estimate_source='zero')  # with the predictor
+    huge = np.array([0.1, 0.2, 1e200, -1e200])
+    assert rt.on_sample(0, huge, U, 0.5) == ''
+    out = rt.tick(0.5, 0.5)
+    assert out.u is None and rt.counters.model_errors == 1
+    assert rt.on_sample(5_000_000, X, U, 0.505) == ''
+    out = rt.tick(0.505, 0.505)
+    assert out.u is not None and np.all(np.isfinite(out.u))
