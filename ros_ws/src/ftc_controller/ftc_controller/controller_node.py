@@ -15,7 +15,7 @@ import time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
 from ftc_common import lockstep
@@ -48,6 +48,9 @@ class ControllerNode(Node):
             inputs.append(self.create_subscription(
                 JointState, FAULT_TOPICS[self.runtime.fault_source],
                 guard(self._on_fault_torque), STATE_QOS))
+        if p['time_origin'] < 0.0:
+            self.create_subscription(TimeReference, '/plant/origin', guard(self._on_origin),
+                                     lockstep.JOIN_QOS)
         self._pub = self.create_publisher(Float64MultiArray, '/ftc_controller/commands',
                                           OUTPUT_QOS)
         self._pub_stamped = self.create_publisher(
@@ -91,6 +94,10 @@ class ControllerNode(Node):
             self.get_logger().warn(f'dropped sample: {reason}', throttle_duration_sec=1.0)
         elif self._lockstep:
             self._try_tick()
+
+    def _on_origin(self, msg: TimeReference) -> None:
+        if self.runtime.set_origin(stamp_to_ns(msg.time_ref) * 1e-9):
+            self.get_logger().info(f'plant time origin: {self.runtime.origin:.3f} s')
 
     def _on_fault_torque(self, msg: JointState) -> None:
         if self.runtime.on_fault_torque(stamp_to_ns(msg.header.stamp), msg.effort) \

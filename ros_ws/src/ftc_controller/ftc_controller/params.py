@@ -68,7 +68,8 @@ SPEC = Spec('ftc_controller', (
           'fault at the time of the newest delayed sample and nothing later: the information '
           'limit of any estimator on td-late data)', choices=FAULT_SOURCES),
     Param('time_origin', 0.0,
-          'ROS time of plant time 0 (sim time: 0); < 0: the stamp of the first sample', 's',
+          "ROS time of plant time 0 (sim time: 0); < 0: the plant's announced origin "
+          '(/plant/origin), or until it is heard the stamp of the first sample', 's',
           -1.0, 1e10),
     Param('trajectory_amplitude', [5.4, 3.6], 'q_des amplitudes', 'rad',
           check=of_length(2)),

@@ -63,6 +63,7 @@ class ControllerRuntime:
         self.estimate_timeout = p['estimate_timeout']
         self.divergence_threshold = p['divergence_threshold']
         self.origin = p['time_origin']
+        self.origin_announced = False
         try:
             arm = TwoLinkArm()
             self.N = np.reshape(p['fault_distribution'], (2, -1))
@@ -130,6 +131,13 @@ class ControllerRuntime:
         if truth and truth[i][0] <= stamp_ns:
             self._set_estimate(stamp_ns, truth[i][1])
             del truth[:i]
+
+    def set_origin(self, t: float) -> bool:
+        """The plant's announced time origin [s] (time_origin < 0); True if it changed."""
+        if self.params['time_origin'] >= 0.0 or (self.origin_announced and self.origin == t):
+            return False
+        self.origin, self.origin_announced = t, True
+        return True
 
     def drop(self, reason: str) -> str:
         self.counters.samples_dropped += 1

@@ -135,3 +135,16 @@ def test_sample_far_from_the_clock_is_not_predicted_from():
         rig.sample(3_000_000_000, (0.1, 0.2), (0.0, 0.0))
         assert spin_until(ex, lambda: ctl.counters['horizon_rejected'] > 5, 5.0)
         assert rig.cmds == []
+
+
+def test_a_restarted_controller_joins_the_plant_time_not_its_first_sample():
+    """time_origin < 0: the plant's announced origin, whenever the controller starts."""
+    from manip_plant.plant_node import PlantNode
+    with ros_context() as (ctx, ex):
+        plant = PlantNode(context=ctx)
+        ex.add_node(plant)
+        spin_until(ex, lambda: False, 0.3)  # the plant has been running before the restart
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(time_origin=-1.0))
+        ex.add_node(ctl)
+        assert spin_until(ex, lambda: ctl.runtime.origin_announced, 5.0)
+        assert ctl.runtime.origin == plant.start_stamp_ns * 1e-9

@@ -21,7 +21,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
 from ftc_common import lockstep
@@ -73,6 +73,14 @@ class PlantNode(Node):
         self._pace_start_ns = self._pace_clock.now().nanoseconds
         self._pace_base_steps = 0
         self.start_stamp_ns = 0 if self._sim_time else self.get_clock().now().nanoseconds
+        # the plant's time origin, for a controller that (re)starts mid-run: latched, and
+        # repeated every second (rclpy's EventsExecutor can miss a latched copy)
+        self._pub_origin = self.create_publisher(TimeReference, '~/origin', lockstep.JOIN_QOS)
+        self._origin_msg = TimeReference(source=self.get_name(),
+                                         time_ref=ns_to_stamp(self.start_stamp_ns))
+        self._publish_origin()
+        self.create_timer(1.0, self._publish_origin,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._awaiting_ns = None
         if self._lockstep:
             self._sub_command = self.create_subscription(
@@ -96,6 +104,10 @@ class PlantNode(Node):
             + (', sim time, lockstep' if self._lockstep else
                f", sim time x{self._rtf:g}" if self._sim_time else ', wall clock')
             + (f", stops at t = {p['duration']:g} s" if p['duration'] > 0 else ''))
+
+    def _publish_origin(self) -> None:
+        self._origin_msg.header.stamp = self.get_clock().now().to_msg()
+        self._pub_origin.publish(self._origin_msg)
 
     # -- parameters -----------------------------------------------------------------------
     def _check_rtf(self, params) -> SetParametersResult:
