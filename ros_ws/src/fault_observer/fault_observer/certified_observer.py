@@ -98,14 +98,46 @@ class CertifiedFaultObserver:
         x_dot = np.concatenate([x_hat[2:], qdd]) + inj[:4]
         return x_dot, inj[4:]
 
+    def _measured_between(self, dt: float, x0, u0, x1, u1):
+        """The measured state at a in [0, dt) between two samples, as the input shapes it:
+        the velocity piecewise linear with its kink where the input switches (after
+        input_step the acceleration jumps by M(q0)^-1 (u1 - u0)), the position its integral,
+        both meeting the two samples. (A linear interpolation of the velocity across a
+        torque step puts a velocity error of up to M^-1 du input_step into the innovation:
+        0.5-0.85 N m of f_hat at the 13.5 N m step of the compensation's onset.)"""
+        s = min(self.input_step, dt)
+        q0, v0, v1 = x0[:2], x0[2:], x1[2:]
+        jump = np.zeros(2)
+        if s < dt and np.all(np.isfinite(x0)):
+            with np.errstate(over='ignore', invalid='ignore'):
+                jump = np.linalg.solve(self.arm.mass_matrix_from_cos(math.cos(q0[1])),
+                                       u1 - u0)
+            if not np.all(np.isfinite(jump)):
+                jump = np.zeros(2)  # an absurd input: the integration resets on it anyway
+        a0 = (v1 - v0 - jump * (dt - s)) / dt
+        a1 = a0 + jump
+        vs, qs = v0 + a0 * s, q0 + v0 * s + 0.5 * a0 * s * s
+        q_end = qs + vs * (dt - s) + 0.5 * a1 * (dt - s) ** 2
+        drift = (x1[:2] - q_end) / dt  # what the model of the interval leaves: spread evenly
+
+        def at(a: float) -> np.ndarray:
+            if a <= s:
+                q, v = q0 + v0 * a + 0.5 * a0 * a * a, v0 + a0 * a
+            else:
+                b = a - s
+                q, v = qs + vs * b + 0.5 * a1 * b * b, vs + a1 * b
+            return np.concatenate([q + drift * a, v])
+        return at
+
     def _integrate(self, dt: float, x0, u0, x1, u1) -> None:
         n = max(1, math.ceil(dt / self.max_substep - 1e-9))
         h = dt / n
         xh, f = self.x_hat, self.f_hat
+        measured = self._measured_between(dt, x0, u0, x1, u1)
         with np.errstate(over='ignore', invalid='ignore'):  # caught below: reset
             for i in range(n):
                 a = i * h
-                x = x0 + (a / dt) * (x1 - x0)
+                x = measured(a)
                 u = u0 if a < self.input_step - 1e-12 else u1
                 x_dot, f_dot = self._derivatives(xh, f, x, u)
                 xh = xh + h * x_dot
