@@ -45,12 +45,22 @@ def flush_publishers(node: Node, timeout: float = 2.0) -> bool:
 
 
 def run_node(make_node: Callable[[], Node], args=None) -> int:
-    """Spin the node until shutdown, or until its `finished` future (if any) completes.
+    """Spin the node until SIGINT / SIGTERM, or until its `finished` future (if any) completes.
 
-    A constructor that raises ValueError (a rejected parameter) exits with status 2 and the
-    reason on stderr, rather than a traceback.
+    The signals only set a flag that the spin loop reads (rclpy's own handler would raise
+    KeyboardInterrupt inside whatever callback runs, which the EventsExecutor reports as
+    FATAL, and shut the context down with messages still unsent); the node then waits for its
+    readers' acknowledgements (flush_publishers) and shuts down. A constructor that raises
+    ValueError (a rejected parameter) exits with status 2 and the reason on stderr, rather
+    than a traceback.
     """
-    rclpy.init(args=args)
+    import signal
+
+    from rclpy.signals import SignalHandlerOptions
+    stop: list[int] = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
     node = None
     try:
         try:
@@ -61,7 +71,7 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
         executor = make_executor()
         executor.add_node(node)
         finished = getattr(node, 'finished', None)
-        while rclpy.ok() and not (finished is not None and finished.done()):
+        while rclpy.ok() and not stop and not (finished is not None and finished.done()):
             executor.spin_once(timeout_sec=0.1)
         if rclpy.ok():
             flush_publishers(node)
