@@ -62,7 +62,8 @@ class ControllerNode(Node):
                 raise ValueError('lockstep needs use_sim_time: true (the plant drives /clock)')
             inputs.append(self.create_subscription(ClockMsg, '/clock', guard(self._on_clock),
                                                    STATE_QOS))
-            lockstep.subscribe_ready(self, guard(self._on_ready))
+            # the relay's ready(k) is an input too: joined only once it is connected
+            inputs.append(lockstep.subscribe_ready(self, guard(self._on_ready)))
             lockstep.Participant(self, lambda: all(s.get_publisher_count() for s in inputs))
             self._timeout = p['lockstep_timeout']
             self.create_timer(0.1, self._check_stall,
