@@ -33,7 +33,6 @@ READY_TOPIC = '/lockstep/ready'
 JOIN_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 READY_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-NONE_RELEASED = -1
 JOIN_PERIOD = 0.25  # s, steady clock
 
 
@@ -43,11 +42,9 @@ class Participant:
     every `JOIN_PERIOD` s: a plant that starts later hears it (the transient-local copy alone
     is not enough: rclpy's EventsExecutor misses data that arrived before it listened)."""
 
-    def __init__(self, node: Node, connected: Callable[[], bool],
-                 on_joined: Callable[[], None] | None = None) -> None:
+    def __init__(self, node: Node, connected: Callable[[], bool]) -> None:
         self._node = node
         self._connected = connected
-        self._on_joined = on_joined
         self.joined = False
         self._pub = node.create_publisher(TimeReference, JOIN_TOPIC, JOIN_QOS)
         self._timer = node.create_timer(0.05, self._check,
@@ -65,8 +62,6 @@ class Participant:
         self._timer.timer_period_ns = int(JOIN_PERIOD * 1e9)
         self._timer.reset()
         self._node.get_logger().info('lockstep: inputs connected; joined')
-        if self._on_joined is not None:
-            self._on_joined()
 
 
 class Barrier:

@@ -11,8 +11,8 @@ sets (`live`), so that accepting a new value always has an effect.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable
+from dataclasses import dataclass
+from typing import Any, Callable
 
 Check = Callable[[Any], 'str | None']
 
@@ -121,7 +121,6 @@ class Spec:
     node: str
     params: tuple[Param, ...]
     doc: str = ''
-    groups: dict = field(default_factory=dict)  # prefix -> Params declared per choice
 
     def __post_init__(self) -> None:
         names = [p.name for p in self.params]
@@ -191,10 +190,3 @@ def _yaml(v) -> str:
     if isinstance(v, (list, tuple)):
         return '[' + ', '.join(_yaml(e) for e in v) + ']'
     return str(v)
-
-
-def merge(*specs: Iterable[Param]) -> tuple[Param, ...]:
-    out: list[Param] = []
-    for s in specs:
-        out.extend(s)
-    return tuple(out)

@@ -17,9 +17,6 @@ from manip_model import ModelError, TwoLinkArm
 from .faults import BoundedDisturbance, ZeroDisturbance, fault_case
 from .plant import PlantSimulator
 
-RUN_STATES = ('starting', 'running', 'completed', 'safety_stop', 'interrupted')
-
-
 @dataclass
 class Emission:
     """What the plant publishes at step k (before taking it)."""
@@ -33,7 +30,8 @@ class Emission:
 
 @dataclass
 class RunStatus:
-    """How a run stands or ended: what the runner and the report read (run_status_file)."""
+    """How a run stands or ended: what the runner and the report read (run_status_file).
+    state: starting, running, completed, safety_stop or interrupted."""
 
     state: str
     plant_time_s: float
