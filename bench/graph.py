@@ -50,7 +50,7 @@ def main() -> int:
     rates = [float(r) for r in args.rates.split(',')]
     work = Path(tempfile.mkdtemp(prefix='bench_graph_'))
     print(f'bench/graph.py: {args.seconds:g} s wall per rate, td = 0.5 s, executor '
-          f"{os.environ.get('FTC_EXECUTOR', 'single_threaded')}, 2 cores")
+          f"{os.environ.get('FTC_EXECUTOR', 'events')}, 2 cores")
     print('  rate   states/s  cmds/s | hop plant->rec [ms]   | relay |err| [ms]      | '
           'tick period err [ms]  | RMS q1/q2 wall   | RMS q1/q2 reference')
     print('  [Hz]                   | median   p99     max  | median   p99     max  | '

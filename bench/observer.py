@@ -53,7 +53,7 @@ def main() -> None:
           f'{1e3 * per_sample:.1%} of a 1 ms period')
     print(f'observer_node at 1 kHz ({sent} samples in {a.seconds:g} s): CPU '
           f'{100 * (c1 - c0) / (w1 - w0):.1f} % of one core, executor '
-          f"{os.environ.get('FTC_EXECUTOR', 'single_threaded')}")
+          f"{os.environ.get('FTC_EXECUTOR', 'events')}")
     print(f'LMI design: first call {1e3 * t_design:.0f} ms (cvxpy compile + solve), second '
           f'{1e3 * t_design2:.0f} ms; Clarabel solve alone {1e3 * d.solve_time:.1f} ms')
 

@@ -43,3 +43,18 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$src_hash" ] || [ ! -f ros_ws/install/set
 else
   log "workspace build up to date"
 fi
+
+# Headless Chromium (Debian's package) for tests/test_report_html.py, which opens report.html
+# offline; that test skips without it, so a failed install is a warning, not an error.
+if ! command -v chromium >/dev/null 2>&1; then
+  apt_log=$(mktemp)
+  log "installing chromium (apt-get) for the report.html browser test"
+  if command -v apt-get >/dev/null 2>&1 && { apt-get update -qq \
+      && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } >"$apt_log" 2>&1; then
+    log "chromium: $(chromium --version 2>/dev/null || echo installed)"
+  else
+    tail -n 5 "$apt_log" | sed 's/^/[setup]   /'
+    log "chromium not installed: tests/test_report_html.py skips its browser checks"
+  fi
+  rm -f "$apt_log"
+fi

@@ -11,7 +11,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
         ('share/' + package_name + '/scenarios/paper', glob('scenarios/paper/*.yaml')),
     ],
     install_requires=['setuptools'],
@@ -27,6 +27,7 @@ setup(
             'ftc-replay = ftc_bringup.replay:main',
             'ftc-bag = ftc_bringup.bagtool:main',
             'ftc-params = ftc_bringup.paramdocs:main',
+            'ftc-flood = ftc_bringup.flood:main',
         ],
     },
 )

@@ -17,6 +17,7 @@ fault_observer:
     max_substep: 0.001
     input_step: 0.001
     max_stamp_offset: 10.0
+    max_future_stamp: 0.1
     fault_distribution: [1.0, 1.0]
     joint_names: [joint1, joint2]
     diagnostics_period: 1.0

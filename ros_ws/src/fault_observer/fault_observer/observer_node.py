@@ -17,6 +17,7 @@ from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
 from ftc_common.guard import CallbackGuard
 from ftc_common.joint_state import parse_joint_state
+from ftc_common.liveliness import PeerWatch
 from ftc_common.params import declare_spec
 from ftc_common.qos import LOSSLESS_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
@@ -34,8 +35,10 @@ class ObserverNode(Node):
                                                 self.runtime.counters)
         self._names = list(p['joint_names'])
         self.guard = CallbackGuard(self)
+        self._watch = PeerWatch(self, '/joint_states_delayed')  # samples lost by DDS
         sub = self.create_subscription(JointState, '/joint_states_delayed',
-                                       self.guard(self._on_sample), LOSSLESS_QOS)
+                                       self.guard(self._on_sample), LOSSLESS_QOS,
+                                       event_callbacks=self._watch.callbacks)
         self._pub_est = self.create_publisher(JointState, '~/fault_estimate', OUTPUT_QOS)
         self._pub_f = self.create_publisher(JointState, '~/fault', OUTPUT_QOS)
         self._pub_res = self.create_publisher(JointState, '~/residual', OUTPUT_QOS)
@@ -73,7 +76,8 @@ class ObserverNode(Node):
         if self.guard.total:
             level, message = max(level, 1), f'callback errors: {self.guard.last}'
         yield status('fault_observer', level, message,
-                     {**values, 'callback_errors': self.guard.total},
+                     {**values, 'callback_errors': self.guard.total,
+                      'samples_lost': self._watch.lost},
                      hardware_id='fault_observer')
 
 

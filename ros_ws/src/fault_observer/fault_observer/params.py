@@ -39,6 +39,10 @@ SPEC = Spec('fault_observer', (
           'a sample stamped further than this from the clock (future or past) is dropped and '
           'counted, never adopted; 0 = no bound (replaying a bag into a wall-clock observer)',
           's', 0.0, 1e10),
+    Param('max_future_stamp', 0.1,
+          'a sample stamped ahead of the clock by more than this is dropped and counted (clock '
+          'skew between hosts, one sample period of the sim clock); 0 = no bound', 's', 0.0,
+          1e10),
     Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major'),
     Param('joint_names', ['joint1', 'joint2'], 'joints', check=of_length(2)),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),

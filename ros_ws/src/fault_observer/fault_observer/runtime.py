@@ -69,10 +69,14 @@ class ObserverRuntime:
         self._last_stamp = -math.inf
         self.innovation = self.detector = None
         if p['jump_detection']:
-            from .jump_detector import JumpDetector, MomentumInnovation
-            self.innovation = MomentumInnovation(self.observer.arm, self.N,
-                                                 input_step=p['input_step'])
-            self.detector = JumpDetector(self.N.shape[1], jump_min=p['jump_min'])
+            self.__init_detection()
+
+    def __init_detection(self) -> None:
+        from .jump_detector import JumpDetector, MomentumInnovation
+        p = self.params
+        self.innovation = MomentumInnovation(self.observer.arm, self.N,
+                                             input_step=p['input_step'])
+        self.detector = JumpDetector(self.N.shape[1], jump_min=p['jump_min'])
 
     def drop(self, reason: str) -> str:
         self.counters['dropped'] += 1
@@ -82,19 +86,32 @@ class ObserverRuntime:
     def on_sample(self, t: float, x: np.ndarray, u: np.ndarray, now: float | None = None) -> str:
         """Integrate up to the sample at t [s]; returns '' or the reason it was dropped.
         `now` [s]: the clock, against which a stamp may be at most max_stamp_offset off."""
-        bound = self.params['max_stamp_offset']
-        if now is not None and bound > 0.0 and not abs(now - t) <= bound:
-            return self.drop(f'stamp {t:.3f} s is {now - t:+.3f} s from the clock')
+        bound, future = self.params['max_stamp_offset'], self.params['max_future_stamp']
+        if now is not None and ((bound > 0.0 and not abs(now - t) <= bound)
+                                or (future > 0.0 and not t - now <= future)):
+            return self.drop(f'stamp {t:.3f} s is {t - now:+.3f} s from the clock')
         if t <= self._last_stamp:
             return self.drop('stamp not after the previous one')
         self._last_stamp = t
         obs = self.observer
-        if self.certified:
-            obs.update(t, x[:2], u, x[2:])
-        else:
-            obs.update(t, x[:2], u)
+        try:
+            if self.certified:
+                obs.update(t, x[:2], u, x[2:])
+            else:
+                obs.update(t, x[:2], u)
+            f_bar = (self.innovation.update(t, x[:2], x[2:], u)
+                     if self.detector is not None else None)
+        except ModelError:
+            # the integration went non-finite inside the model (e.g. the plant restarted and
+            # its state jumped): start over from this sample, counted, as for a non-finite
+            # state
+            obs.resets += 1
+            obs.reset(x[:2])
+            if self.detector is not None:
+                self.__init_detection()
+            self.counters['samples'] += 1
+            return ''
         if self.detector is not None:
-            f_bar = self.innovation.update(t, x[:2], x[2:], u)
             event = self.detector.update(t, f_bar) if f_bar is not None else None
             if event is not None:
                 # a step is not a ramp: move the estimate to the new level now

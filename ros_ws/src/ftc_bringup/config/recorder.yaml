@@ -3,6 +3,7 @@
 recorder:
   ros__parameters:
     topics: ['']
+    topic_types: ['']
     output: ''
     qos_depth: 1000
     discovery_period: 0.2

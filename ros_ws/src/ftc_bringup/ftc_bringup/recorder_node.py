@@ -17,6 +17,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 
 from ftc_common import lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
+from ftc_common.liveliness import PeerWatch
 from ftc_common.msgtypes import import_message_type
 from ftc_common.params import declare_spec
 
@@ -50,8 +51,11 @@ class RecorderNode(Node):
             self.bag = BagWriter(os.path.abspath(output))
         except BagError as exc:
             raise ValueError(str(exc)) from exc
+        self._types = dict(e.split('=') for e in p['topic_types'] if e)
         self._subs = {}
+        self._watches: dict[str, PeerWatch] = {}
         self.skipped: dict[str, str] = {}
+        self._wrong_type: set[str] = set()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(period, self._discover, clock=self._wall)
         self.create_timer(flush, self.bag.flush, clock=self._wall)
@@ -73,6 +77,16 @@ class RecorderNode(Node):
             if not self._topics and topic in SKIPPED_BY_DEFAULT:
                 continue
             infos = self.get_publishers_info_by_topic(topic)
+            expected = self._types.get(topic)
+            if expected is not None:
+                # never the first type that shows up: the one the graph has there
+                others = sorted({i.topic_type for i in infos} - {expected})
+                if others and topic not in self._wrong_type:
+                    self._wrong_type.add(topic)
+                    self.get_logger().warn(f'{topic}: publishers of {others} ignored; '
+                                           f'recording {expected} only')
+                infos = [i for i in infos if i.topic_type == expected]
+                types = [expected]
             if not infos:
                 continue  # only subscribers so far: wait for a publisher's QoS
             if len(types) != 1:
@@ -98,9 +112,10 @@ class RecorderNode(Node):
                 durability=(DurabilityPolicy.TRANSIENT_LOCAL
                             if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in q)
                             else DurabilityPolicy.VOLATILE))
+            self._watches[topic] = watch = PeerWatch(self, topic)
             self._subs[topic] = self.create_subscription(
                 msg_class, topic, lambda data, t=topic: self._on_message(t, data), qos,
-                raw=True)
+                raw=True, event_callbacks=watch.callbacks)
             self.get_logger().info(f'recording {topic} [{types[0]}]')
 
     def _on_message(self, topic: str, data: bytes) -> None:
@@ -108,10 +123,13 @@ class RecorderNode(Node):
             self.bag.write(topic, self.get_clock().now().nanoseconds, data)
 
     def _diagnostics(self):
-        yield status('ftc_bringup: recorder', WARN if self.skipped else OK,
+        lost = sum(w.lost for w in self._watches.values())
+        yield status('ftc_bringup: recorder', WARN if self.skipped or lost else OK,
                      f'{len(self._subs)} topics' + (f', {len(self.skipped)} skipped'
-                                                    if self.skipped else ''),
+                                                    if self.skipped else '')
+                     + (f', {lost} samples lost by the middleware' if lost else ''),
                      {'bag': str(self.bag.path), 'messages': sum(self.bag.counts.values()),
+                      'samples_lost': lost, 'wrong_type_topics': sorted(self._wrong_type),
                       **{f'count {k}': v for k, v in self.bag.counts.items()}},
                      hardware_id='recorder')
 

@@ -3,9 +3,20 @@ from __future__ import annotations
 
 from ftc_common.paramspec import Param, Spec
 
+
+def _check_topic_types(entries) -> str | None:
+    for e in entries:
+        if e and (e.count('=') != 1 or not all(e.split('='))):
+            return f"topic_types entries are 'TOPIC=TYPE', got {e!r}"
+    return None
+
+
 SPEC = Spec('recorder', (
     Param('topics', [''], "topics to record; [''] or empty = every topic in the graph (except "
           '/rosout, /parameter_events)'),
+    Param('topic_types', [''], "expected types, 'TOPIC=pkg/msg/Type' each: such a topic is "
+          'recorded with that type only (a publisher of another type is not recorded, and '
+          'logged); other topics take the one type the graph shows', check=_check_topic_types),
     Param('output', '', "bag directory to create; '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the "
           'working directory'),
     Param('qos_depth', 1000, 'history depth of best-effort subscriptions (reliable ones keep '

@@ -36,6 +36,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ftc_analysis.bagdata import BagReadError, BagReader, open_bag
 from ftc_common.msgtypes import import_message_type
+from ftc_common.qos import LIVE_WRITER_QOS
 from ftc_common.stamps import ns_to_stamp
 
 
@@ -68,11 +69,15 @@ def _publisher_qos(conn) -> QoSProfile:
     latched = bool(offered) and all(q.durability == QosDurability.TRANSIENT_LOCAL
                                     for q in offered)
     depth = max([1000] + [q.depth for q in offered])
+    # the graph's liveliness lease offered too: readers that request one (ftc_common.qos)
+    # match a replay as they match the live node
     return QoSProfile(depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE if reliable
                       else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE)
+                      else DurabilityPolicy.VOLATILE,
+                      liveliness=LIVE_WRITER_QOS.liveliness,
+                      liveliness_lease_duration=LIVE_WRITER_QOS.liveliness_lease_duration)
 
 
 class ReplayNode(Node):

@@ -1,13 +1,16 @@
 """ftc-run: the experiments through the ROS graph, one scenario at a time.
 
     ftc-run [SCENARIO.yaml ...] [--out DIR] [--set key=value ...] [--no-report]
+            [--wall-clock [--respawn]]
 
 Without a scenario, the paper's set (share/ftc_bringup/scenarios/paper). For each scenario the
 five nodes (plant, relay, observer, controller, recorder) are started as separate processes
 from the install space, each with its own --params-file, in lockstep sim time; the plant stops
 at the scenario's duration (or at its safety limit when the loop diverges), then the others
-are stopped with SIGINT and the recorder closes the bag. Layout of DIR (default
-results/<date-time>):
+are stopped with SIGINT and the recorder closes the bag. With --respawn (wall clock), a node
+that dies is started again with its parameters, as a launch file's `respawn=True` does (a
+respawned recorder writes bag.<n>/; a respawned plant starts its arm over, with a new time
+origin that the others follow). Layout of DIR (default results/<date-time>):
 
     DIR/<scenario>/scenario.yaml  params/<node>.yaml  logs/<node>.log  bag/  run.json
     DIR/metrics.json  DIR/report.md  DIR/figures/*.png      (ftc-report DIR)
@@ -48,15 +51,99 @@ def _read_status(path: Path) -> dict | None:
 
 # set on Ctrl-C: every running scenario stops its graph and closes its bag
 STOP = threading.Event()
+STOP_ORDER = ('plant', 'ftc_controller', 'fault_observer', 'relay', 'recorder')
+FINAL_STATES = ('completed', 'safety_stop', 'interrupted')
+
+
+def graph_env(env: dict | None = None) -> dict:
+    """The environment of a graph's processes: `env` (default os.environ) with the DDS set-up
+    that survives a killed node, unless FTC_DDS_PROFILE=none:
+    - UDP only (FASTDDS_BUILTIN_TRANSPORTS=UDPv4 with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET):
+      under LOCALHOST rmw_fastrtps adds the shared-memory transport whatever is asked, and a
+      SIGKILLed node leaves its shared-memory ports behind: a node restarted in its place then
+      received nothing for 2-11 s here. The graph keeps to itself by its ROS_DOMAIN_ID;
+    - the discovery timings of share/ftc_bringup/config/fastdds.xml (a restarted node is found
+      at once; a dead one forgotten within 5 s), unless FASTRTPS_DEFAULT_PROFILES_FILE is set.
+    """
+    env = dict(os.environ if env is None else env)
+    if env.get('FTC_DDS_PROFILE', '') == 'none':
+        return env
+    from ament_index_python.packages import get_package_share_directory
+    env.update({'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4', 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'})
+    env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', os.path.join(
+        get_package_share_directory('ftc_bringup'), 'config', 'fastdds.xml'))
+    return env
+
+
+class Graph:
+    """The five node processes of one run, each from its --params-file under out/params,
+    logging to out/logs/<node>.log (appended across restarts). Start, kill and restart them
+    one by one (the fault-injection tests do); `stop()` stops them all as a run ends."""
+
+    def __init__(self, out: Path, params: dict[str, dict], env: dict | None = None) -> None:
+        self.out, self.params, self.env = out, params, graph_env(env)
+        (out / 'params').mkdir(parents=True, exist_ok=True)
+        (out / 'logs').mkdir(exist_ok=True)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.restarts = dict.fromkeys(self.params, 0)
+        self.bags = [params['recorder']['output']]
+        self._logs = {}
+        self._exe = {name: (package, exe) for package, exe, name in NODES}
+
+    def start(self, name: str) -> None:
+        params = self.params[name]
+        if name == 'recorder' and self.restarts[name]:
+            params = {**params, 'output': f"{self.bags[0]}.{self.restarts[name]}"}
+            self.bags.append(params['output'])
+        pfile = self.out / 'params' / f'{name}.yaml'
+        pfile.write_text(params_file_text(name, params))
+        if name not in self._logs:
+            self._logs[name] = open(self.out / 'logs' / f'{name}.log', 'a')
+        log = self._logs[name]
+        if self.restarts[name]:
+            log.write(f'\n[ftc-run] restart {self.restarts[name]} of {name}\n')
+            log.flush()
+        self.procs[name] = subprocess.Popen(
+            [node_executable(*self._exe[name]), '--ros-args', '--params-file', str(pfile)],
+            stdout=log, stderr=subprocess.STDOUT, env=self.env)
+
+    def start_all(self) -> None:
+        # the plant last: it waits for its peers, which start listening in any order
+        for name in sorted(self.params, key=lambda n: n == 'plant'):
+            self.start(name)
+
+    def kill(self, name: str, sig: int = 9) -> None:
+        """Send `sig` (default SIGKILL) to a node and wait for it to die."""
+        self.procs[name].send_signal(sig)
+        self.procs[name].wait()
+
+    def restart(self, name: str) -> None:
+        self.restarts[name] += 1
+        self.start(name)
+
+    def dead(self) -> list[str]:
+        return [n for n, p in self.procs.items() if p.poll() is not None]
+
+    def stop(self, timeout: float = 15.0) -> dict[str, int]:
+        for name in STOP_ORDER:
+            if name in self.procs:
+                stop_process(self.procs[name], timeout)
+        for f in self._logs.values():
+            f.close()
+        return {n: p.returncode for n, p in self.procs.items()}
 
 
 def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
-                 mode: str = 'lockstep', domain_id: int | None = None) -> dict:
+                 mode: str = 'lockstep', domain_id: int | None = None,
+                 respawn: bool = False) -> dict:
     """Run one scenario through the graph; returns what run.json holds. `domain_id`: the
-    ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap."""
+    ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap.
+    `respawn`: start a node that dies again (wall clock only: a lockstep run with a restarted
+    node would not be the function of its scenario that lockstep promises)."""
+    if respawn and mode == 'lockstep':
+        raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend on '
+                            'when a node died)')
     out.mkdir(parents=True, exist_ok=True)
-    (out / 'params').mkdir(exist_ok=True)
-    (out / 'logs').mkdir(exist_ok=True)
     bag = out / 'bag'
     if bag.exists():
         raise ScenarioError(f'{bag} exists; choose a new output directory')
@@ -68,27 +155,29 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     env = dict(os.environ)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
-    procs: dict[str, subprocess.Popen] = {}
-    logs = {}
+    graph = Graph(out, params, env)
+    procs = graph.procs
     timeout = timeout or 120.0 + 5.0 * scn['duration']
     t0 = time.monotonic()
-    # the plant last: it waits for its peers, which start listening in any order
-    for package, exe, name in sorted(NODES, key=lambda n: n[2] == 'plant'):
-        pfile = out / 'params' / f'{name}.yaml'
-        pfile.write_text(params_file_text(name, params[name]))
-        logs[name] = open(out / 'logs' / f'{name}.log', 'w')
-        procs[name] = subprocess.Popen(
-            [node_executable(package, exe), '--ros-args', '--params-file', str(pfile)],
-            stdout=logs[name], stderr=subprocess.STDOUT, env=env)
+    graph.start_all()
     status = 'completed'
     last = -1.0
     try:
-        while procs['plant'].poll() is None:
+        while True:
             time.sleep(0.5)
-            for name, proc in procs.items():
-                if name != 'plant' and proc.poll() is not None:
-                    raise RuntimeError(f'{name} exited ({proc.returncode}) during the run; '
-                                       f"see {out / 'logs' / (name + '.log')}")
+            for name in graph.dead():
+                if name == 'plant' and (_read_status(status_file) or {}).get(
+                        'state') in FINAL_STATES:
+                    continue  # the run's end
+                if not respawn:
+                    if name == 'plant':
+                        continue  # reported below from its exit status
+                    raise RuntimeError(f'{name} exited ({procs[name].returncode}) during the '
+                                       f"run; see {out / 'logs' / (name + '.log')}")
+                log(f'  {scn.name}: {name} died ({procs[name].returncode}); respawning')
+                graph.restart(name)
+            if procs['plant'].poll() is not None:
+                break
             plant_status = _read_status(status_file)
             if plant_status and plant_status['plant_time_s'] != last:
                 last = plant_status['plant_time_s']
@@ -106,11 +195,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     finally:
         wall = time.monotonic() - t0
         time.sleep(0.5)  # let the last messages reach the recorder
-        order = ['plant', 'ftc_controller', 'fault_observer', 'relay', 'recorder']
-        for name in order:
-            stop_process(procs[name], 15.0)
-        for f in logs.values():
-            f.close()
+        graph.stop()
     plant_status = _read_status(status_file) or {}
     state = plant_status.get('state')
     stopped = state == 'safety_stop'
@@ -121,6 +206,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
             'completed', 'safety_stop') else None,
         'wall_time_s': wall, 'bag': str(bag),
         'return_codes': {n: p.returncode for n, p in procs.items()},
+        'restarts': {n: k for n, k in graph.restarts.items() if k}, 'bags': graph.bags,
         'started': plant_status.get('steps', 0) > 0,
         'plant': plant_status,
     }
@@ -144,6 +230,9 @@ def main(argv=None) -> int:
     ap.add_argument('--wall-clock', action='store_true',
                     help='run on the wall clock instead of lockstep sim time (results then '
                     'depend on the machine; for measuring what the graph holds)')
+    ap.add_argument('--respawn', action='store_true',
+                    help='start a node that dies again (with --wall-clock), like a launch '
+                    "file's respawn=True")
     args = ap.parse_args(argv)
     from ftc_analysis.cli import _parse_set
     try:
@@ -158,6 +247,9 @@ def main(argv=None) -> int:
         names = [s.name for s in scenarios]
         if len(set(names)) != len(names):
             raise ScenarioError(f'scenario names must differ: {names}')
+        if args.respawn and not args.wall_clock:
+            raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend '
+                                'on when a node died)')
     except ScenarioError as exc:
         print(f'ftc-run: {exc}', file=sys.stderr)
         return 2
@@ -175,7 +267,8 @@ def main(argv=None) -> int:
             raise RuntimeError('stopped')
         r = run_scenario(scn, out / scn.name, args.timeout, log=lambda m: print(m, flush=True),
                          mode='wall' if args.wall_clock else 'lockstep',
-                         domain_id=None if jobs == 1 else (base_domain + i % jobs) % 101)
+                         domain_id=None if jobs == 1 else (base_domain + i % jobs) % 101,
+                         respawn=args.respawn)
         rtf = r.get('real_time_factor')
         print(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
               + (f', real-time factor {rtf:.2f}' if rtf else '')

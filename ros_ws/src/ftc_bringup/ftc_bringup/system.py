@@ -19,6 +19,9 @@ RECORDED_TOPICS = (
     '/fault_observer/fault', '/fault_observer/residual', '/ftc_controller/command_stamped',
     '/diagnostics',
 )
+# the recorder takes these types only (a stray publisher of another type is not recorded)
+TOPIC_TYPES = {t: 'diagnostic_msgs/msg/DiagnosticArray' if t == '/diagnostics'
+               else 'sensor_msgs/msg/JointState' for t in RECORDED_TOPICS}
 NODES = (  # (package, executable, node name)
     ('manip_plant', 'plant_node', 'plant'),
     ('netdelay_relay', 'relay_node', 'relay'),
@@ -59,7 +62,9 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
     elif scn['rates']['publish'] != scn['rates']['control']:
         raise ScenarioError('rates.publish must equal rates.control')
     params = component_parameters(scn)
-    params['recorder'] = {'output': bag_dir, 'topics': recorded_topics(scn)}
+    topics = recorded_topics(scn)
+    params['recorder'] = {'output': bag_dir, 'topics': topics,
+                          'topic_types': [f'{t}={TOPIC_TYPES[t]}' for t in topics]}
     lock = mode == 'lockstep'
     params['plant'].update({
         'use_sim_time': False, 'sim_time': lock, 'real_time_factor': 0.0 if lock else 1.0,
@@ -68,6 +73,11 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
         # on the wall clock a dead controller must not leave its last torque applied: the
         # plant's own default timeout (its timeout policy holds the arm until commands come)
         params['plant']['command_timeout'] = PLANT_SPEC['command_timeout'].default
+        # and the trajectory starts when the controller is there (its start takes seconds);
+        # meanwhile, and whenever commands stop, the arm is held where it is (a fault would
+        # push it away from a gravity-and-damping policy at up to |N f| / damping rad/s)
+        params['plant'].update({'wait_for_controller': True, 'timeout_policy': 'hold_position',
+                                'timeout_stiffness': 100.0, 'timeout_damping': 20.0})
     params['relay'].update({
         'use_sim_time': lock, 'input_topic': '/joint_states',
         'output_topic': '/joint_states_delayed', 'message_type': 'sensor_msgs/msg/JointState',
@@ -75,6 +85,7 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
     params['fault_observer']['use_sim_time'] = lock
     params['ftc_controller'].update({
         'use_sim_time': lock, 'lockstep': lock, 'time_origin': 0.0 if lock else -1.0,
+        'divergence_grace': 0.0 if lock else 2.0, 'rejoin_time': 0.0 if lock else 2.0,
         # lockstep: a tick waits for its sample, which is never stale
         'stale_timeout': 3600.0 if lock else 0.1})
     params['recorder'].update({'use_sim_time': lock, 'lockstep_join': lock})

@@ -56,7 +56,7 @@ def _node(kind: str, ctx):
 LIVE_VALUES = {'effort_limit': 50.0, 'command_timeout': 0.25, 'timeout_policy': 'zero_torque',
                'timeout_damping': 2.0, 'delay': 0.2, 'jitter': 0.1, 'drop_probability': 0.3,
                'stale_timeout': 0.5, 'real_time_factor': 2.0, 'max_stamp_offset': 30.0,
-               'estimate_timeout': 1.0}
+               'estimate_timeout': 1.0, 'command_limit': 500.0, 'timeout_stiffness': 50.0, 'stale_estimate_policy': 'zero', 'max_future_stamp': 0.5}
 
 
 @pytest.mark.parametrize('kind', ['plant', 'relay', 'ftc_controller'])

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from manip_model import PLAUSIBLE
+
 from .stamps import stamp_to_ns
 
 
@@ -24,4 +26,6 @@ def parse_joint_state(msg: JointState, names: list[str]):
     u = np.array([msg.effort[idx[0]], msg.effort[idx[1]]], dtype=float)
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
         return 'non-finite value'
+    if not (np.all(np.abs(x) <= PLAUSIBLE) and np.all(np.abs(u) <= PLAUSIBLE)):
+        return f'implausible value (beyond {PLAUSIBLE:g})'
     return stamp_to_ns(msg.header.stamp) * 1e-9, x, u

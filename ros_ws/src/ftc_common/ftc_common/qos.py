@@ -14,15 +14,31 @@ LOSSLESS_QOS is for the analysis paths, where every sample counts (the observer 
 each one; the recorder and test probes must see them all): reliable with KEEP_ALL history, so
 a reader that falls behind applies back-pressure to the writer (its samples stay unacknowledged
 until taken) instead of losing the oldest.
+
+Liveliness: every writer of OUTPUT_QOS offers an AUTOMATIC liveliness lease of
+LIVELINESS_LEASE seconds (DDS asserts it for the process, at no cost to the node), and the
+readers that must notice a dead peer (the plant of its commands, the controller of its samples
+and estimate) request it with LIVE_STATE_QOS: a writer's death is then reported to them by
+the middleware within the lease (ftc_common.liveliness). In Fast DDS the reader's requested
+lease is what it checks, so it is the bound. A writer must offer a lease no longer than a
+reader requests to match it: writers to those topics from outside the graph need
+LIVE_WRITER_QOS (the default QoS, an infinite lease, is refused with an incompatible-QoS
+warning naming LIVELINESS).
 """
 from __future__ import annotations
 
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
 STATE_DEPTH = 200
 OUTPUT_DEPTH = 5000
+LIVELINESS_LEASE = 0.75  # [s]: a dead writer is visible to its readers within this
 
+_LEASE = {'liveliness': LivelinessPolicy.AUTOMATIC,
+          'liveliness_lease_duration': Duration(seconds=LIVELINESS_LEASE)}
 STATE_QOS = QoSProfile(depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-OUTPUT_QOS = QoSProfile(depth=OUTPUT_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+LIVE_STATE_QOS = QoSProfile(depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE, **_LEASE)
+OUTPUT_QOS = QoSProfile(depth=OUTPUT_DEPTH, reliability=ReliabilityPolicy.RELIABLE, **_LEASE)
+LIVE_WRITER_QOS = OUTPUT_QOS
 LOSSLESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
                           reliability=ReliabilityPolicy.RELIABLE)

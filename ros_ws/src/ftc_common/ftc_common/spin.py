@@ -16,13 +16,13 @@ EXECUTORS = ('single_threaded', 'events')
 
 
 def make_executor():
-    """The executor named by FTC_EXECUTOR: 'single_threaded' (default) or 'events'.
+    """The executor named by FTC_EXECUTOR: 'events' (default) or 'single_threaded'.
 
     rclpy's experimental EventsExecutor costs about a third of the CPU per wake-up here (see
     bench/relay.py); its spin() busy-loops in this rclpy release, so it is driven by
     spin_once().
     """
-    kind = os.environ.get('FTC_EXECUTOR', 'single_threaded')
+    kind = os.environ.get('FTC_EXECUTOR', 'events')
     if kind not in EXECUTORS:
         raise ValueError(f'FTC_EXECUTOR must be one of {EXECUTORS}, got {kind!r}')
     if kind == 'events':
@@ -74,6 +74,9 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
         while rclpy.ok() and not stop and not (finished is not None and finished.done()):
             executor.spin_once(timeout_sec=0.1)
         if rclpy.ok():
+            diagnostics = getattr(node, '_diag', None)  # a DiagnosticsPublisher
+            if diagnostics is not None:
+                diagnostics.publish()  # the final counters, before the readers are flushed
             flush_publishers(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -18,9 +18,14 @@ ftc_controller:
     lockstep_timeout: 5.0
     effort_limit: 300.0
     divergence_threshold: 0.0
+    divergence_grace: 0.0
+    rejoin_time: 0.0
     max_horizon: 2.0
     max_stamp_offset: 10.0
+    origin_wait: 2.0
+    max_future_stamp: 0.1
     estimate_timeout: 0.5
+    stale_estimate_policy: hold
     stale_timeout: 0.1
     fault_estimate_source: zero
     time_origin: 0.0

@@ -23,7 +23,8 @@ from ftc_common.diagnostics import DiagnosticsPublisher, status
 from ftc_common.guard import CallbackGuard
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare_spec
-from ftc_common.qos import OUTPUT_QOS, STATE_QOS
+from ftc_common.liveliness import PeerWatch
+from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS, STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns
 
@@ -42,12 +43,19 @@ class ControllerNode(Node):
         guard = self.guard = CallbackGuard(self)
         self._names = list(p['joint_names'])
         self._lockstep = p['lockstep']
+        # dead writers of the samples or of the estimate are seen within the liveliness
+        # lease (ftc_common.qos); a dead estimate writer makes the estimate stale at once
+        self._sample_watch = PeerWatch(self, p['input_topic'])
+        self._estimate_watch = None
         inputs = [self.create_subscription(JointState, p['input_topic'],
-                                           guard(self._on_sample), STATE_QOS)]
+                                           guard(self._on_sample), LIVE_STATE_QOS,
+                                           event_callbacks=self._sample_watch.callbacks)]
         if self.runtime.fault_source in FAULT_TOPICS:
+            topic = FAULT_TOPICS[self.runtime.fault_source]
+            self._estimate_watch = PeerWatch(self, topic, guard(self._on_estimate_liveliness))
             inputs.append(self.create_subscription(
-                JointState, FAULT_TOPICS[self.runtime.fault_source],
-                guard(self._on_fault_torque), STATE_QOS))
+                JointState, topic, guard(self._on_fault_torque), LIVE_STATE_QOS,
+                event_callbacks=self._estimate_watch.callbacks))
         if p['time_origin'] < 0.0:
             self.create_subscription(TimeReference, '/plant/origin', guard(self._on_origin),
                                      lockstep.JOIN_QOS)
@@ -69,6 +77,11 @@ class ControllerNode(Node):
             self.create_timer(0.1, self._check_stall,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
+            # a tick is taken when a sample makes one due, and by the timer when samples stop
+            # (its stale rule): a flood of messages delays a timer in rclpy's executors, not
+            # the sample that comes with it
+            self._period_ns = int(1e9 / p['control_rate'])
+            self._last_tick_ns = 0
             self.create_timer(1.0 / p['control_rate'], guard(self._on_timer))
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         source = self.runtime.fault_source
@@ -95,14 +108,22 @@ class ControllerNode(Node):
             self.get_logger().warn(f'dropped sample: {reason}', throttle_duration_sec=1.0)
         elif self._lockstep:
             self._try_tick()
+        elif self.get_clock().now().nanoseconds - self._last_tick_ns >= 0.9 * self._period_ns:
+            self._on_timer()
 
     def _on_origin(self, msg: TimeReference) -> None:
-        if self.runtime.set_origin(stamp_to_ns(msg.time_ref) * 1e-9):
+        if self.runtime.set_origin(stamp_to_ns(msg.time_ref) * 1e-9, self._now()):
             self.get_logger().info(f'plant time origin: {self.runtime.origin:.3f} s')
 
+    def _on_estimate_liveliness(self, alive: int) -> None:
+        self.runtime.estimate_writer_dead = self._estimate_watch.dead
+        if self.runtime.estimate_writer_dead:
+            self.get_logger().warn('the fault estimate writer is dead: stale-estimate policy '
+                                   f'{self.runtime.stale_estimate_policy!r} until it is back')
+
     def _on_fault_torque(self, msg: JointState) -> None:
-        if self.runtime.on_fault_torque(stamp_to_ns(msg.header.stamp), msg.effort) \
-                and self._lockstep:
+        if self.runtime.on_fault_torque(stamp_to_ns(msg.header.stamp), msg.effort,
+                                        self._now()) and self._lockstep:
             self._try_tick()
 
     # -- lockstep -----------------------------------------------------------------------
@@ -143,6 +164,9 @@ class ControllerNode(Node):
     # -- wall clock ---------------------------------------------------------------------
     def _on_timer(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
+        if now_ns - self._last_tick_ns < 0.5 * self._period_ns:
+            return  # a sample took this tick already
+        self._last_tick_ns = now_ns
         self._command(now_ns, now_ns * 1e-9, self.runtime.last_rx)
 
     def _command(self, t_ns: int, now: float, last_rx) -> None:
@@ -163,9 +187,14 @@ class ControllerNode(Node):
         level, message, values = self.runtime.health(self._now())
         if self.guard.total:
             level, message = max(level, 1), f'callback errors: {self.guard.last}'
+        watches = self._sample_watch.values('sample')
+        if self._estimate_watch is not None:
+            watches.update(self._estimate_watch.values('estimate'))
+        if self._sample_watch.dead:
+            level, message = max(level, 1), 'sample writer (relay) not alive; ' + message
         yield status('ftc_controller', level, message, {
-            **values, 'lockstep': self._lockstep, 'callback_errors': self.guard.total},
-            hardware_id='ftc_controller')
+            **values, **watches, 'lockstep': self._lockstep,
+            'callback_errors': self.guard.total}, hardware_id='ftc_controller')
 
 
 def main(args=None) -> int:

@@ -49,6 +49,15 @@ SPEC = Spec('ftc_controller', (
     Param('divergence_threshold', 0.0,
           'stop commanding when |q_des - q| of a sample exceeds this; 0 = never', 'rad',
           0.0, 1e6),
+    Param('divergence_grace', 0.0,
+          'the divergence check waits this long after commands (re)start: on the wall clock a '
+          '(re)started controller, or one back from stale inputs, begins far from the '
+          'trajectory (ftc-run --wall-clock: 2 s)', 's', 0.0, 3600.0),
+    Param('rejoin_time', 0.0,
+          'when commands (re)start, the reference joins the trajectory from the sampled state '
+          'over this long (a quintic matching position and velocity) instead of demanding a '
+          'step back onto it after an outage; 0 = off (the paper loop; ftc-run --wall-clock: '
+          '2 s)', 's', 0.0, 60.0),
     Param('max_horizon', 2.0,
           'longest prediction; a sample older than this (or from the future) is not used',
           's', 1e-3, 60.0),
@@ -56,10 +65,23 @@ SPEC = Spec('ftc_controller', (
           'a sample stamped further than this from the clock (future or past) is dropped and '
           'counted, never adopted', 's', 1e-3, 1e10, read_only=False,
           live='max_stamp_offset'),
+    Param('origin_wait', 2.0,
+          "time_origin < 0: no command until the plant's origin is heard, for at most this "
+          'long after the first sample (then that sample is taken as plant time 0): a '
+          'restarted controller must not track a shifted trajectory', 's', 0.0, 3600.0),
+    Param('max_future_stamp', 0.1,
+          'a sample stamped ahead of the clock by more than this is dropped and counted (data '
+          'travel forward in time: this covers clock skew between hosts and one sample period '
+          'of the sim clock)', 's', 1e-6, 1e10, read_only=False, live='max_future_stamp'),
     Param('estimate_timeout', 0.5,
-          'an estimate older than the newest sample by more than this is stale: the law then '
-          'compensates nothing (f_hat = 0) and says so on /diagnostics (WARN)', 's', 1e-3,
-          1e6, read_only=False, live='estimate_timeout'),
+          'an estimate older than the newest sample by more than this (or whose writer is '
+          'dead) is stale: the law then applies stale_estimate_policy and says so on '
+          '/diagnostics (WARN)', 's', 1e-3, 1e6, read_only=False, live='estimate_timeout'),
+    Param('stale_estimate_policy', 'hold',
+          'with a stale estimate: hold = compensate the last estimate, without extrapolating '
+          'its slope (a fault persists: uncompensated, PDSMC lost 5 rad to the 13.5 N m fault '
+          'of case 1 here); zero = compensate nothing', choices=('hold', 'zero'),
+          read_only=False, live='stale_estimate_policy'),
     Param('stale_timeout', 0.1, 'no delayed sample for this long -> publish nothing', 's',
           1e-4, 3600.0, read_only=False, live='stale_timeout'),
     Param('fault_estimate_source', 'zero',

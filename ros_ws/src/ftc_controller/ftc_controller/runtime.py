@@ -12,7 +12,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from manip_model import ModelError, SinusoidalTrajectory, TwoLinkArm
+from manip_model import (PLAUSIBLE, ModelError, RejoinedTrajectory, SinusoidalTrajectory,
+                         TwoLinkArm)
 
 from .fault_rate import FaultRateEstimator
 from .laws import make_law
@@ -33,6 +34,8 @@ class ControllerCounters:
     estimates_dropped: int = 0
     stale_estimate_ticks: int = 0
     model_errors: int = 0
+    origins_dropped: int = 0
+    origin_wait_ticks: int = 0
     last_drop_reason: str = ''
 
     def __getitem__(self, name: str):
@@ -60,10 +63,13 @@ class ControllerRuntime:
         self.fault_source = p['fault_estimate_source']
         self.stale_timeout = p['stale_timeout']
         self.max_stamp_offset = p['max_stamp_offset']
+        self.max_future_stamp = p['max_future_stamp']
         self.estimate_timeout = p['estimate_timeout']
+        self.stale_estimate_policy = p['stale_estimate_policy']
         self.divergence_threshold = p['divergence_threshold']
         self.origin = p['time_origin']
         self.origin_announced = False
+        self.first_rx = math.nan  # when the first sample arrived [s], time_origin < 0
         try:
             arm = TwoLinkArm()
             self.N = np.reshape(p['fault_distribution'], (2, -1))
@@ -77,6 +83,7 @@ class ControllerRuntime:
             self.predictor = make_predictor(
                 p['predictor'], arm, self.N, h=p['predictor_step'], horizon=p['max_horizon'],
                 fault_history='latest' if self.delayed_frame else 'recorded')
+            self.base_trajectory = trajectory
             self.loop = DelayCompensatedLaw(self.law, self.predictor, trajectory,
                                             p['command_latency'],
                                             p['delay_compensation'] == 'predictor',
@@ -92,7 +99,10 @@ class ControllerRuntime:
         self.last_rx = None            # when it arrived [s, the node's clock]
         self.f_hat = np.zeros(self.N.shape[1])
         self.f_stamp_ns = -1
+        self.estimate_writer_dead = False  # the middleware says so (liveliness), node-set
         self.diverged_at = None
+        self.commanding_since = None  # the tick [s] from which commands were computed
+        self.rejoins = 0
         self.horizon = float('nan')
         self.tick_cost: list[float] = []
 
@@ -102,18 +112,19 @@ class ControllerRuntime:
 
     @property
     def trajectory(self) -> SinusoidalTrajectory:
-        return self.loop.trajectory
+        return self.base_trajectory
 
     # -- inputs -------------------------------------------------------------------------
     def on_sample(self, stamp_ns: int, x: np.ndarray, u: np.ndarray, now: float) -> str:
         """Take a delayed sample; returns '' or the reason it was dropped."""
         t = stamp_ns * 1e-9
-        if not abs(now - t) <= self.max_stamp_offset:
-            return self.drop(f'stamp {t:.3f} s is {now - t:+.3f} s from the clock')
+        if not (abs(now - t) <= self.max_stamp_offset and t - now <= self.max_future_stamp):
+            return self.drop(f'stamp {t:.3f} s is {t - now:+.3f} s from the clock')
         if stamp_ns < self.last_stamp_ns:
             return self.drop('stamp went backwards')
         if self.origin < 0.0:
-            self.origin = t
+            self.origin = t  # until the plant's announcement (set_origin)
+            self.first_rx = now
         self.last_stamp_ns = stamp_ns
         self.latest = (t, x, u)
         self.last_rx = now
@@ -132,9 +143,13 @@ class ControllerRuntime:
             self._set_estimate(stamp_ns, truth[i][1])
             del truth[:i]
 
-    def set_origin(self, t: float) -> bool:
-        """The plant's announced time origin [s] (time_origin < 0); True if it changed."""
+    def set_origin(self, t: float, now: float | None = None) -> bool:
+        """The plant's announced time origin [s] (time_origin < 0); True if it changed. An
+        origin after the clock `now` (beyond max_future_stamp) is dropped and counted."""
         if self.params['time_origin'] >= 0.0 or (self.origin_announced and self.origin == t):
+            return False
+        if not math.isfinite(t) or (now is not None and t - now > self.max_future_stamp):
+            self.counters.origins_dropped += 1
             return False
         self.origin, self.origin_announced = t, True
         return True
@@ -144,9 +159,16 @@ class ControllerRuntime:
         self.counters.last_drop_reason = reason
         return reason
 
-    def on_fault_torque(self, stamp_ns: int, effort) -> bool:
-        """f_hat from N f per joint (the observer's estimate or the plant's truth)."""
-        if len(effort) != 2 or not all(math.isfinite(v) for v in effort):
+    def on_fault_torque(self, stamp_ns: int, effort, now: float | None = None) -> bool:
+        """f_hat from N f per joint (the observer's estimate or the plant's truth). Dropped
+        and counted: a wrong length, a non-finite or implausible value (manip_model.PLAUSIBLE),
+        a stamp before the previous estimate's or ahead of the clock `now` [s] by
+        more than max_future_stamp."""
+        limit = PLAUSIBLE
+        t = stamp_ns * 1e-9
+        if len(effort) != 2 or not all(math.isfinite(v) and abs(v) <= limit for v in effort) \
+                or stamp_ns < self.f_stamp_ns \
+                or (now is not None and t - now > self.max_future_stamp):
             self.counters.estimates_dropped += 1
             return False
         f = np.linalg.lstsq(self.N, np.asarray(effort), rcond=None)[0]
@@ -190,13 +212,22 @@ class ControllerRuntime:
             return TickOutcome(None, 'diverged')
         if self.latest is None or now - last_rx > self.stale_timeout:
             c.stale_ticks += 1
+            self.commanding_since = None
             return TickOutcome(None, 'stale')
+        if self.params['time_origin'] < 0.0 and not self.origin_announced \
+                and now - self.first_rx < self.params['origin_wait']:
+            c.origin_wait_ticks += 1
+            return TickOutcome(None, "no command: waiting for the plant's time origin")
         c0 = time.perf_counter()
         origin = max(self.origin, 0.0)
         t = now - origin
         t_s, x_s, u_s = self.latest
         t_s -= origin
-        if self.divergence_threshold > 0.0:
+        if self.commanding_since is None:
+            self.commanding_since = now
+            self._rejoin(t_s, x_s)
+        if self.divergence_threshold > 0.0 and \
+                now - self.commanding_since >= self.params['divergence_grace']:
             error = np.max(np.abs(self.loop.trajectory.sample(t_s)[0] - x_s[:2]))
             if not error <= self.divergence_threshold:
                 self.diverged_at = t_s
@@ -205,9 +236,12 @@ class ControllerRuntime:
                                          'rad; no more commands')
         f_hat, f_rate = self.f_hat, None if self.rate is None else self.rate.rate
         if self.estimate_stale():
-            # documented fallback: no compensation rather than an old one
+            # the documented fallback (stale_estimate_policy): the last estimate held, or none;
+            # never an old slope carried forward
             c.stale_estimate_ticks += 1
-            f_hat, f_rate = np.zeros_like(self.f_hat), None
+            f_rate = None
+            if self.stale_estimate_policy == 'zero':
+                f_hat = np.zeros_like(self.f_hat)
         try:
             tick = self.loop.command(t, t_s, x_s, u_s, f_hat, f_rate)
         except HorizonError as exc:
@@ -228,11 +262,26 @@ class ControllerRuntime:
             del self.tick_cost[:2000]
         return TickOutcome(tick.u, tick=tick)
 
+    def _rejoin(self, t_s: float, x_s: np.ndarray) -> None:
+        """Commands (re)start from the sample (t_s, x_s): with rejoin_time, track a reference
+        that starts where the arm is and fades into the trajectory."""
+        T = self.params['rejoin_time']
+        base = self.base_trajectory
+        if T <= 0.0:
+            return
+        q, dq, _ = base.sample(t_s)
+        self.loop.trajectory = RejoinedTrajectory(base, t_s, tuple(x_s[:2] - q),
+                                                  tuple(x_s[2:] - dq), T)
+        self.rejoins += 1
+
     def estimate_stale(self) -> bool:
         """The estimate lags the newest sample by more than estimate_timeout (a dead or
-        stalled observer). Sources with no estimate (zero) are never stale."""
+        stalled observer), or its writer is known dead. Sources with no estimate (zero) are
+        never stale."""
         if self.fault_source == 'zero' or self.last_stamp_ns < 0:
             return False
+        if self.estimate_writer_dead:
+            return True
         return (self.last_stamp_ns - self.f_stamp_ns) * 1e-9 > self.estimate_timeout
 
     def is_stale(self, now: float) -> bool:
@@ -251,8 +300,8 @@ class ControllerRuntime:
                    f'lockstep stalled {c.lockstep_stalls} times' if c.lockstep_stalls else
                    'no delayed sample: publishing nothing (plant timeout policy holds the arm)'
                    if stale else
-                   f'fault estimate stale (older than {self.estimate_timeout:g} s): '
-                   'compensating nothing' if stale_estimate else
+                   f'fault estimate stale (older than {self.estimate_timeout:g} s, or its '
+                   f'writer dead): policy {self.stale_estimate_policy}' if stale_estimate else
                    'dropping bad samples' if c.samples_dropped else 'running')
         return level, message, {
             **asdict(c), 'fault_estimate_source': self.fault_source,

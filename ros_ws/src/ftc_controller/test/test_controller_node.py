@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common.stamps import ns_to_stamp
 from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
-from ftc_common.qos import STATE_QOS
+from ftc_common.qos import LIVE_WRITER_QOS
 from ftc_controller.controller_node import ControllerNode
 
 
@@ -26,7 +26,7 @@ class Rig(Node):
         self.create_subscription(Float64MultiArray, '/ftc_controller/commands',
                                  lambda m: self.cmds.append(list(m.data)), 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
-        self.pub = self.create_publisher(JointState, '/joint_states_delayed', STATE_QOS)
+        self.pub = self.create_publisher(JointState, '/joint_states_delayed', LIVE_WRITER_QOS)
 
     def sample(self, t_ns, q, dq, effort=(0.0, 0.0), names=('joint1', 'joint2')):
         msg = JointState(name=list(names), position=list(q), velocity=list(dq),
@@ -73,7 +73,7 @@ def test_commands_follow_samples_and_stop_when_they_go_stale():
 def test_bad_samples_dropped_and_counted():
     with ros_context() as (ctx, ex):
         # synthetic stamps of a few seconds against the wall clock: no stamp bound here
-        ctl = ControllerNode(context=ctx, parameter_overrides=_params(max_stamp_offset=1e10))
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(max_stamp_offset=1e10, max_future_stamp=1e10))
         rig = Rig(ctx)
         ex.add_node(ctl)
         ex.add_node(rig)
@@ -127,7 +127,7 @@ def test_sample_far_from_the_clock_is_not_predicted_from():
     with ros_context() as (ctx, ex):
         # wall clock: a stamp of 3 s is decades old (the stamp bound off: the predictor's own
         # horizon check is what is tested)
-        ctl = ControllerNode(context=ctx, parameter_overrides=_params(max_stamp_offset=1e10))
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(max_stamp_offset=1e10, max_future_stamp=1e10))
         rig = Rig(ctx)
         ex.add_node(ctl)
         ex.add_node(rig)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ftc_controller.runtime import ControllerRuntime
 
@@ -14,8 +15,9 @@ def _runtime(**overrides) -> ControllerRuntime:
                                             fault_estimate_source='observer', **overrides)
 
 
-def test_a_dead_observer_is_noticed_and_its_last_estimate_not_applied():
-    rt = _runtime(estimate_timeout=0.5)
+@pytest.mark.parametrize('policy', ['hold', 'zero'])
+def test_a_dead_observer_is_noticed_and_the_stale_estimate_policy_applied(policy):
+    rt = _runtime(estimate_timeout=0.5, stale_estimate_policy=policy)
     rt.on_fault_torque(0, [5.0, 5.0])
     with_estimate = without = None
     for k in range(200):  # samples every 5 ms for 1 s, the estimate never again
@@ -29,10 +31,14 @@ def test_a_dead_observer_is_noticed_and_its_last_estimate_not_applied():
     assert rt.counters.stale_estimate_ticks == 200 - 101  # from 0.505 s on
     level, message, _ = rt.health(1.0)
     assert level == 1 and 'estimate stale' in message
-    # the same state and desired sample differ only by N f_hat = 5 N m per joint
-    ref = _runtime().law.torque(X[:2], X[2:], rt.trajectory.sample(0.75), np.zeros(1))
+    # hold: the last estimate (f = 5 N m) still compensated; zero: none
+    f = np.linalg.lstsq(rt.N, np.array([5.0, 5.0]), rcond=None)[0]
+    ref = _runtime().law.torque(X[:2], X[2:], rt.trajectory.sample(0.75),
+                                f if policy == 'hold' else np.zeros(1))
     assert np.allclose(without, ref)
-    assert not np.allclose(with_estimate, without)
+    other = _runtime().law.torque(X[:2], X[2:], rt.trajectory.sample(0.75),
+                                  np.zeros(1) if policy == 'hold' else f)
+    assert not np.allclose(without, other)
 
 
 def test_samples_far_from_the_clock_are_dropped_and_later_ones_taken():
@@ -41,6 +47,15 @@ def test_samples_far_from_the_clock_are_dropped_and_later_ones_taken():
     assert rt.on_sample(1_000_000_000, X, U, 1.0) == ''
     assert 'from the clock' in rt.on_sample(0, X, U, 20.0)
     assert rt.counters.samples == 1 and rt.counters.samples_dropped == 2
+
+
+def test_a_sample_from_the_future_is_dropped_beyond_the_future_bound_only():
+    rt = _runtime(max_stamp_offset=10.0, max_future_stamp=0.1)
+    assert 'from the clock' in rt.on_sample(1_200_000_000, X, U, 1.0)  # 0.2 s ahead
+    assert rt.last_stamp_ns < 0  # never adopted as the reference
+    assert rt.on_sample(1_050_000_000, X, U, 1.0) == ''  # 50 ms ahead: skew, taken
+    assert rt.on_sample(1_100_000_000, X, U, 1.2) == ''
+    assert rt.counters.samples == 2 and rt.counters.samples_dropped == 1
 
 
 def test_a_sample_that_breaks_the_model_gives_no_command_and_the_next_one_works():

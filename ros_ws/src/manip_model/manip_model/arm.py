@@ -24,6 +24,11 @@ import numpy as np
 from .errors import NonFiniteError, ParameterError, ShapeError
 
 
+# |position| [rad], |velocity| [rad/s], |torque| [N m] beyond this are no measurement or
+# estimate of an arm: inputs that large are refused as implausible, not computed with
+PLAUSIBLE = 1e6
+
+
 def as_vector(value, n: int, name: str) -> np.ndarray:
     """Return `value` as a finite float vector of length n, or raise a typed error."""
     arr = np.asarray(value, dtype=float)

@@ -30,3 +30,32 @@ class SinusoidalTrajectory:
         arg = w * t + np.asarray(self.phase)
         s = np.sin(arg)
         return a * s, a * w * np.cos(arg), -a * w * w * s
+
+
+@dataclass(frozen=True)
+class RejoinedTrajectory:
+    """`base` with an offset that starts at (e0, de0) at time t0 and fades to zero over
+    `duration` [s]: a quintic per joint matching the offset's position and velocity at t0 and
+    ending at rest with zero acceleration. A controller that resumes far from `base` (after an
+    outage) tracks this instead of demanding a step back onto `base`."""
+
+    base: SinusoidalTrajectory
+    t0: float
+    e0: tuple[float, float]
+    de0: tuple[float, float]
+    duration: float
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, dq, ddq = self.base.sample(t)
+        T = self.duration
+        s = min(max((t - self.t0) / T, 0.0), 1.0)
+        if s >= 1.0:
+            return q, dq, ddq
+        e0, de0 = np.asarray(self.e0), np.asarray(self.de0)
+        # g: 1 -> 0 with zero slope and curvature at both ends; h: slope 1 at 0, rest at 1
+        g, dg, ddg = (1 - 10 * s**3 + 15 * s**4 - 6 * s**5, -30 * s**2 + 60 * s**3 - 30 * s**4,
+                      -60 * s + 180 * s**2 - 120 * s**3)
+        h, dh, ddh = (s - 6 * s**3 + 8 * s**4 - 3 * s**5, 1 - 18 * s**2 + 32 * s**3 - 15 * s**4,
+                      -36 * s + 96 * s**2 - 60 * s**3)
+        return (q + e0 * g + de0 * T * h, dq + e0 * dg / T + de0 * dh,
+                ddq + e0 * ddg / T**2 + de0 * ddh / T)

@@ -20,9 +20,12 @@ plant:
     disturbance_bound: 0.0
     disturbance_seed: 0
     effort_limit: 300.0
+    command_limit: 10000.0
     command_timeout: 0.1
     timeout_policy: gravity_damping
     timeout_damping: 5.0
+    timeout_stiffness: 100.0
+    wait_for_controller: false
     sim_time: false
     real_time_factor: 1.0
     duration: 0.0

@@ -34,13 +34,23 @@ SPEC = Spec('plant', (
     Param('disturbance_seed', 0, 'seed of the disturbance phases', '', 0, 2**31 - 1),
     Param('effort_limit', 300.0, 'torque saturation', 'N m', 1e-6, BIG, read_only=False,
           live='effort_limit'),
+    Param('command_limit', 1e4, 'a command with a torque beyond this is rejected and counted '
+          '(implausible: a broken or hostile publisher), never applied', 'N m', 1e-6, BIG,
+          read_only=False, live='command_limit'),
     Param('command_timeout', 0.1, 'no command for this long -> timeout policy', 's', 1e-6,
           BIG, read_only=False, live='command_timeout'),
     Param('timeout_policy', 'gravity_damping', 'what to apply without commands: '
-          'gravity_damping tau = g(q) - timeout_damping dq, or zero_torque',
+          'gravity_damping tau = g(q) - timeout_damping dq, zero_torque, or hold_position '
+          'tau = g(q) + timeout_stiffness (q_hold - q) - timeout_damping dq (q_hold: where the '
+          'timeout found the arm; holds it against a fault too, as brakes would)',
           choices=TIMEOUT_POLICIES, read_only=False, live='timeout_policy'),
     Param('timeout_damping', 5.0, 'joint damping of the timeout policy', 'N m s/rad', 0.0,
           BIG, read_only=False, live='timeout_damping'),
+    Param('timeout_stiffness', 100.0, 'joint stiffness of the hold_position policy',
+          'N m/rad', 0.0, BIG, read_only=False, live='timeout_stiffness'),
+    Param('wait_for_controller', False, 'wall clock: plant time 0 is when a command publisher '
+          'is first connected (until then nothing moves and nothing is published), so that a '
+          'controller that takes seconds to start does not begin the trajectory late'),
     Param('sim_time', False, 'be the clock source: publish /clock, pace by real_time_factor'),
     Param('real_time_factor', 1.0, 'sim-time speed; 0 = as fast as possible (no switching '
           'between 0 and > 0 at run time)', '', 0.0, 1e4, read_only=False,

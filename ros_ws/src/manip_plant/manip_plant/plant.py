@@ -13,15 +13,19 @@ from manip_model.kernels import arm_params, rk4_step_jit
 
 from .faults import Profile, ZeroDisturbance, ZeroFault
 
-TIMEOUT_POLICIES = ('gravity_damping', 'zero_torque')
+TIMEOUT_POLICIES = ('gravity_damping', 'zero_torque', 'hold_position')
 
 
-def command_error(data, n: int = 2) -> str | None:
-    """Why a command vector cannot be applied, or None if it can (ros2_control's rule)."""
+def command_error(data, n: int = 2, limit: float = math.inf) -> str | None:
+    """Why a command vector cannot be applied, or None if it can: ros2_control's rule (length,
+    finite), and no magnitude beyond `limit` [N m] (an implausible command is a broken or
+    hostile publisher's, to refuse, not to saturate and apply)."""
     if len(data) != n:
         return f'wrong length {len(data)} (expected {n})'
     if not all(math.isfinite(v) for v in data):
         return 'non-finite value'
+    if not all(abs(v) <= limit for v in data):
+        return f'beyond command_limit {limit:g} N m'
     return None
 
 
@@ -43,8 +47,10 @@ class PlantSimulator:
 
     t = steps * h exactly (no accumulated float drift). The command is held between updates;
     if none arrived within `command_timeout` seconds of plant time (or none ever), the
-    timeout policy applies instead: 'gravity_damping' (tau = g(q) - timeout_damping * dq) or
-    'zero_torque'. Applied torques saturate at +/- effort_limit per joint.
+    timeout policy applies instead: 'gravity_damping' (tau = g(q) - timeout_damping * dq),
+    'zero_torque', or 'hold_position' (tau = g(q) + timeout_stiffness * (q_hold - q) -
+    timeout_damping * dq, q_hold where the timeout began). Applied torques saturate at
+    +/- effort_limit per joint.
     """
 
     arm: TwoLinkArm = field(default_factory=TwoLinkArm)
@@ -55,9 +61,11 @@ class PlantSimulator:
     physics_rate: float = 1000.0
     x0: np.ndarray = field(default_factory=lambda: np.zeros(4))
     effort_limit: float = 300.0
+    command_limit: float = math.inf
     command_timeout: float = 0.1
     timeout_policy: str = 'gravity_damping'
     timeout_damping: float = 5.0
+    timeout_stiffness: float = 100.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.physics_rate) and self.physics_rate > 0.0):
@@ -70,6 +78,8 @@ class PlantSimulator:
             raise ParameterError(f'timeout_policy must be one of {TIMEOUT_POLICIES}')
         if not (math.isfinite(self.timeout_damping) and self.timeout_damping >= 0.0):
             raise ParameterError('timeout_damping must be >= 0')
+        if not (math.isfinite(self.timeout_stiffness) and self.timeout_stiffness >= 0.0):
+            raise ParameterError('timeout_stiffness must be >= 0')
         self.N = np.asarray(self.N, dtype=float).reshape(2, -1)
         self.D = np.asarray(self.D, dtype=float).reshape(2, -1)
         if self.N.shape[1] != self.fault.dim:
@@ -89,6 +99,9 @@ class PlantSimulator:
         self._command_time: float | None = None
         self.applied = np.zeros(2)
         self.in_timeout = True
+        self.q_hold = self.x[:2].copy()  # hold_position: where the timeout found the arm
+        # (onset, last command before it) [s of plant time] of each timeout after a command
+        self.timeout_episodes: list[tuple[float, float]] = []
 
     @property
     def t(self) -> float:
@@ -97,7 +110,7 @@ class PlantSimulator:
 
     def set_command(self, tau) -> str | None:
         """Hold `tau` [N m] from now on; returns the reason it was rejected, or None."""
-        reason = command_error(tau)
+        reason = command_error(tau, limit=self.command_limit)
         if reason is not None:
             self.counters.commands_rejected += 1
             self.counters.last_reject_reason = reason
@@ -133,15 +146,23 @@ class PlantSimulator:
             tau = self._command
         elif self.timeout_policy == 'zero_torque':
             tau = np.zeros(2)
+        elif self.timeout_policy == 'hold_position':
+            tau = (self.arm.gravity(self.x[:2]) + self.timeout_stiffness * (self.q_hold - self.x[:2])
+                   - self.timeout_damping * self.x[2:])
         else:
             tau = self.arm.gravity(self.x[:2]) - self.timeout_damping * self.x[2:]
         return np.clip(tau, -self.effort_limit, self.effort_limit)
 
     def step(self) -> np.ndarray:
         """Advance one physics step; returns the applied (saturated, fault-free) torque."""
+        was = self.in_timeout
         self.in_timeout = self._is_stale()
         if self.in_timeout:
             self.counters.timeout_steps += 1
+            if not was:
+                self.q_hold = self.x[:2].copy()
+                if self._command_time is not None and len(self.timeout_episodes) < 1000:
+                    self.timeout_episodes.append((self.t, self._command_time))
         applied = self.held_torque()
         if not self.in_timeout and np.any(applied != self._command):
             self.counters.saturated_steps += 1

@@ -27,7 +27,8 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common import lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare_spec
-from ftc_common.qos import OUTPUT_QOS, STATE_QOS
+from ftc_common.liveliness import PeerWatch
+from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 
@@ -82,20 +83,31 @@ class PlantNode(Node):
         self.create_timer(1.0, self._publish_origin,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._awaiting_ns = None
+        # a dead controller is seen within the liveliness lease (ftc_common.qos), not only
+        # by the command timeout (which cannot tell a dead controller from a slow one)
+        command_topic = ('/ftc_controller/command_stamped' if self._lockstep
+                         else '/ftc_controller/commands')
+        self._command_watch = PeerWatch(self, command_topic)
         if self._lockstep:
             self._sub_command = self.create_subscription(
-                JointState, '/ftc_controller/command_stamped', self._on_stamped_command,
-                STATE_QOS)
+                JointState, command_topic, self._on_stamped_command, LIVE_STATE_QOS,
+                event_callbacks=self._command_watch.callbacks)
             self._barrier = lockstep.Barrier(self, p['lockstep_participants'])
             self._settle, self._ready_since = p['lockstep_settle'], None
             self._timer = self.create_timer(0.05, self._lockstep_startup,
                                             clock=self._pace_clock)
         else:
-            self.create_subscription(Float64MultiArray, '/ftc_controller/commands',
-                                     self._on_command, 10)
+            self._sub_command = self.create_subscription(
+                Float64MultiArray, command_topic, self._on_command, LIVE_STATE_QOS,
+                event_callbacks=self._command_watch.callbacks)
             period = 1.0 / p['physics_rate'] / (self._rtf if self._sim_time else 1.0) \
                 if self._rtf > 0.0 or not self._sim_time else 0.0
-            self._timer = self.create_timer(period, self._on_timer, clock=self._pace_clock)
+            if p['wait_for_controller'] and not self._sim_time:
+                self._timer = self.create_timer(
+                    0.02, lambda: self._await_controller(period),
+                    clock=Clock(clock_type=ClockType.STEADY_TIME))
+            else:
+                self._timer = self.create_timer(period, self._on_timer, clock=self._pace_clock)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self.get_logger().info(
             f"plant: {p['physics_rate']:g} Hz physics, {p['publish_rate']:g} Hz joint_states, "
@@ -160,6 +172,17 @@ class PlantNode(Node):
             self.runtime.step()
             if self._after_step():
                 return
+
+    def _await_controller(self, period: float) -> None:
+        if self._sub_command.get_publisher_count() < 1:
+            self.get_logger().info('waiting for a command publisher', throttle_duration_sec=5.0)
+            return
+        self._timer.cancel()
+        self.start_stamp_ns = self._pace_start_ns = self.get_clock().now().nanoseconds
+        self._origin_msg.time_ref = ns_to_stamp(self.start_stamp_ns)
+        self._publish_origin()
+        self.get_logger().info('a command publisher is connected: plant time starts')
+        self._timer = self.create_timer(period, self._on_timer, clock=self._pace_clock)
 
     # -- lockstep -------------------------------------------------------------------------
     def _lockstep_startup(self) -> None:
@@ -252,7 +275,9 @@ class PlantNode(Node):
         if self._status_file:  # whole or not at all: readers poll it
             tmp = self._status_file + '.tmp'
             with open(tmp, 'w') as f:
-                json.dump(self.runtime.status().to_dict(), f, indent=2)
+                # with the ROS time of plant time 0, to put plant times on the clock
+                json.dump({**self.runtime.status().to_dict(),
+                           'start_stamp_ns': self.start_stamp_ns}, f, indent=2)
             os.replace(tmp, self._status_file)
 
     def close(self) -> None:
@@ -262,7 +287,10 @@ class PlantNode(Node):
 
     def _diagnostics(self):
         sim, c, rt = self.sim, self.sim.counters, self.runtime
-        if c.commands_rejected or sim.in_timeout:
+        if self._command_watch.dead:
+            level, message = WARN, 'controller not alive (no live command publisher)' + (
+                f'; command timeout: {sim.timeout_policy}' if sim.in_timeout else '')
+        elif c.commands_rejected or sim.in_timeout:
             level, message = WARN, ('command timeout: ' + sim.timeout_policy
                                     if sim.in_timeout else
                                     f'rejected commands: {c.last_reject_reason}')
@@ -276,7 +304,7 @@ class PlantNode(Node):
             'max_lag_steps': rt.max_lag_steps, 'start_stamp_ns': self.start_stamp_ns,
             'lockstep': self._lockstep, 'rounds': rt.lockstep_rounds,
             'unexpected_commands': rt.unexpected_commands, 'stopped_reason': rt.reason,
-            'run_state': rt.state,
+            'run_state': rt.state, **self._command_watch.values('command'),
         }, hardware_id='manip_plant')
 
 

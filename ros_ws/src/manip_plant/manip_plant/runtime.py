@@ -45,6 +45,7 @@ class RunStatus:
     timeout_steps: int
     lockstep_rounds: int
     unexpected_commands: int
+    timeout_episodes: list   # [onset, last command before it] [s of plant time] each
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -78,8 +79,10 @@ class PlantRuntime:
                 N=np.reshape(p['fault_distribution'], (2, -1)), D=np.eye(2),
                 physics_rate=p['physics_rate'],
                 x0=np.concatenate([p['initial_position'], p['initial_velocity']]),
-                effort_limit=p['effort_limit'], command_timeout=p['command_timeout'],
-                timeout_policy=p['timeout_policy'], timeout_damping=p['timeout_damping'])
+                effort_limit=p['effort_limit'], command_limit=p['command_limit'],
+                command_timeout=p['command_timeout'],
+                timeout_policy=p['timeout_policy'], timeout_damping=p['timeout_damping'],
+                timeout_stiffness=p['timeout_stiffness'])
         except ModelError as exc:
             raise ValueError(f'invalid plant parameter: {exc}') from exc
         self.duration = p['duration']
@@ -164,4 +167,5 @@ class PlantRuntime:
                          float(sim.arm.energy(sim.x[:2], sim.x[2:]))
                          if np.all(np.isfinite(sim.x)) else math.nan,
                          c.steps, c.commands_accepted, c.commands_rejected, c.saturated_steps,
-                         c.timeout_steps, self.lockstep_rounds, self.unexpected_commands)
+                         c.timeout_steps, self.lockstep_rounds, self.unexpected_commands,
+                         [list(e) for e in sim.timeout_episodes])

@@ -56,6 +56,8 @@ def test_command_validation():
     assert command_error([1.0, 2.0]) is None
     assert 'length' in command_error([1.0])
     assert 'non-finite' in command_error([1.0, math.inf])
+    assert command_error([1e4, -1e4], limit=1e4) is None
+    assert 'command_limit' in command_error([1.0, -1e12], limit=1e4)
 
 
 def test_simulator_matches_generic_rk4_with_fault():
@@ -105,6 +107,28 @@ def test_gravity_damping_policy_brings_arm_to_rest():
     for _ in range(10_000):
         sim.step()
     assert np.linalg.norm(sim.x[2:]) < 1e-3  # velocity damped, position held
+
+
+def test_hold_position_policy_holds_the_arm_against_a_constant_fault():
+    # 13.5 N m on both joints from t = 0; commands stop at t = 0.1 s with the arm moving
+    fault = fault_case(1, time_shift=-30.0)
+    sims = {p: PlantSimulator(fault=fault, timeout_policy=p, timeout_damping=20.0,
+                              x0=np.array([0.5, -0.4, 0.0, 0.0]))
+            for p in ('hold_position', 'gravity_damping')}
+    for sim in sims.values():
+        sim.set_command(list(sim.arm.gravity(sim.x[:2]) + 5.0))
+        for _ in range(100):
+            sim.step()
+        q_hold = sim.x[:2].copy()
+        for _ in range(5000):
+            sim.step()
+        assert sim.in_timeout and np.allclose(sim.q_hold, q_hold, atol=0.01)  # 1 ms later
+    hold, drift = sims['hold_position'], sims['gravity_damping']
+    # the static offset the stiffness allows: |N f| / K = 0.135 rad per joint, at rest
+    assert np.all(np.abs(hold.x[:2] - hold.q_hold) <= 13.5 / 100.0 + 0.01)
+    assert np.linalg.norm(hold.x[2:]) < 1e-2
+    # without stiffness the fault pushes the arm on at up to |N f| / damping
+    assert np.max(np.abs(drift.x[:2] - drift.q_hold)) > 1.0
 
 
 def test_invalid_parameters_rejected():

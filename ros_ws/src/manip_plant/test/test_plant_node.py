@@ -17,7 +17,7 @@ from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from manip_model import rk4_arm_step
 from manip_plant.faults import fault_case
-from ftc_common.qos import STATE_QOS
+from ftc_common.qos import LIVE_WRITER_QOS, STATE_QOS
 from manip_plant.plant_node import PlantNode
 
 
@@ -36,7 +36,8 @@ class Probe(Node):
         self.create_subscription(ClockMsg, '/clock', lambda m: self.clock.append(
             stamp_to_ns(m.clock)), 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
-        self.cmd = self.create_publisher(Float64MultiArray, '/ftc_controller/commands', 10)
+        self.cmd = self.create_publisher(Float64MultiArray, '/ftc_controller/commands',
+                                         LIVE_WRITER_QOS)
 
     def send(self, values):
         self.cmd.publish(Float64MultiArray(data=list(values)))

@@ -18,6 +18,7 @@ from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
 from ftc_common.msgtypes import import_message_type
 from ftc_common.params import declare_spec
+from ftc_common.qos import LIVE_WRITER_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import stamp_to_ns
 
@@ -86,7 +87,12 @@ class RelayNode(Node):
         self._connect(import_message_type(types[0]))
 
     def _connect(self, msg_type) -> None:
-        self._pub = self.create_publisher(msg_type, self._output, self._qos)
+        # the output offers the graph's liveliness lease (ftc_common.qos): its readers see a
+        # dead relay within it
+        self._pub = self.create_publisher(msg_type, self._output, QoSProfile(
+            depth=self._qos.depth, reliability=ReliabilityPolicy.RELIABLE,
+            liveliness=LIVE_WRITER_QOS.liveliness,
+            liveliness_lease_duration=LIVE_WRITER_QOS.liveliness_lease_duration))
         self._sub = self.create_subscription(msg_type, self._input, self._on_message, self._qos,
                                              raw=True)
         self.get_logger().info(f'relaying {self._type_name}')

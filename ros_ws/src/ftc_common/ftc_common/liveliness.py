@@ -1,0 +1,52 @@
+"""What the middleware says about a subscription's writers: their liveliness (a dead peer,
+within ftc_common.qos.LIVELINESS_LEASE) and samples it lost (DDS sample-lost events), counted
+for /diagnostics. Attach with `PeerWatch(node, topic).callbacks` as a subscription's
+`event_callbacks`."""
+from __future__ import annotations
+
+import time
+
+from rclpy.event_handler import SubscriptionEventCallbacks
+
+
+class PeerWatch:
+    """alive: writers now alive; deaths: alive -> not-alive transitions seen; lost: samples
+    the middleware reports lost; `on_change(alive)` is called on every liveliness change."""
+
+    def __init__(self, node, topic: str, on_change=None) -> None:
+        self._node, self.topic, self._on_change = node, topic, on_change
+        self.alive = 0
+        self.deaths = 0
+        self.lost = 0
+        self.since = time.monotonic()  # of the last change
+        self.callbacks = SubscriptionEventCallbacks(liveliness=self._liveliness,
+                                                    message_lost=self._message_lost)
+
+    def _liveliness(self, info) -> None:
+        was = self.alive
+        self.alive = info.alive_count
+        self.since = time.monotonic()
+        if info.not_alive_count_change > 0 and self.alive < was:
+            self.deaths += info.not_alive_count_change
+            self._node.get_logger().warn(
+                f'{self.topic}: a writer stopped asserting liveliness (dead or hung); '
+                f'{self.alive} alive')
+        elif self.alive > was and self.deaths:
+            self._node.get_logger().info(f'{self.topic}: a writer is alive again')
+        if self._on_change is not None:
+            self._on_change(self.alive)
+
+    def _message_lost(self, info) -> None:
+        self.lost = info.total_count
+        self._node.get_logger().warn(f'{self.topic}: the middleware lost '
+                                     f'{info.total_count_change} sample(s) '
+                                     f'({self.lost} so far)', throttle_duration_sec=1.0)
+
+    @property
+    def dead(self) -> bool:
+        """A writer was alive and none is now."""
+        return self.alive == 0 and self.deaths > 0
+
+    def values(self, prefix: str) -> dict:
+        return {f'{prefix}_writers_alive': self.alive, f'{prefix}_writer_deaths': self.deaths,
+                f'{prefix}_samples_lost': self.lost}

@@ -1,0 +1,325 @@
+"""Fault injection into a running wall-clock graph (five real node processes over DDS): every
+node SIGKILLed in turn and started again, as `ftc-run --respawn` does, with what the others
+must do about it; and floods of bad messages on every input topic.
+
+The loop: fault case 1 (13.5 N m from plant time 0.5 s on), PDSMC compensating the certified
+observer's estimate, 100 Hz, the relay in the path with td = 0. Undisturbed, its tracking
+error is below 0.01 rad after 2 s (the reference simulation: 0.008 rad). Not the delayed loop
+with the predictor: on the wall clock that one amplifies every stall of this machine (a late
+command is a prediction error; see the README's wall-clock benchmarks), and what is measured
+here is the recovery from deaths.
+
+Re-convergence is timed from when the restarted node is back, i.e. when the node that reads
+it sees its writer alive again: a Python node takes 1.5-4 s here to import and build its
+runtime, which the test reports beside it."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ftc_analysis.bagdata import read_run
+from ftc_analysis.scenario import from_dict
+from ftc_bringup.bag import recover
+from ftc_bringup.runner import Graph
+from ftc_bringup.system import node_parameters
+from manip_model import SinusoidalTrajectory
+
+SCENARIO = {
+    'name': 'fault_injection', 'duration': 600.0,  # the test stops the graph before
+    'rates': {'physics': 1000.0, 'publish': 100.0, 'control': 100.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -29.5},
+    'network': {'delay': 0.0},
+    'controller': {'type': 'pdsmc', 'delay_compensation': 'none'},
+    'fault_estimate': 'observer', 'observer': {'design': 'certified', 'jump_detection': True},
+}
+CONVERGED = 0.05      # [rad]: the loop is back on the trajectory
+RECONVERGE = 5.0      # [s] after a restart
+LIVELINESS = 1.0      # [s]: a death is visible to the others within this
+SLACK = 0.02          # [s] beyond command_timeout for the timeout policy to engage
+
+
+def _status(path: Path) -> dict:
+    for _ in range(100):
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            time.sleep(0.05)
+    raise AssertionError(f'{path} unreadable')
+
+
+def _wait_until(t_wall: float, graph: Graph, allowed_dead=()) -> None:
+    while time.time() < t_wall:
+        dead = [n for n in graph.dead() if n not in allowed_dead]
+        assert not dead, f'{dead} exited unasked; see {graph.out / "logs"}'
+        time.sleep(0.02)
+
+
+def _start_graph(out: Path, scenario: dict) -> tuple[Graph, Path, float]:
+    scn = from_dict(scenario)
+    params = node_parameters(scn, str(out / 'bag'), 'wall')
+    status = out / 'plant_status.json'
+    params['plant'].update({'run_status_file': str(status), 'progress_period': 0.5})
+    graph = Graph(out, params, dict(os.environ))
+    graph.start_all()
+    deadline = time.monotonic() + 60.0
+    while not status.exists():
+        assert time.monotonic() < deadline, 'the plant never started'
+        assert not graph.dead(), f'{graph.dead()} exited at start'
+        time.sleep(0.1)
+    return graph, status, _status(status)['start_stamp_ns'] * 1e-9
+
+
+def _log_times(log: Path, pattern: str) -> list[float]:
+    """ROS log times [s] of the lines of `log` that contain `pattern`."""
+    out = []
+    for line in log.read_text().splitlines():
+        m = re.match(r'\[\w+\] \[(\d+\.\d+)\]', line)
+        if m and pattern in line:
+            out.append(float(m.group(1)))
+    return out
+
+
+def _first_after(times: list[float], t: float) -> float:
+    later = [x for x in times if x >= t]
+    return later[0] - t if later else float('inf')
+
+
+def _tracking_error(bags: list[Path], origins: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """(wall stamps [s], max |q_des - q| [rad]) of every /joint_states in the bags, each sample
+    against the trajectory of the plant instance that produced it (the newest origin before
+    it)."""
+    stamps, q = [], []
+    for bag in bags:
+        run = read_run(bag)
+        js = run.get('/joint_states')
+        stamps.append(js.stamp + run.origin)
+        q.append(js.position[:, :2])
+    stamps, q = np.concatenate(stamps), np.concatenate(q)
+    order = np.argsort(stamps)
+    stamps, q = stamps[order], q[order]
+    origin = np.array(origins)[np.searchsorted(origins, stamps, side='right') - 1]
+    traj = SinusoidalTrajectory()
+    q_des = np.array([traj.sample(t)[0] for t in stamps - origin])
+    return stamps, np.max(np.abs(q - q_des), axis=1)
+
+
+def _reconverged_after(stamps, error, t0: float, t1: float) -> float:
+    """Seconds after t0 from which the error stays below CONVERGED up to t1."""
+    window = (stamps >= t0) & (stamps < t1)
+    assert np.count_nonzero(window) > 100, f'no samples in [{t0}, {t1})'
+    bad = stamps[window][error[window] >= CONVERGED]
+    return 0.0 if bad.size == 0 else bad[-1] - t0
+
+
+def test_every_node_killed_and_restarted(tmp_path):
+    out = tmp_path / 'run'
+    graph, status_file, start = _start_graph(out, SCENARIO)
+    plan = [(5.0, 'ftc_controller'), (12.0, 'relay'), (19.0, 'fault_observer'),
+            (26.0, 'recorder'), (29.0, 'plant')]
+    kills, restarts = {}, {}
+    try:
+        for t, name in plan:
+            _wait_until(start + t, graph)
+            if name == 'plant':
+                before = _status(status_file)  # the first plant's record
+            kills[name] = time.time()
+            graph.kill(name, signal.SIGKILL)
+            _wait_until(kills[name] + 0.5, graph, allowed_dead=(name,))
+            restarts[name] = time.time()
+            graph.restart(name)
+        deadline = time.monotonic() + 30.0
+        while (new_start := _status(status_file)['start_stamp_ns'] * 1e-9) == start:
+            assert time.monotonic() < deadline, 'the restarted plant never started'
+            time.sleep(0.1)
+        _wait_until(restarts['plant'] + RECONVERGE + 2.0, graph)
+        assert not graph.dead()
+    finally:
+        codes = graph.stop()
+    assert all(c == 0 for c in codes.values()), codes  # the restarted ones stop cleanly too
+    logs = out / 'logs'
+
+    # the controller's death: the plant holds the arm by its timeout policy in time
+    episodes = [(start + onset, start + last) for onset, last in before['timeout_episodes']]
+    timeout = graph.params['plant']['command_timeout']
+    onset = {n: min((o - kills[n] for o, _ in episodes if o >= kills[n]), default=np.inf)
+             for n in ('ftc_controller', 'relay')}
+    assert onset['ftc_controller'] <= timeout + SLACK, (onset, episodes)
+    # the relay's: the controller stops at stale_timeout, then the plant's timeout
+    stale = graph.params['ftc_controller']['stale_timeout']
+    assert onset['relay'] <= stale + timeout + SLACK, (onset, episodes)
+
+    # every death visible to the node that reads the dead one within LIVELINESS
+    lost = 'a writer stopped asserting liveliness'
+    seen = {
+        'ftc_controller': _first_after(_log_times(logs / 'plant.log', lost), kills['ftc_controller']),
+        'relay': _first_after(_log_times(logs / 'ftc_controller.log',
+                                         '/joint_states_delayed: ' + lost), kills['relay']),
+        'fault_observer': _first_after(_log_times(logs / 'ftc_controller.log',
+                                                  'fault_estimate: ' + lost),
+                                       kills['fault_observer']),
+    }
+    assert all(v <= LIVELINESS for v in seen.values()), seen
+    assert _log_times(logs / 'ftc_controller.log', 'the fault estimate writer is dead')
+
+    # the SIGKILLed recorder's bag is recoverable up to about its last flush
+    bag0, bag1 = out / 'bag', out / 'bag.1'
+    rec = recover(bag0)
+    assert rec.truncated and rec.messages > 0
+    stamps0 = read_run(bag0).get('/joint_states').stamp + read_run(bag0).origin
+    assert kills['recorder'] - stamps0[-1] < 2.0, (kills['recorder'], stamps0[-1])
+
+    # the loop re-converges within RECONVERGE of each node's return
+    alive = 'a writer is alive again'
+    back = {
+        'ftc_controller': restarts['ftc_controller'] + _first_after(
+            _log_times(logs / 'plant.log', alive), restarts['ftc_controller']),
+        'relay': restarts['relay'] + _first_after(_log_times(
+            logs / 'ftc_controller.log', '/joint_states_delayed: ' + alive), restarts['relay']),
+        'fault_observer': restarts['fault_observer'] + _first_after(_log_times(
+            logs / 'ftc_controller.log', 'fault_estimate: ' + alive), restarts['fault_observer']),
+        'plant': new_start,
+    }
+    stamps, error = _tracking_error([bag0, bag1], [start, new_start])
+    ends = {'ftc_controller': kills['relay'], 'relay': kills['fault_observer'],
+            'fault_observer': kills['recorder'], 'plant': stamps[-1]}
+    took = {n: _reconverged_after(stamps, error, back[n], ends[n]) for n in ends}
+    print(f'\ntimeout policy engaged {onset} s after the kill; deaths seen after {seen} s; '
+          f'back {({n: round(back[n] - restarts[n], 2) for n in back})} s after the restart; '
+          f're-converged {took} s after that; recovered {rec.messages} messages')
+    assert all(v <= RECONVERGE for v in took.values()), took
+    # the recorder's death changes nothing for the loop
+    assert _reconverged_after(stamps, error, kills['fault_observer'] + RECONVERGE,
+                              kills['plant']) <= 0.0
+
+
+# -- floods -----------------------------------------------------------------------------------
+# each input topic in turn for FLOOD_EACH s at 1 kHz (all five at once would need more than
+# the two cores of this machine for the flood alone)
+FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 4.0, 3.0, 5  # [s of plant time], [s], topics
+FLOOD_SECONDS = FLOOD_EACH * FLOOD_TOPICS
+JOINTS = ['joint1', 'joint2']
+
+
+def _bag_contents(bag: Path) -> tuple[np.ndarray, np.ndarray, dict, dict]:
+    """(stamps [s], q [rad]) of the plant's own /joint_states in a bag that also holds a
+    flood's (told apart by content: the names, two finite values per field, a stamp within
+    0.5 s of receipt), the last /diagnostics values per status name, and the recorded type of
+    each topic."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from ftc_analysis.bagdata import open_bag
+    store = get_typestore(Stores.ROS2_JAZZY)
+    stamps, q, diagnostics = [], [], {}
+    with open_bag(bag) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        conns = [c for c in reader.connections if c.topic in ('/joint_states', '/diagnostics')]
+        for conn, log_ns, raw in reader.messages(connections=conns):
+            try:
+                m = store.deserialize_cdr(raw, conn.msgtype)
+            except Exception:  # noqa: BLE001 - a flood message rosbags' decoder refuses
+                continue
+            if conn.topic == '/diagnostics':
+                for st in m.status:
+                    diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
+                continue
+            t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+            if (list(m.name) == JOINTS and len(m.position) == len(m.effort) == 2
+                    and np.all(np.isfinite(m.position)) and np.all(np.isfinite(m.velocity))
+                    and np.all(np.abs(m.position) < 1e3)
+                    and abs(t - log_ns * 1e-9) < 0.5):
+                stamps.append(t)
+                q.append(m.position)
+    return np.array(stamps), np.array(q), diagnostics, types
+
+
+def _flood_run(out: Path, flood: bool) -> dict:
+    import subprocess
+
+    from ftc_common.processes import node_executable, stop_process
+    graph, status_file, start = _start_graph(out, SCENARIO)
+    sent = None
+    try:
+        _wait_until(start + FLOOD_START, graph)
+        if flood:
+            proc = subprocess.run(
+                [node_executable('ftc_bringup', 'ftc-flood'), '--rate', '1000', '--seconds',
+                 str(FLOOD_EACH), '--one-at-a-time'], capture_output=True, text=True,
+                timeout=120)
+            assert proc.returncode == 0, proc.stderr
+            sent = json.loads(proc.stdout.strip().splitlines()[-1])
+        else:  # as long as a flood takes with its start-up
+            _wait_until(start + FLOOD_START + FLOOD_SECONDS + 8.0, graph)
+        # the plant may end its run by its safety stop (reported, below); nothing else may end
+        _wait_until(time.time() + 1.5, graph, allowed_dead=('plant',))
+        alive = [n for n in graph.procs if n not in graph.dead()]
+        # the controller first: the plant then holds every command it ever sent
+        stop_process(graph.procs['ftc_controller'])
+        time.sleep(1.0)
+    finally:
+        codes = graph.stop()
+    stamps, q, diagnostics, types = _bag_contents(out / 'bag')
+    traj = SinusoidalTrajectory()
+    t = stamps - start
+    error = q[:, :2] - np.array([traj.sample(ti)[0] for ti in t])
+    return {'codes': codes, 'alive': alive, 'sent': sent, 'plant': _status(status_file),
+            'diagnostics': diagnostics, 'types': types, 't': t, 'error': error,
+            'start': start, 'origin_log': _log_times(out / 'logs' / 'ftc_controller.log',
+                                                     'plant time origin')}
+
+
+def _rms(run: dict, t0: float, t1: float) -> np.ndarray:
+    w = (run['t'] >= t0) & (run['t'] < t1)
+    return np.sqrt(np.mean(run['error'][w] ** 2, axis=0)) if np.any(w) else np.full(2, np.inf)
+
+
+def test_floods_of_bad_messages_on_every_input(tmp_path):
+    """Every bad message is dropped and counted, no node dies, every valid command is applied.
+    Tracking within 1.5x of the undisturbed run is asserted for the flood on the plant's
+    command input; floods on the controller's and observer's inputs are measured and printed
+    (they cost these Python nodes enough CPU at 1 kHz on two cores to degrade the loop: the
+    README's reliability section has the figures and what it would take)."""
+    clean = _flood_run(tmp_path / 'clean', flood=False)
+    flooded = _flood_run(tmp_path / 'flood', flood=True)
+    sent = flooded['sent']['sent']
+    total = {topic: sum(kinds.values()) for topic, kinds in sent.items()}
+    rate = {topic: n / flooded['sent']['seconds'][topic] for topic, n in total.items()}
+    ctl = flooded['diagnostics']['ftc_controller']
+    obs = flooded['diagnostics']['fault_observer']
+    plant = flooded['plant']
+    windows = {topic: (t - flooded['start'] + 0.3, t - flooded['start'] + FLOOD_EACH)
+               for topic, t in flooded['sent']['started'].items()}
+    ratio = {topic: (_rms(flooded, *w) / _rms(clean, *w)).round(2).tolist()
+             for topic, w in windows.items()}
+    print(f"\nflood: {({k: round(v) for k, v in rate.items()})} msg/s per topic; tracking RMS "
+          f"flooded / undisturbed per flooded topic {ratio}; plant {plant['state']}, rejected "
+          f"{plant['commands_rejected']}; controller dropped {ctl['samples_dropped']} samples, "
+          f"{ctl['estimates_dropped']} estimates, {ctl['origins_dropped']} origins; observer "
+          f"dropped {obs['dropped']}")
+    for run in (clean, flooded):
+        # no node died (a plant that ended its run by the safety stop exits 0 too)
+        assert set(run['alive']) >= {'relay', 'fault_observer', 'ftc_controller', 'recorder'}
+        assert all(c == 0 for c in run['codes'].values()), run['codes']
+        # every command the controller computed was applied (none lost behind the flood)
+        c = run['diagnostics']['ftc_controller']
+        assert run['plant']['commands_accepted'] == int(c['commands']), (run['plant'], c)
+    assert len(rate) == FLOOD_TOPICS and all(r >= 900.0 for r in rate.values()), rate
+    # every bad message counted where it arrived
+    assert plant['commands_rejected'] == total['/ftc_controller/commands']
+    assert int(ctl['estimates_dropped']) == total['/fault_observer/fault_estimate']
+    # origins: a latched topic of depth 1 drops what its reader has not taken yet, so fewer
+    # arrive than were sent; none was adopted (the origin was announced once and never moved)
+    assert 0 < int(ctl['origins_dropped']) <= total['/plant/origin']
+    assert len(flooded['origin_log']) == 1, flooded['origin_log']
+    # direct and relayed (the relay forwards what is on /joint_states, as a network would)
+    assert int(ctl['samples_dropped']) >= total['/joint_states_delayed']
+    assert int(obs['dropped']) >= total['/joint_states_delayed']
+    # the wrong-typed publishers reached nobody's recording
+    assert flooded['types']['/joint_states'] == 'sensor_msgs/msg/JointState'
+    # the flood on the plant's input does not disturb the loop
+    assert all(r <= 1.5 for r in ratio['/ftc_controller/commands']), ratio
