@@ -61,15 +61,37 @@ def bag_figures(bag: Path, rate: float) -> dict:
     ctl = d.get('ftc_controller', {})
     relay = next((v for k, v in d.items() if k.startswith('netdelay_relay')), {})
     rec = d.get('ftc_bringup: recorder', {})
+    # commands: one per controller tick; counted from the controller's first /diagnostics in
+    # the bag on (the recorder subscribes a little after the controller starts ticking)
+    first_stamp, first_ticks = _first_ticks(bag)
+    cmd = run.get('/ftc_controller/command_stamped')
+    after = int(np.count_nonzero(cmd.stamp + run.origin > first_stamp)) if cmd is not None else 0
     out['/ftc_controller/command_stamped'] = {
         'recorded': run.counts.get('/ftc_controller/command_stamped', 0),
-        'lost': int(ctl.get('ticks', 0)) - run.counts.get('/ftc_controller/command_stamped', 0)}
+        'lost': int(ctl.get('ticks', 0)) - first_ticks - after}
     return {'topics': out, 'relay_queue_last': int(relay.get('queue_length', -1)),
             'relay_dropped_by_bound': int(relay.get('dropped_by_bound', -1)),
             'middleware_lost': {'recorder': int(rec.get('samples_lost', 0)),
                                 'observer': int(d.get('fault_observer', {}).get('samples_lost', 0)),
                                 'controller': int(ctl.get('sample_samples_lost', 0))},
             'queue_max': _max_queue(bag)}
+
+
+def _first_ticks(bag: Path) -> tuple[float, int]:
+    """(stamp [s], ticks) of the controller's first /diagnostics in the bag."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from ftc_analysis.bagdata import open_bag
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with open_bag(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            for st in msg.status:
+                if st.name == 'ftc_controller':
+                    ticks = next(int(kv.value) for kv in st.values if kv.key == 'ticks')
+                    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, ticks
+    return 0.0, 0
 
 
 def _max_queue(bag: Path) -> int:

@@ -79,6 +79,9 @@ class PlantNode(Node):
         self._pub_origin = self.create_publisher(TimeReference, '~/origin', lockstep.JOIN_QOS)
         self._origin_msg = TimeReference(source=self.get_name(),
                                          time_ref=ns_to_stamp(self.start_stamp_ns))
+        # waiting for a controller, plant time 0 is not known yet: announced when it is
+        self._origin_known = not (p['wait_for_controller'] and not self._sim_time
+                                  and not self._lockstep)
         self._publish_origin()
         self.create_timer(1.0, self._publish_origin,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -118,6 +121,8 @@ class PlantNode(Node):
             + (f", stops at t = {p['duration']:g} s" if p['duration'] > 0 else ''))
 
     def _publish_origin(self) -> None:
+        if not self._origin_known:
+            return
         self._origin_msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_origin.publish(self._origin_msg)
 
@@ -180,6 +185,7 @@ class PlantNode(Node):
         self._timer.cancel()
         self.start_stamp_ns = self._pace_start_ns = self.get_clock().now().nanoseconds
         self._origin_msg.time_ref = ns_to_stamp(self.start_stamp_ns)
+        self._origin_known = True
         self._publish_origin()
         self.get_logger().info('a command publisher is connected: plant time starts')
         self._timer = self.create_timer(period, self._on_timer, clock=self._pace_clock)
