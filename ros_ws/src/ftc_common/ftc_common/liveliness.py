@@ -4,8 +4,6 @@ for /diagnostics. Attach with `PeerWatch(node, topic).callbacks` as a subscripti
 `event_callbacks`."""
 from __future__ import annotations
 
-import time
-
 from rclpy.event_handler import SubscriptionEventCallbacks
 
 
@@ -18,14 +16,12 @@ class PeerWatch:
         self.alive = 0
         self.deaths = 0
         self.lost = 0
-        self.since = time.monotonic()  # of the last change
         self.callbacks = SubscriptionEventCallbacks(liveliness=self._liveliness,
                                                     message_lost=self._message_lost)
 
     def _liveliness(self, info) -> None:
         was = self.alive
         self.alive = info.alive_count
-        self.since = time.monotonic()
         if info.not_alive_count_change > 0 and self.alive < was:
             self.deaths += info.not_alive_count_change
             self._node.get_logger().warn(

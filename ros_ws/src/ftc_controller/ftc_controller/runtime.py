@@ -102,7 +102,6 @@ class ControllerRuntime:
         self.estimate_writer_dead = False  # the middleware says so (liveliness), node-set
         self.diverged_at = None
         self.commanding_since = None  # the tick [s] from which commands were computed
-        self.rejoins = 0
         self.horizon = float('nan')
         self.tick_cost: list[float] = []
 
@@ -226,6 +225,9 @@ class ControllerRuntime:
         if self.commanding_since is None:
             self.commanding_since = now
             self._rejoin(t_s, x_s)
+        elif self.loop.trajectory is not self.base_trajectory and \
+                t_s > self.loop.trajectory.t0 + self.loop.trajectory.duration:
+            self.loop.trajectory = self.base_trajectory  # faded out: the base, exactly
         if self.divergence_threshold > 0.0 and \
                 now - self.commanding_since >= self.params['divergence_grace']:
             error = np.max(np.abs(self.loop.trajectory.sample(t_s)[0] - x_s[:2]))
@@ -272,7 +274,6 @@ class ControllerRuntime:
         q, dq, _ = base.sample(t_s)
         self.loop.trajectory = RejoinedTrajectory(base, t_s, tuple(x_s[:2] - q),
                                                   tuple(x_s[2:] - dq), T)
-        self.rejoins += 1
 
     def estimate_stale(self) -> bool:
         """The estimate lags the newest sample by more than estimate_timeout (a dead or
