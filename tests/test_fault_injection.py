@@ -283,11 +283,8 @@ def _rms(run: dict, t0: float, t1: float) -> np.ndarray:
 
 
 def test_floods_of_bad_messages_on_every_input(tmp_path):
-    """Every bad message is dropped and counted, no node dies, every valid command is applied.
-    Tracking within 1.5x of the undisturbed run is asserted for the flood on the plant's
-    command input; floods on the controller's and observer's inputs are measured and printed
-    (they cost these Python nodes enough CPU at 1 kHz on two cores to degrade the loop: the
-    README's reliability section has the figures and what it would take)."""
+    """Every bad message is dropped and counted, no node dies, every valid command is applied,
+    and tracking stays within 1.5x of the undisturbed run while each input topic is flooded."""
     clean = _flood_run(tmp_path / 'clean', flood=False)
     flooded = _flood_run(tmp_path / 'flood', flood=True)
     sent = flooded['sent']['sent']
@@ -325,7 +322,7 @@ def test_floods_of_bad_messages_on_every_input(tmp_path):
     assert int(obs['dropped']) >= total['/joint_states_delayed']
     # the wrong-typed publishers reached nobody's recording
     assert flooded['types']['/joint_states'] == 'sensor_msgs/msg/JointState'
-    # the flood on the plant's input does not disturb the loop: within 1.5x, plus 5 mrad for
-    # what two wall-clock runs of a few seconds differ by on a loaded machine (RMS ~0.01 rad)
-    w = windows['/ftc_controller/commands']
-    assert np.all(_rms(flooded, *w) <= 1.5 * _rms(clean, *w) + 0.005), ratio
+    # no flood disturbs the loop: within 1.5x, plus 5 mrad for what two wall-clock runs of a
+    # few seconds differ by on a loaded machine (RMS ~0.01 rad)
+    for topic, w in windows.items():
+        assert np.all(_rms(flooded, *w) <= 1.5 * _rms(clean, *w) + 0.005), (topic, ratio)

@@ -21,6 +21,7 @@ from ftc_common.liveliness import PeerWatch
 from ftc_common.params import declare_spec
 from ftc_common.qos import LOSSLESS_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
+from ftc_common.throttle import Throttled
 
 from .params import SPEC
 from .runtime import ObserverRuntime
@@ -35,6 +36,7 @@ class ObserverNode(Node):
                                                 self.runtime.counters)
         self._names = list(p['joint_names'])
         self.guard = CallbackGuard(self)
+        self._warn_dropped = Throttled(self.get_logger().warn)
         self._watch = PeerWatch(self, '/joint_states_delayed')  # samples lost by DDS
         sub = self.create_subscription(JointState, '/joint_states_delayed',
                                        self.guard(self._on_sample), LOSSLESS_QOS,
@@ -57,7 +59,7 @@ class ObserverNode(Node):
         reason = (self.runtime.drop(parsed) if isinstance(parsed, str) else
                   self.runtime.on_sample(*parsed, now=self.get_clock().now().nanoseconds * 1e-9))
         if reason:
-            self.get_logger().warn(f'dropped sample: {reason}', throttle_duration_sec=1.0)
+            self._warn_dropped(f'dropped sample: {reason}')
             return
         if self.observer.resets != resets:
             self.get_logger().warn('observer state went non-finite: reset to the sample')

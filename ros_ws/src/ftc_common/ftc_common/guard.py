@@ -6,6 +6,8 @@ from typing import Callable
 
 from rclpy.node import Node
 
+from .throttle import Throttled
+
 
 class CallbackGuard:
     """Wraps callbacks; `errors` counts what each raised, `last` says what and why."""
@@ -17,6 +19,7 @@ class CallbackGuard:
 
     def __call__(self, callback: Callable, name: str | None = None) -> Callable:
         name = name or callback.__name__.lstrip('_')
+        log = Throttled(self._node.get_logger().error)
 
         def guarded(*args):
             try:
@@ -24,8 +27,7 @@ class CallbackGuard:
             except Exception as exc:  # noqa: BLE001 - the boundary itself
                 self.errors[name] = self.errors.get(name, 0) + 1
                 self.last = f'{name}: {type(exc).__name__}: {exc}'
-                self._node.get_logger().error(f'{self.last} (counted; going on)',
-                                              throttle_duration_sec=1.0)
+                log(f'{self.last} (counted; going on)')
         return guarded
 
     @property

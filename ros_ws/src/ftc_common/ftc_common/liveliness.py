@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from rclpy.event_handler import SubscriptionEventCallbacks
 
+from .throttle import Throttled
+
 
 class PeerWatch:
     """alive: writers now alive; deaths: alive -> not-alive transitions seen; lost: samples
@@ -16,6 +18,7 @@ class PeerWatch:
         self.alive = 0
         self.deaths = 0
         self.lost = 0
+        self._warn_lost = Throttled(node.get_logger().warn)
         self.callbacks = SubscriptionEventCallbacks(liveliness=self._liveliness,
                                                     message_lost=self._message_lost)
 
@@ -34,9 +37,8 @@ class PeerWatch:
 
     def _message_lost(self, info) -> None:
         self.lost = info.total_count
-        self._node.get_logger().warn(f'{self.topic}: the middleware lost '
-                                     f'{info.total_count_change} sample(s) '
-                                     f'({self.lost} so far)', throttle_duration_sec=1.0)
+        self._warn_lost(f'{self.topic}: the middleware lost {info.total_count_change} '
+                        f'sample(s) ({self.lost} so far)')
 
     @property
     def dead(self) -> bool:

@@ -27,6 +27,7 @@ from ftc_common.liveliness import PeerWatch
 from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS, STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns
+from ftc_common.throttle import Throttled
 
 from .params import SPEC
 from .runtime import ControllerRuntime
@@ -41,6 +42,8 @@ class ControllerNode(Node):
         p = declare_spec(self, SPEC, lambda name, v: setattr(self.runtime, SPEC[name].live, v))
         self.runtime = ControllerRuntime(p)
         guard = self.guard = CallbackGuard(self)
+        self._warn_dropped = Throttled(self.get_logger().warn)
+        self._warn_no_command = Throttled(self.get_logger().warn)
         self._names = list(p['joint_names'])
         self._lockstep = p['lockstep']
         # dead writers of the samples or of the estimate are seen within the liveliness
@@ -105,7 +108,7 @@ class ControllerNode(Node):
         if isinstance(parsed, str):
             self.runtime.drop(parsed)
         if reason:
-            self.get_logger().warn(f'dropped sample: {reason}', throttle_duration_sec=1.0)
+            self._warn_dropped(f'dropped sample: {reason}')
         elif self._lockstep:
             self._try_tick()
         elif self.get_clock().now().nanoseconds - self._last_tick_ns >= 0.9 * self._period_ns:
@@ -174,7 +177,7 @@ class ControllerNode(Node):
         if out.reason.startswith('diverged:'):
             self.get_logger().error(out.reason)
         elif out.reason.startswith('no command'):
-            self.get_logger().warn(out.reason, throttle_duration_sec=1.0)
+            self._warn_no_command(out.reason)
         msg = JointState(name=self._names)
         msg.header.stamp = ns_to_stamp(t_ns)
         if out.u is not None:

@@ -31,6 +31,7 @@ from ftc_common.liveliness import PeerWatch
 from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
+from ftc_common.throttle import Throttled
 
 from .params import SPEC
 from .runtime import PlantRuntime
@@ -48,6 +49,8 @@ class PlantNode(Node):
                              'have use_sim_time: true')
         self.runtime = rt = PlantRuntime(p)
         self.sim = rt.sim
+        self._warn_rejected = Throttled(self.get_logger().warn)
+        self._warn_unexpected = Throttled(self.get_logger().warn)
         self._sim_time, self._rtf, self._lockstep = (p['sim_time'], p['real_time_factor'],
                                                      p['lockstep'])
         if self._lockstep and not (self._sim_time and self._rtf == 0.0):
@@ -157,9 +160,8 @@ class PlantNode(Node):
             self._rejected(reason, topic)
 
     def _rejected(self, reason: str, topic: str = '/ftc_controller/command_stamped') -> None:
-        self.get_logger().warn(f'dropped command on {topic}: {reason} '
-                               f'({self.sim.counters.commands_rejected} so far)',
-                               throttle_duration_sec=1.0)
+        self._warn_rejected(f'dropped command on {topic}: {reason} '
+                            f'({self.sim.counters.commands_rejected} so far)')
 
     def _on_timer(self) -> None:
         if self.finished.done():
@@ -217,8 +219,8 @@ class PlantNode(Node):
         stamp_ns = stamp_to_ns(msg.header.stamp)
         if self._awaiting_ns is None or stamp_ns != self._awaiting_ns:
             self.runtime.unexpected_commands += 1
-            self.get_logger().warn(f'lockstep: command for t = {stamp_ns * 1e-9:.3f} s not '
-                                   'awaited; ignored', throttle_duration_sec=1.0)
+            self._warn_unexpected(f'lockstep: command for t = {stamp_ns * 1e-9:.3f} s not '
+                                  'awaited; ignored')
             return
         self._awaiting_ns = None
         self.runtime.lockstep_round(msg.effort, self._publish, self._rejected)
