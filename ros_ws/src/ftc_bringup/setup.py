@@ -28,6 +28,7 @@ setup(
             'ftc-bag = ftc_bringup.bagtool:main',
             'ftc-params = ftc_bringup.paramdocs:main',
             'ftc-flood = ftc_bringup.flood:main',
+            'live_view = ftc_bringup.live_view:main',
         ],
     },
 )

@@ -68,6 +68,12 @@ def typestore():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+def ros2msg_schema(store, msgtype: str) -> str:
+    """The ros2msg schema text of `msgtype`: what rosbags' writer puts in the MCAP schema
+    record of the recorder's bags (the live view advertises the same)."""
+    return store.generate_msgdef(msgtype, ros_version=2)[0]
+
+
 def ensure_type(store, msgtype: str, msgdef: str | None = None) -> bool:
     """True if `store` knows msgtype, registering it from a ros2msg definition if given."""
     if msgtype in store.fielddefs:

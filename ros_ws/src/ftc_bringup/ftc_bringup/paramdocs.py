@@ -24,11 +24,13 @@ def specs() -> list[tuple[str, str, object]]:
     from manip_plant.params import SPEC as PLANT
     from netdelay_relay.params import SPEC as RELAY
 
+    from .live_view_params import SPEC as LIVE_VIEW
     from .recorder_params import SPEC as RECORDER
     return [('manip_plant', 'plant.yaml', PLANT), ('netdelay_relay', 'relay.yaml', RELAY),
             ('fault_observer', 'observer.yaml', OBSERVER),
             ('ftc_controller', 'controller.yaml', CONTROLLER),
-            ('ftc_bringup', 'recorder.yaml', RECORDER)]
+            ('ftc_bringup', 'recorder.yaml', RECORDER),
+            ('ftc_bringup', 'live_view.yaml', LIVE_VIEW)]
 
 
 HEADER = ('Generated from {module} by `ftc-params --write`; edit the spec, not this file.\n'
@@ -36,8 +38,8 @@ HEADER = ('Generated from {module} by `ftc-params --write`; edit the spec, not t
 
 
 def config_text(package: str, spec) -> str:
-    module = {'ftc_bringup': 'ftc_bringup/recorder_params.py'}.get(package,
-                                                                   f'{package}/params.py')
+    module = (f'ftc_bringup/{spec.node}_params.py' if package == 'ftc_bringup'
+              else f'{package}/params.py')
     return spec.config_yaml(HEADER.format(module=module))
 
 

@@ -1,7 +1,7 @@
 """ftc-run: the experiments through the ROS graph, one scenario at a time.
 
     ftc-run [SCENARIO.yaml ...] [--out DIR] [--set key=value ...] [--no-report]
-            [--wall-clock [--respawn]]
+            [--wall-clock [--respawn]] [--live [PORT]]
 
 Without a scenario, the paper's set (share/ftc_bringup/scenarios/paper). For each scenario the
 five nodes (plant, relay, observer, controller, recorder) are started as separate processes
@@ -10,7 +10,9 @@ at the scenario's duration (or at its safety limit when the loop diverges), then
 are stopped with SIGINT and the recorder closes the bag. With --respawn (wall clock), a node
 that dies is started again with its parameters, as a launch file's `respawn=True` does (a
 respawned recorder writes bag.<n>/; a respawned plant starts its arm over, with a new time
-origin that the others follow). Layout of DIR (default results/<date-time>):
+origin that the others follow). With --live, the live view (ftc_bringup.live_view) serves
+each running graph to Foxglove on ws://localhost:PORT (default 8765; lane k of --jobs on
+PORT + k). Layout of DIR (default results/<date-time>):
 
     DIR/<scenario>/scenario.yaml  params/<node>.yaml  logs/<node>.log  bag/  run.json
     DIR/metrics.json  DIR/report.md  DIR/figures/*.png      (ftc-report DIR)
@@ -32,7 +34,7 @@ from ftc_analysis.scenario import ScenarioError, load
 
 from ftc_common.processes import node_executable, stop_process
 
-from .system import NODES, node_parameters, params_file_text
+from .system import LIVE_VIEW, NODES, node_parameters, params_file_text
 
 
 def paper_scenarios() -> list[Path]:
@@ -51,7 +53,7 @@ def _read_status(path: Path) -> dict | None:
 
 # set on Ctrl-C: every running scenario stops its graph and closes its bag
 STOP = threading.Event()
-STOP_ORDER = ('plant', 'ftc_controller', 'fault_observer', 'relay', 'recorder')
+STOP_ORDER = ('live_view', 'plant', 'ftc_controller', 'fault_observer', 'relay', 'recorder')
 FINAL_STATES = ('completed', 'safety_stop', 'interrupted')
 
 
@@ -88,7 +90,7 @@ class Graph:
         self.restarts = dict.fromkeys(self.params, 0)
         self.bags = [params['recorder']['output']]
         self._logs = {}
-        self._exe = {name: (package, exe) for package, exe, name in NODES}
+        self._exe = {name: (package, exe) for package, exe, name in NODES + (LIVE_VIEW,)}
 
     def start(self, name: str) -> None:
         params = self.params[name]
@@ -135,11 +137,12 @@ class Graph:
 
 def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
                  mode: str = 'lockstep', domain_id: int | None = None,
-                 respawn: bool = False) -> dict:
+                 respawn: bool = False, live_port: int | None = None) -> dict:
     """Run one scenario through the graph; returns what run.json holds. `domain_id`: the
     ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap.
     `respawn`: start a node that dies again (wall clock only: a lockstep run with a restarted
-    node would not be the function of its scenario that lockstep promises)."""
+    node would not be the function of its scenario that lockstep promises). `live_port`: serve
+    the graph to Foxglove there (ftc_bringup.live_view)."""
     if respawn and mode == 'lockstep':
         raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend on '
                             'when a node died)')
@@ -148,7 +151,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     if bag.exists():
         raise ScenarioError(f'{bag} exists; choose a new output directory')
     (out / 'scenario.yaml').write_text(yaml.safe_dump(scn.data, sort_keys=False))
-    params = node_parameters(scn, str(bag), mode)
+    params = node_parameters(scn, str(bag), mode, live_port)
     status_file = out / 'plant_status.json'
     params['plant'].update({'progress_period': max(scn['duration'] / 10.0, 1.0),
                             'run_status_file': str(status_file)})
@@ -160,6 +163,8 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     timeout = timeout or 120.0 + 5.0 * scn['duration']
     t0 = time.monotonic()
     graph.start_all()
+    if live_port is not None:
+        log(f'  {scn.name}: live view on ws://localhost:{live_port} (Foxglove: Open connection)')
     status = 'completed'
     last = -1.0
     try:
@@ -233,6 +238,9 @@ def main(argv=None) -> int:
     ap.add_argument('--respawn', action='store_true',
                     help='start a node that dies again (with --wall-clock), like a launch '
                     "file's respawn=True")
+    ap.add_argument('--live', nargs='?', type=int, const=8765, metavar='PORT',
+                    help='serve each running graph to Foxglove (ftc_bringup.live_view) on '
+                    'ws://localhost:PORT (default 8765; lane k of --jobs on PORT + k)')
     args = ap.parse_args(argv)
     from ftc_analysis.cli import _parse_set
     try:
@@ -268,7 +276,8 @@ def main(argv=None) -> int:
         r = run_scenario(scn, out / scn.name, args.timeout, log=lambda m: print(m, flush=True),
                          mode='wall' if args.wall_clock else 'lockstep',
                          domain_id=None if jobs == 1 else (base_domain + i % jobs) % 101,
-                         respawn=args.respawn)
+                         respawn=args.respawn,
+                         live_port=None if args.live is None else args.live + i % jobs)
         rtf = r.get('real_time_factor')
         print(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
               + (f', real-time factor {rtf:.2f}' if rtf else '')

@@ -29,6 +29,9 @@ NODES = (  # (package, executable, node name)
     ('ftc_controller', 'controller_node', 'ftc_controller'),
     ('ftc_bringup', 'recorder_node', 'recorder'),
 )
+# beside a run with ftc-run --live: passive, never a lockstep participant (ftc_bringup.live_view)
+LIVE_VIEW = ('ftc_bringup', 'live_view', 'live_view')
+
 def check_lockstep(scn: Scenario) -> None:
     r, n = scn['rates'], scn['network']
     if r['publish'] != r['control']:
@@ -47,14 +50,15 @@ def recorded_topics(scn: Scenario) -> list[str]:
             if t != '/plant/true_disturbance' or scn['plant']['disturbance_bound'] > 0.0]
 
 
-def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict[str, dict]:
+def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep',
+                    live_port: int | None = None) -> dict[str, dict]:
     """{node name: parameters} for the five nodes of a run of `scn`: the components'
     parameters (ftc_analysis.components) plus the clock and lockstep wiring of `mode`.
 
     mode 'lockstep': sim time, deterministic (see the module docstring); every node but the
     plant is a participant of its lockstep (ftc_common.lockstep). 'wall': every node on the
     wall clock at the scenario's rates, as on a real network; the numbers then depend on the
-    machine (what bench/graph.py measures)."""
+    machine (what bench/graph.py measures). `live_port`: add the live view on that port."""
     if mode not in MODES:
         raise ScenarioError(f'mode must be one of {MODES}, got {mode!r}')
     if mode == 'lockstep':
@@ -89,6 +93,8 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep') -> dict
         # lockstep: a tick waits for its sample, which is never stale
         'stale_timeout': 3600.0 if lock else 0.1})
     params['recorder'].update({'use_sim_time': lock, 'lockstep_join': lock})
+    if live_port is not None:
+        params['live_view'] = {'port': live_port, 'sim_time': lock}
     return params
 
 

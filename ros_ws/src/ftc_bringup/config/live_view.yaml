@@ -1,0 +1,14 @@
+# Generated from ftc_bringup/live_view_params.py by `ftc-params --write`; edit the spec, not this file.
+# Every parameter at its default.
+live_view:
+  ros__parameters:
+    host: '127.0.0.1'
+    port: 8765
+    topics: ['']
+    max_rate: 50.0
+    topic_max_rates: ['']
+    sim_time: false
+    qos_depth: 100
+    message_backlog: 1024
+    discovery_period: 0.5
+    diagnostics_period: 1.0

@@ -1,0 +1,172 @@
+"""live_view: the running graph in Foxglove, as foxglove_bridge shows a ROS 2 system.
+
+A Foxglove WebSocket server (foxglove-sdk; protocol foxglove.websocket.v1) that offers the
+graph's topics as channels with their ros2msg schemas (the text the recorder writes into its
+MCAP files) and forwards each message as the raw CDR it arrived in: nothing is deserialized.
+A topic is subscribed in ROS only while some client subscribes to its channel, best-effort, so
+that without clients the graph carries no extra reader and a slow client can never hold a
+writer back (lockstep runs stay what they are); each topic is limited to `max_rate` messages
+per second of wall time. With `sim_time`, /clock is the server's time: Foxglove's timeline
+follows the plant. Parameters in ftc_bringup.live_view_params.
+
+    ros2 run ftc_bringup live_view --ros-args -p port:=8765
+    then Foxglove: Open connection > Foxglove WebSocket > ws://localhost:8765
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
+from ftc_common.msgtypes import import_message_type
+from ftc_common.params import declare_spec
+from ftc_common.spin import run_node
+from ftc_common.stamps import stamp_to_ns
+
+from .bag import ros2msg_schema, typestore
+from .live import RateLimit, offered, parse_topic_rates
+from .live_view_params import SPEC
+
+TIME_RATE = 30.0  # [Hz] of server-time broadcasts: a timeline needs no more
+
+
+class _Listener:
+    """The server's callbacks (its own thread): subscriber counts per topic, applied by the
+    node's timer in the executor's thread (rclpy entities are made there only)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.subscribers: dict[str, int] = {}
+        self.changed = False
+
+    def on_subscribe(self, client, channel) -> None:
+        with self.lock:
+            self.subscribers[channel.topic] = self.subscribers.get(channel.topic, 0) + 1
+            self.changed = True
+
+    def on_unsubscribe(self, client, channel) -> None:
+        with self.lock:
+            self.subscribers[channel.topic] = max(0, self.subscribers.get(channel.topic, 0) - 1)
+            self.changed = True
+
+
+class LiveViewNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('live_view', **kwargs)
+        import foxglove
+        from foxglove.websocket import Capability
+        p = declare_spec(self, SPEC)
+        self._wanted = [t for t in p['topics'] if t]
+        self._rate, self._rates = p['max_rate'], parse_topic_rates(p['topic_max_rates'])
+        self._sim_time = p['sim_time']
+        self._qos = QoSProfile(depth=p['qos_depth'], history=HistoryPolicy.KEEP_LAST,
+                               reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._store = typestore()
+        self._listener = _Listener()
+        self._fox = foxglove.Context()  # (not _context: the rclpy Node has one)
+        try:
+            self.server = foxglove.start_server(
+                name='ftc live view', host=p['host'], port=p['port'],
+                capabilities=[Capability.Time] if self._sim_time else [],
+                server_listener=self._listener, context=self._fox,
+                message_backlog_size=p['message_backlog'])
+        except Exception as exc:  # noqa: BLE001 - e.g. the port is taken: a one-line reason
+            raise ValueError(f"cannot serve on {p['host']}:{p['port']}: {exc}") from exc
+        self._foxglove = foxglove
+        self.channels: dict[str, object] = {}   # topic -> foxglove.Channel
+        self._types: dict[str, str] = {}
+        self.limits: dict[str, RateLimit] = {}
+        self._subs: dict[str, object] = {}
+        self.skipped: dict[str, str] = {}
+        self._clock_sub = None
+        self._sim_ns = 0
+        self._time_limit = RateLimit(TIME_RATE)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p['discovery_period'], self._discover, clock=wall)
+        self.create_timer(0.05, self._apply_subscriptions, clock=wall)
+        self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
+        self._discover()
+        self.get_logger().info(
+            f"Foxglove WebSocket server on ws://{p['host']}:{self.server.port} "
+            f"({', '.join(self._wanted) if self._wanted else 'every topic'}; at most "
+            f"{self._rate:g} Hz each{', sim time from /clock' if self._sim_time else ''})")
+
+    # -- channels -------------------------------------------------------------------------
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.channels or topic in self.skipped or not offered(topic,
+                                                                               self._wanted):
+                continue
+            if len(types) != 1:
+                continue  # several types on one name: wait (a stray publisher may go away)
+            try:
+                schema = ros2msg_schema(self._store, types[0])
+                import_message_type(types[0])
+            except Exception as exc:  # noqa: BLE001 - a type we cannot describe: not offered
+                self.skipped[topic] = f'{types[0]}: {exc}'
+                self.get_logger().warn(f'not offering {topic}: {self.skipped[topic]}')
+                continue
+            self.channels[topic] = self._foxglove.Channel(
+                topic, message_encoding='cdr', context=self._fox,
+                schema=self._foxglove.Schema(name=types[0], encoding='ros2msg',
+                                             data=schema.encode()))
+            self.limits[topic] = RateLimit(self._rates.get(topic, self._rate))
+            self._types[topic] = types[0]
+
+    def _apply_subscriptions(self) -> None:
+        with self._listener.lock:
+            if not self._listener.changed:
+                return
+            self._listener.changed = False
+            wanted = {t for t, n in self._listener.subscribers.items() if n > 0}
+        for topic in wanted - set(self._subs):
+            if topic in self.channels:
+                self._subs[topic] = self.create_subscription(
+                    import_message_type(self._types[topic]), topic,
+                    lambda data, t=topic: self._forward(t, data), self._qos, raw=True)
+        for topic in set(self._subs) - wanted:
+            self.destroy_subscription(self._subs.pop(topic))
+        if self._sim_time and bool(self._subs) != (self._clock_sub is not None):
+            if self._subs:
+                self._clock_sub = self.create_subscription(ClockMsg, '/clock', self._on_clock,
+                                                           self._qos)
+            else:
+                self.destroy_subscription(self._clock_sub)
+                self._clock_sub = None
+
+    # -- data path ------------------------------------------------------------------------
+    def _forward(self, topic: str, data: bytes) -> None:
+        if self.limits[topic].allow(time.monotonic()):
+            self.channels[topic].log(data, log_time=self._sim_ns if self._sim_time
+                                     else time.time_ns())
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self._sim_ns = stamp_to_ns(msg.clock)
+        if self._time_limit.allow(time.monotonic()):
+            self.server.broadcast_time(self._sim_ns)
+
+    # -- reporting ------------------------------------------------------------------------
+    def _diagnostics(self):
+        forwarded = {f'forwarded {t}': lim.passed for t, lim in self.limits.items()}
+        skipped = {f'rate-limited {t}': lim.skipped for t, lim in self.limits.items()}
+        yield status('ftc_bringup: live_view', WARN if self.skipped else OK,
+                     f'{len(self.channels)} channels, {len(self._subs)} subscribed by clients',
+                     {'port': self.server.port, 'channels': len(self.channels),
+                      'subscribed': sorted(self._subs), 'not_offered': self.skipped,
+                      **forwarded, **skipped}, hardware_id='live_view')
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+def main(args=None) -> int:
+    return run_node(LiveViewNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

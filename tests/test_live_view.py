@@ -1,0 +1,219 @@
+"""The live view (ftc_bringup.live_view) beside a lockstep run, seen by WebSocket clients that
+speak the Foxglove WebSocket protocol themselves: what arrives is decoded with
+the schema the server advertised by an independent CDR decoder (rosbags) and compared with
+the run's bag; a client that drops its connection mid-run changes nothing for the graph."""
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ftc_analysis.bagdata import read_run
+from ftc_analysis.scenario import from_dict
+from ftc_analysis.sim import simulate
+from ftc_common.testing import node_executable
+
+# The Foxglove SDK's server speaks the protocol of foxglove.websocket.v1 under its current
+# name only (every foxglove-sdk release; foxglove_bridge >= 3 too); a client offers both, as
+# the Foxglove app does, and gets the new one
+SUBPROTOCOLS = ('foxglove.sdk.v1', 'foxglove.websocket.v1')
+MESSAGE_DATA, TIME = 0x01, 0x02  # binary opcodes, server to client
+SCENARIO = {
+    'name': 'live_case1', 'duration': 8.0,
+    'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
+    'network': {'delay': 0.5},
+    'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+    'fault_estimate': 'observer', 'observer': {'gains': 'paper'},
+}
+ASKED = ('/joint_states', '/fault_observer/fault_estimate')
+MAX_RATE = 50.0  # [Hz] the live view's default per topic
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+class Client(threading.Thread):
+    """A Foxglove WebSocket client: subscribes to `topics` once they are advertised, records
+    what arrives (channel id, log time [ns], payload) until the server closes, or until
+    `drop_after` messages, when it drops the connection without unsubscribing."""
+
+    def __init__(self, port: int, topics, drop_after: int | None = None) -> None:
+        super().__init__(daemon=True)
+        self.port, self.topics, self.drop_after = port, topics, drop_after
+        self.channels: dict[int, dict] = {}     # id -> the advertised channel
+        self.subscribed: dict[int, int] = {}    # subscription id -> channel id
+        self.messages: list[tuple[int, int, bytes]] = []
+        self.times: list[int] = []
+        self.first_wall = self.last_wall = None
+        self.error = None
+
+    def run(self) -> None:
+        from websockets.exceptions import ConnectionClosed
+        from websockets.sync.client import connect
+        deadline = time.monotonic() + 60.0
+        while True:
+            try:
+                ws = connect(f'ws://127.0.0.1:{self.port}', subprotocols=list(SUBPROTOCOLS),
+                             max_size=None, open_timeout=2.0)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    self.error = 'no server'
+                    return
+                time.sleep(0.2)
+        with ws:
+            self._receive(ws)
+
+    def _receive(self, ws) -> None:
+        from websockets.exceptions import ConnectionClosed
+        try:
+            assert ws.subprotocol == SUBPROTOCOLS[0]
+            while True:
+                frame = ws.recv(timeout=60.0)
+                if isinstance(frame, str):
+                    self._on_json(ws, json.loads(frame))
+                    continue
+                op = frame[0]
+                if op == MESSAGE_DATA:
+                    sub, log_time = struct.unpack_from('<IQ', frame, 1)
+                    self.messages.append((self.subscribed[sub], log_time, frame[13:]))
+                    self.last_wall = time.monotonic()
+                    self.first_wall = self.first_wall or self.last_wall
+                    if self.drop_after and len(self.messages) >= self.drop_after:
+                        ws.socket.close()  # gone without a goodbye
+                        return
+                elif op == TIME:
+                    self.times.append(struct.unpack_from('<Q', frame, 1)[0])
+        except ConnectionClosed:
+            pass  # the run ended: the server stopped
+        except Exception as exc:  # noqa: BLE001 - reported by the test
+            self.error = repr(exc)
+
+    def _on_json(self, ws, msg: dict) -> None:
+        if msg.get('op') != 'advertise':
+            return
+        new = []
+        for ch in msg['channels']:
+            self.channels[ch['id']] = ch
+            if ch['topic'] in self.topics:
+                sub = len(self.subscribed) + 1
+                self.subscribed[sub] = ch['id']
+                new.append({'id': sub, 'channelId': ch['id']})
+        if new:
+            ws.send(json.dumps({'op': 'subscribe', 'subscriptions': new}))
+
+
+def _decoder(channel: dict):
+    """A CDR decoder for the advertised channel, built from its schema text alone."""
+    from rosbags.typesys import get_typestore, Stores
+
+    from ftc_bringup.bag import _types_from_schema
+    assert channel['encoding'] == 'cdr' and channel['schemaEncoding'] == 'ros2msg'
+    store = get_typestore(Stores.EMPTY)
+    store.register(_types_from_schema(channel['schemaName'], channel['schema']))
+    return lambda raw: store.deserialize_cdr(raw, channel['schemaName'])
+
+
+@pytest.fixture(scope='module')
+def live_run(tmp_path_factory):
+    base = tmp_path_factory.mktemp('live')
+    scenario = base / 'live_case1.yaml'
+    scenario.write_text(yaml.safe_dump(SCENARIO))
+    port = _free_port()
+    steady = Client(port, ASKED)
+    leaving = Client(port, ('/joint_states', '/ftc_controller/command_stamped'),
+                     drop_after=40)
+    steady.start()
+    leaving.start()
+    proc = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                           str(base / 'run'), '--live', str(port), '--no-report'],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for c in (steady, leaving):
+        c.join(timeout=30)
+        assert c.error is None, c.error
+    return {'steady': steady, 'leaving': leaving, 'run': base / 'run' / 'live_case1',
+            'stdout': proc.stdout}
+
+
+def test_what_arrives_is_the_bag_decoded_with_the_advertised_schema(live_run):
+    c, run = live_run['steady'], live_run['run']
+    assert c.messages, 'nothing arrived'
+    topics = {c.channels[cid]['topic'] for cid, _, _ in c.messages}
+    assert topics == set(ASKED)  # nothing from a topic not asked for
+    bag = read_run(run / 'bag')
+    js = bag.get('/joint_states')
+    fault = bag.get('/fault_observer/fault')
+    by_stamp = {int(round(s * 1e9)): i for i, s in enumerate(js.stamp)}
+    f_by_stamp = {int(round(s * 1e9)): i for i, s in enumerate(fault.stamp)}
+    N = np.array([[1.0], [1.0]])  # the scenario's fault distribution
+    counts = dict.fromkeys(ASKED, 0)
+    last_stamp = dict.fromkeys(ASKED, -1)
+    for cid, log_time, raw in c.messages:
+        ch = c.channels[cid]
+        m = _decoder(ch)(raw)
+        stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        assert stamp > last_stamp[ch['topic']], 'stamps out of order'
+        last_stamp[ch['topic']] = stamp
+        counts[ch['topic']] += 1
+        if ch['topic'] == '/joint_states':
+            i = by_stamp[stamp]
+            assert list(m.name) == ['joint1', 'joint2']
+            assert np.array_equal(m.position, js.position[i])
+            assert np.array_equal(m.velocity, js.velocity[i])
+            assert np.array_equal(m.effort, js.effort[i])
+        else:  # N f_hat, the estimate the controller compensates, against the bag's f_hat
+            f_hat = fault.effort[f_by_stamp[stamp]][:1]
+            assert np.allclose(m.effort, N @ f_hat, rtol=1e-12, atol=0.0)
+        # sim time: a message is logged at the plant time it was forwarded at, never before
+        # its stamp (a sample is published at its own time, the estimate at the sample's)
+        assert log_time >= stamp
+    print(f'\nlive view: {counts} messages in {c.last_wall - c.first_wall:.1f} s wall, '
+          f'{len(c.times)} time broadcasts')
+    assert all(n >= 20 for n in counts.values()), counts
+    # max_rate held: at most MAX_RATE a second of wall time per topic (+1 for the first)
+    wall = c.last_wall - c.first_wall
+    assert all(n <= MAX_RATE * wall + 2 for n in counts.values()), (counts, wall)
+    # the server's time followed the plant's /clock
+    assert c.times and all(b >= a for a, b in zip(c.times, c.times[1:]))
+    assert 0 < c.times[-1] <= SCENARIO['duration'] * 1e9
+
+
+def test_the_schema_is_the_one_in_the_bag(live_run):
+    from mcap.reader import make_reader
+    c, run = live_run['steady'], live_run['run']
+    with open(next((run / 'bag').glob('*.mcap')), 'rb') as f:
+        summary = make_reader(f).get_summary()
+    bag_schema = {ch.topic: summary.schemas[ch.schema_id]
+                  for ch in summary.channels.values()}
+    for ch in c.channels.values():
+        if ch['topic'] in bag_schema:
+            s = bag_schema[ch['topic']]
+            assert (ch['schemaName'], ch['schemaEncoding'], ch['schema']) == (
+                s.name, s.encoding, s.data.decode())
+
+
+def test_a_client_leaving_mid_run_changes_nothing(live_run):
+    leaving, run = live_run['leaving'], live_run['run']
+    assert len(leaving.messages) == 40  # it was there, and left while the run went on
+    scn = from_dict(SCENARIO)
+    sim = simulate(scn)
+    js = read_run(run / 'bag').get('/joint_states')
+    # no stall, no lost tick: every sample, and the numbers of the reference simulation
+    assert len(js.stamp) == len(sim.t)
+    assert np.array_equal(js.position[:, :2], sim.q)
+    assert np.array_equal(js.effort[:, :2], sim.u)
+    m = json.loads((run / 'run.json').read_text())
+    assert m['status'] == 'completed'
