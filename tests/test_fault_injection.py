@@ -204,20 +204,26 @@ def test_every_node_killed_and_restarted(tmp_path):
 # the tracking is asserted on, before the floods that degrade the loop (see the test)
 FLOOD_ORDER = ('/ftc_controller/commands', '/plant/origin', '/fault_observer/fault_estimate',
                '/joint_states', '/joint_states_delayed')
-FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 4.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
+# the floods start once the loop has settled: the observer's start (numba's kernels load for
+# ~2 s) leaves an error of up to 1 rad for the first 3-4 s, more or less of which would land in
+# the first window depending on how fast each run's processes came up
+FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 8.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
 FLOOD_SECONDS = FLOOD_EACH * FLOOD_TOPICS
 JOINTS = ['joint1', 'joint2']
 
 
-def _bag_contents(bag: Path) -> tuple[np.ndarray, np.ndarray, dict, dict]:
+def _bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict, dict]:
     """(stamps [s], q [rad]) of the plant's own /joint_states in a bag that also holds a
-    flood's (told apart by content: the names, two finite values per field, a stamp within
-    0.5 s of receipt), the last /diagnostics values per status name, and the recorded type of
-    each topic."""
+    flood's, the last /diagnostics values per status name, and the recorded type of each topic.
+    The plant's samples are told apart by their stamps, exactly on its publish grid from its
+    start `start_ns` (integer ns): a flood's plausible-looking messages are stamped at wall times (and one
+    stamped 1 s ahead, received late by a loaded recorder, looks like a sample in every
+    field)."""
     from rosbags.typesys import Stores, get_typestore
 
     from ftc_analysis.bagdata import open_bag
     store = get_typestore(Stores.ROS2_JAZZY)
+    period_ns = round(1e9 / SCENARIO['rates']['publish'])
     stamps, q, diagnostics = [], [], {}
     with open_bag(bag) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
@@ -231,12 +237,10 @@ def _bag_contents(bag: Path) -> tuple[np.ndarray, np.ndarray, dict, dict]:
                 for st in m.status:
                     diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
                 continue
-            t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-            if (list(m.name) == JOINTS and len(m.position) == len(m.effort) == 2
-                    and np.all(np.isfinite(m.position)) and np.all(np.isfinite(m.velocity))
-                    and np.all(np.abs(m.position) < 1e3)
-                    and abs(t - log_ns * 1e-9) < 0.5):
-                stamps.append(t)
+            since = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec - start_ns
+            if since >= 0 and since % period_ns == 0 and list(m.name) == JOINTS \
+                    and len(m.position) == 2:
+                stamps.append((start_ns + since) * 1e-9)
                 q.append(m.position)
     return np.array(stamps), np.array(q), diagnostics, types
 
@@ -267,7 +271,8 @@ def _flood_run(out: Path, flood: bool) -> dict:
         time.sleep(1.0)
     finally:
         codes = graph.stop()
-    stamps, q, diagnostics, types = _bag_contents(out / 'bag')
+    stamps, q, diagnostics, types = _bag_contents(out / 'bag',
+                                                  _status(status_file)['start_stamp_ns'])
     traj = SinusoidalTrajectory()
     t = stamps - start
     error = q[:, :2] - np.array([traj.sample(ti)[0] for ti in t])
@@ -284,8 +289,13 @@ def _rms(run: dict, t0: float, t1: float) -> np.ndarray:
 
 def test_floods_of_bad_messages_on_every_input(tmp_path):
     """Every bad message is dropped and counted, no node dies, every valid command is applied,
-    and tracking stays within 1.5x of the undisturbed run while each input topic is flooded."""
-    clean = _flood_run(tmp_path / 'clean', flood=False)
+    and tracking stays within 1.5x of the worse of two undisturbed runs while each input topic
+    is flooded."""
+    # the undisturbed reference is the worse of two runs: two wall-clock runs of this 100 Hz
+    # sliding-mode loop differ by up to 2x in tracking RMS here (the timing of every tick
+    # differs), uniformly over the run, which one undisturbed run alone would count for or
+    # against the flood
+    cleans = [_flood_run(tmp_path / f'clean{i}', flood=False) for i in range(2)]
     flooded = _flood_run(tmp_path / 'flood', flood=True)
     sent = flooded['sent']['sent']
     total = {topic: sum(kinds.values()) for topic, kinds in sent.items()}
@@ -295,14 +305,19 @@ def test_floods_of_bad_messages_on_every_input(tmp_path):
     plant = flooded['plant']
     windows = {topic: (t - flooded['start'] + 0.3, t - flooded['start'] + FLOOD_EACH)
                for topic, t in flooded['sent']['started'].items()}
-    ratio = {topic: (_rms(flooded, *w) / _rms(clean, *w)).round(2).tolist()
+    reference = {topic: np.maximum(*(_rms(c, *w) for c in cleans))
+                 for topic, w in windows.items()}
+    ratio = {topic: (_rms(flooded, *w) / reference[topic]).round(2).tolist()
              for topic, w in windows.items()}
+    undisturbed = {topic: [(_rms(c, *w) * 1e3).round(1).tolist() for c in cleans]
+                   for topic, w in windows.items()}
     print(f"\nflood: {({k: round(v) for k, v in rate.items()})} msg/s per topic; tracking RMS "
-          f"flooded / undisturbed per flooded topic {ratio}; plant {plant['state']}, rejected "
+          f"flooded / undisturbed (the worse of two) per flooded topic {ratio} (undisturbed "
+          f"{undisturbed} mrad); plant {plant['state']}, rejected "
           f"{plant['commands_rejected']}; controller dropped {ctl['samples_dropped']} samples, "
           f"{ctl['estimates_dropped']} estimates, {ctl['origins_dropped']} origins; observer "
           f"dropped {obs['dropped']}")
-    for run in (clean, flooded):
+    for run in (*cleans, flooded):
         # no node died (a plant that ended its run by the safety stop exits 0 too)
         assert set(run['alive']) >= {'relay', 'fault_observer', 'ftc_controller', 'recorder'}
         assert all(c == 0 for c in run['codes'].values()), run['codes']
@@ -325,4 +340,4 @@ def test_floods_of_bad_messages_on_every_input(tmp_path):
     # no flood disturbs the loop: within 1.5x, plus 5 mrad for what two wall-clock runs of a
     # few seconds differ by on a loaded machine (RMS ~0.01 rad)
     for topic, w in windows.items():
-        assert np.all(_rms(flooded, *w) <= 1.5 * _rms(clean, *w) + 0.005), (topic, ratio)
+        assert np.all(_rms(flooded, *w) <= 1.5 * reference[topic] + 0.005), (topic, ratio)
