@@ -6,10 +6,7 @@ from __future__ import annotations
 
 import json
 import socket
-import struct
 import subprocess
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,13 +16,9 @@ import yaml
 from ftc_analysis.bagdata import read_run
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
+from ftc_bringup.foxglove_client import SUBPROTOCOLS, FoxgloveClient
 from ftc_common.testing import node_executable
 
-# The Foxglove SDK's server speaks the protocol of foxglove.websocket.v1 under its current
-# name only (every foxglove-sdk release; foxglove_bridge >= 3 too); a client offers both, as
-# the Foxglove app does, and gets the new one
-SUBPROTOCOLS = ('foxglove.sdk.v1', 'foxglove.websocket.v1')
-MESSAGE_DATA, TIME = 0x01, 0x02  # binary opcodes, server to client
 SCENARIO = {
     'name': 'live_case1', 'duration': 8.0,
     'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
@@ -42,77 +35,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         return s.getsockname()[1]
-
-
-class Client(threading.Thread):
-    """A Foxglove WebSocket client: subscribes to `topics` once they are advertised, records
-    what arrives (channel id, log time [ns], payload) until the server closes, or until
-    `drop_after` messages, when it drops the connection without unsubscribing."""
-
-    def __init__(self, port: int, topics, drop_after: int | None = None) -> None:
-        super().__init__(daemon=True)
-        self.port, self.topics, self.drop_after = port, topics, drop_after
-        self.channels: dict[int, dict] = {}     # id -> the advertised channel
-        self.subscribed: dict[int, int] = {}    # subscription id -> channel id
-        self.messages: list[tuple[int, int, bytes]] = []
-        self.times: list[int] = []
-        self.first_wall = self.last_wall = None
-        self.error = None
-
-    def run(self) -> None:
-        from websockets.exceptions import ConnectionClosed
-        from websockets.sync.client import connect
-        deadline = time.monotonic() + 60.0
-        while True:
-            try:
-                ws = connect(f'ws://127.0.0.1:{self.port}', subprotocols=list(SUBPROTOCOLS),
-                             max_size=None, open_timeout=2.0)
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    self.error = 'no server'
-                    return
-                time.sleep(0.2)
-        with ws:
-            self._receive(ws)
-
-    def _receive(self, ws) -> None:
-        from websockets.exceptions import ConnectionClosed
-        try:
-            assert ws.subprotocol == SUBPROTOCOLS[0]
-            while True:
-                frame = ws.recv(timeout=60.0)
-                if isinstance(frame, str):
-                    self._on_json(ws, json.loads(frame))
-                    continue
-                op = frame[0]
-                if op == MESSAGE_DATA:
-                    sub, log_time = struct.unpack_from('<IQ', frame, 1)
-                    self.messages.append((self.subscribed[sub], log_time, frame[13:]))
-                    self.last_wall = time.monotonic()
-                    self.first_wall = self.first_wall or self.last_wall
-                    if self.drop_after and len(self.messages) >= self.drop_after:
-                        ws.socket.close()  # gone without a goodbye
-                        return
-                elif op == TIME:
-                    self.times.append(struct.unpack_from('<Q', frame, 1)[0])
-        except ConnectionClosed:
-            pass  # the run ended: the server stopped
-        except Exception as exc:  # noqa: BLE001 - reported by the test
-            self.error = repr(exc)
-
-    def _on_json(self, ws, msg: dict) -> None:
-        if msg.get('op') != 'advertise':
-            return
-        new = []
-        for ch in msg['channels']:
-            self.channels[ch['id']] = ch
-            if ch['topic'] in self.topics:
-                sub = len(self.subscribed) + 1
-                self.subscribed[sub] = ch['id']
-                new.append({'id': sub, 'channelId': ch['id']})
-        if new:
-            ws.send(json.dumps({'op': 'subscribe', 'subscriptions': new}))
 
 
 def _decoder(channel: dict):
@@ -132,9 +54,10 @@ def live_run(tmp_path_factory):
     scenario = base / 'live_case1.yaml'
     scenario.write_text(yaml.safe_dump(SCENARIO))
     port = _free_port()
-    steady = Client(port, ASKED)
-    leaving = Client(port, ('/joint_states', '/ftc_controller/command_stamped'),
-                     drop_after=40)
+    url = f'ws://127.0.0.1:{port}'
+    steady = FoxgloveClient(url, ASKED)
+    leaving = FoxgloveClient(url, ('/joint_states', '/ftc_controller/command_stamped'),
+                             drop_after=40)
     steady.start()
     leaving.start()
     proc = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
@@ -144,6 +67,7 @@ def live_run(tmp_path_factory):
     for c in (steady, leaving):
         c.join(timeout=30)
         assert c.error is None, c.error
+        assert c.subprotocol == SUBPROTOCOLS[0]
     return {'steady': steady, 'leaving': leaving, 'run': base / 'run' / 'live_case1',
             'stdout': proc.stdout}
 

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -14,17 +15,12 @@ import sys
 import yaml
 
 from .metrics import divergence_summary, tracking_metrics
+from .progress import Progress
 from .scenario import ScenarioError, from_dict, load
 from .sim import simulate
 
 SWEEP_GRID = (0.0, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0,
               1.1, 1.2, 1.3, 1.4, 1.5)
-
-
-def _progress(label: str):
-    def report(fraction: float) -> None:
-        print(f'\r{label}: {100 * fraction:3.0f} %', end='', file=sys.stderr, flush=True)
-    return report
 
 
 def run_summary(result) -> dict:
@@ -56,9 +52,16 @@ def cmd_run(args) -> int:
     scn = load(args.scenario)
     if args.set:
         scn = scn.with_changes(**_parse_set(args.set))
-    result = simulate(scn, progress=None if args.quiet else _progress(scn.name))
-    if not args.quiet:
-        print(file=sys.stderr)
+    if args.quiet:
+        result = simulate(scn)
+    else:
+        # total: plant time [s]; simulate() reports the fraction done about every 5 %
+        with Progress(scn.name, float(scn['duration']), 's') as bar:
+            result = simulate(scn, progress=lambda f: bar.update_to(f * float(scn['duration'])))
+            simulated = min(result.t[-1] + (result.t[1] - result.t[0] if len(result.t) > 1
+                                            else 0.0), scn['duration'])
+            bar.close('bounded' if result.diverged_at is None else
+                      f'diverged at {result.diverged_at:.3f} s', done=float(simulated))
     summary = run_summary(result)
     if args.out:
         os.makedirs(args.out, exist_ok=True)
@@ -92,13 +95,18 @@ def sweep_delay(duration: float, grid, base: dict | None = None, progress=None,
                 sources=(None,)) -> list[dict]:
     """For each controller, delay compensation and fault-estimate source (None: the base
     scenario's): the largest td on the grid such that it and every smaller grid value stay
-    bounded, and the first unbounded td."""
+    bounded, and the first unbounded td.
+
+    progress(done, note): `done` of the len(configs) * len(compensations) * len(sources) *
+    len(grid) grid points settled [runs] (fractional during a run; the points past a series'
+    first unbounded td count as settled, unrun)."""
     rows = []
+    settled = 0
     for kind, ff in configs:
         for comp in compensations:
             for source in sources:
                 largest, first_bad = None, None
-                for td in grid:
+                for i, td in enumerate(grid):
                     changes = {'duration': duration, 'controller.type': kind,
                                'controller.feedforward': ff,
                                'controller.delay_compensation': comp,
@@ -106,14 +114,19 @@ def sweep_delay(duration: float, grid, base: dict | None = None, progress=None,
                     if source is not None:
                         changes['fault_estimate'] = source
                     scn = from_dict(base).with_changes(**changes)
-                    res = simulate(scn)
-                    if progress:
-                        progress(f"{kind} {ff} {comp} {scn['fault_estimate']} td={td:g}: "
-                                 f"{'bounded' if res.diverged_at is None else 'diverged'}")
-                    if res.diverged_at is None:
+                    what = f"{kind} {ff} {comp} {scn['fault_estimate']} td={td:g}"
+                    res = simulate(scn, progress=None if progress is None else
+                                   lambda f, at=settled, w=what: progress(at + f, w))
+                    bounded = res.diverged_at is None
+                    if bounded:
                         largest = td
                     else:
                         first_bad = td
+                    # past the first unbounded td nothing of this series is run
+                    settled += 1 if bounded else len(grid) - i
+                    if progress:
+                        progress(float(settled), f"{what}: {'bounded' if bounded else 'diverged'}")
+                    if not bounded:
                         break
                 rows.append({'controller': kind, 'feedforward': ff, 'delay_compensation': comp,
                              'fault_estimate': scn['fault_estimate'],
@@ -127,12 +140,16 @@ def cmd_sweep(args) -> int:
     configs = SWEEP_CONFIGS
     if args.controllers:
         configs = [c for c in SWEEP_CONFIGS if c[0] in args.controllers.split(',')]
-    rows = sweep_delay(args.duration, grid, base,
-                       progress=None if args.quiet else lambda s: print(s, file=sys.stderr),
-                       configs=configs,
-                       compensations=tuple(args.compensations.split(',')),
-                       sources=tuple(args.fault_estimates.split(',')) if args.fault_estimates
-                       else (None,))
+    compensations = tuple(args.compensations.split(','))
+    sources = tuple(args.fault_estimates.split(',')) if args.fault_estimates else (None,)
+    # at most this many simulations: a series stops at its first unbounded td
+    bar = None if args.quiet else Progress(
+        'ftc-sim sweep-delay', len(configs) * len(compensations) * len(sources) * len(grid),
+        'runs')
+    with bar or contextlib.nullcontext():
+        rows = sweep_delay(args.duration, grid, base,
+                           progress=None if bar is None else bar.update_to,
+                           configs=configs, compensations=compensations, sources=sources)
     print(f'largest td [s] on the grid {grid} staying bounded over {args.duration:g} s:')
     print(f"{'controller':10s} {'feed-forward':12s} {'compensation':12s} {'f_hat':15s} "
           f"{'bounded up to':>14s} {'diverges at':>12s}")
@@ -165,17 +182,22 @@ def cmd_table(args) -> int:
     """Table 1 of the paper and its delayed variants, from the reference simulation."""
     base = load(args.scenario).data if args.scenario else None
     rows = []
-    for label, kind, ff, td, comp in TABLE_RUNS:
-        scn = from_dict(base).with_changes(**{
-            'duration': args.duration, 'controller.type': kind, 'controller.feedforward': ff,
-            'controller.delay_compensation': comp, 'network.delay': td,
-            'fault_estimate': 'oracle', 'name': f'{kind}-{ff}-{comp}-td{td:g}'})
-        res = simulate(scn)
-        s = run_summary(res)
-        rows.append((label, kind, td, comp, s))
-        if not args.quiet:
-            print(f'  {scn.name}: done (real-time factor {s["real_time_factor"]:.1f})',
-                  file=sys.stderr)
+    bar = None if args.quiet else Progress('ftc-sim table', len(TABLE_RUNS), 'runs')
+    with bar or contextlib.nullcontext():
+        for i, (label, kind, ff, td, comp) in enumerate(TABLE_RUNS):
+            scn = from_dict(base).with_changes(**{
+                'duration': args.duration, 'controller.type': kind,
+                'controller.feedforward': ff, 'controller.delay_compensation': comp,
+                'network.delay': td, 'fault_estimate': 'oracle',
+                'name': f'{kind}-{ff}-{comp}-td{td:g}'})
+            # fractional runs during a run: a steady ETA over only len(TABLE_RUNS) steps
+            res = simulate(scn, progress=None if bar is None else
+                           lambda f, i=i, n=scn.name: bar.update_to(i + f, n))
+            s = run_summary(res)
+            rows.append((label, kind, td, comp, s))
+            if bar is not None:
+                bar.update_to(float(i + 1), f'{scn.name}: done (real-time factor '
+                              f'{s["real_time_factor"]:.1f})')
     print(f'Fault case 3 (printed), oracle fault estimate, {args.duration:g} s, error sampled '
           'at 1 kHz (mean = mean |e|, norm = 2-norm of all samples, rad):')
     print(f"{'controller':22s} {'td [s]':>6s} {'compensation':12s} {'mean':>8s} {'norm':>9s} "

@@ -11,6 +11,7 @@ directory given). A corrupt or truncated bag is a one-line error and exit status
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -23,6 +24,7 @@ from manip_model import SinusoidalTrajectory
 from .bagdata import BagReadError, RunData, read_run
 from .metrics import (delay_statistics, estimation_metrics, fault_jumps, jump_recovery,
                       tracking_metrics)
+from .progress import Progress
 from .scenario import ScenarioError, from_dict
 
 PAPER_TABLE1 = {'pd_comp': {'mean': 0.0351, 'norm': 248.306},
@@ -388,12 +390,16 @@ def _table_ratio(runs: list[dict]) -> dict | None:
 
 
 def build(path: Path, out: Path | None = None, progress=None) -> dict:
+    """Metrics, figures and the report of the runs under `path`, written to `out` (default
+    `path`). progress(name, fraction): while each run is read, and at 1 once it is analysed."""
     out = out or path
     runs = {}
     for name, bag, scn_dir in find_runs(path):
         report = None if progress is None else (lambda f, n=name: progress(n, f))
         data = read_run(bag, progress=report)
         runs[name] = (data, analyse(name, data, scn_dir))
+        if progress is not None:
+            progress(name, 1.0)
     out.mkdir(parents=True, exist_ok=True)
     figures = paper_figures(runs, out / 'figures')
     metrics = {'runs': [m for _, m in runs.values()],
@@ -417,17 +423,17 @@ def main(argv=None) -> int:
     if not path.exists():
         print(f'ftc-report: {path}: no such file or directory', file=sys.stderr)
         return 1
-    last = {}
-
-    def progress(name: str, fraction: float) -> None:
-        step = int(fraction * 4)
-        if last.get(name) != step:
-            last[name] = step
-            print(f'ftc-report: reading {name}: {100 * fraction:3.0f} %', file=sys.stderr,
-                  flush=True)
     try:
-        metrics = build(path, Path(args.out) if args.out else None,
-                        None if args.quiet else progress)
+        # one bar over the runs, on stderr (stdout carries the table); a run counts as done
+        # once read and analysed
+        bar = None if args.quiet else Progress('ftc-report', len(find_runs(path)), 'runs')
+        index: dict[str, int] = {}
+
+        def progress(name: str, fraction: float) -> None:
+            bar.update_to(index.setdefault(name, len(index)) + fraction, name)
+        with bar or contextlib.nullcontext():
+            metrics = build(path, Path(args.out) if args.out else None,
+                            None if bar is None else progress)
     except (BagReadError, ReportError) as exc:
         print(f'ftc-report: {exc}', file=sys.stderr)
         return 1

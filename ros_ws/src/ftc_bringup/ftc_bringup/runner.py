@@ -30,6 +30,7 @@ from pathlib import Path
 
 import yaml
 
+from ftc_analysis.progress import Progress, write_line
 from ftc_analysis.scenario import ScenarioError, load
 
 from ftc_common.processes import node_executable, stop_process
@@ -137,12 +138,15 @@ class Graph:
 
 def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
                  mode: str = 'lockstep', domain_id: int | None = None,
-                 respawn: bool = False, live_port: int | None = None) -> dict:
+                 respawn: bool = False, live_port: int | None = None,
+                 progress=None) -> dict:
     """Run one scenario through the graph; returns what run.json holds. `domain_id`: the
     ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap.
     `respawn`: start a node that dies again (wall clock only: a lockstep run with a restarted
     node would not be the function of its scenario that lockstep promises). `live_port`: serve
-    the graph to Foxglove there (ftc_bringup.live_view)."""
+    the graph to Foxglove there (ftc_bringup.live_view). `progress(label, total)`: makes an
+    ftc_analysis.progress.Progress-like object that gets the plant time [s] of `total` as the
+    run goes and its final status at the end; None: a `log` line per new plant time."""
     if respawn and mode == 'lockstep':
         raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend on '
                             'when a node died)')
@@ -167,6 +171,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
         log(f'  {scn.name}: live view on ws://localhost:{live_port} (Foxglove: Open connection)')
     status = 'completed'
     last = -1.0
+    bar = None if progress is None else progress(scn.name, float(scn['duration']))
     try:
         while True:
             time.sleep(0.5)
@@ -184,7 +189,13 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
             if procs['plant'].poll() is not None:
                 break
             plant_status = _read_status(status_file)
-            if plant_status and plant_status['plant_time_s'] != last:
+            if bar is not None and plant_status:
+                # the plant's state only when it says more than that it runs
+                note = ', '.join(
+                    ([plant_status['state']] if plant_status['state'] != 'running' else [])
+                    + [f'{name} restarted {k}x' for name, k in graph.restarts.items() if k])
+                bar.update_to(float(plant_status['plant_time_s']), note)
+            elif plant_status and plant_status['plant_time_s'] != last:
                 last = plant_status['plant_time_s']
                 log(f'  {scn.name}: plant time {last:6.1f} / {scn["duration"]:g} s '
                     f'({time.monotonic() - t0:5.1f} s wall)')
@@ -197,6 +208,10 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
                 break
         if procs['plant'].poll() not in (None, 0):
             status = f"plant exited {procs['plant'].returncode}"
+    except BaseException as exc:
+        if bar is not None:
+            bar.close(f'failed: {type(exc).__name__}')
+        raise
     finally:
         wall = time.monotonic() - t0
         time.sleep(0.5)  # let the last messages reach the recorder
@@ -218,6 +233,10 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     if result['plant_time_s']:
         result['real_time_factor'] = result['plant_time_s'] / wall
     (out / 'run.json').write_text(json.dumps(result, indent=2))
+    if bar is not None:
+        # the plant's own last word on its time: the loop may stop before it reads it
+        final_time = plant_status.get('plant_time_s')
+        bar.close(result['status'], done=None if final_time is None else float(final_time))
     return result
 
 
@@ -269,19 +288,24 @@ def main(argv=None) -> int:
 
     def one(i: int) -> dict:
         scn = scenarios[i]
-        print(f'[{i + 1}/{len(scenarios)}] {scn.name}: {scn["duration"]:g} s of plant time',
-              flush=True)
+        # write_line: whole lines from the lanes, above the bars on a terminal
+        write_line(f'[{i + 1}/{len(scenarios)}] {scn.name}: {scn["duration"]:g} s of plant '
+                   'time', sys.stdout)
         if STOP.is_set():
             raise RuntimeError('stopped')
-        r = run_scenario(scn, out / scn.name, args.timeout, log=lambda m: print(m, flush=True),
+        r = run_scenario(scn, out / scn.name, args.timeout,
+                         log=lambda m: write_line(m, sys.stdout),
                          mode='wall' if args.wall_clock else 'lockstep',
                          domain_id=None if jobs == 1 else (base_domain + i % jobs) % 101,
                          respawn=args.respawn,
-                         live_port=None if args.live is None else args.live + i % jobs)
+                         live_port=None if args.live is None else args.live + i % jobs,
+                         # lane k keeps row k of the terminal; indented like the lines above
+                         progress=lambda label, total: Progress(
+                             f'  {label}', total, 's', position=i % jobs, stream=sys.stdout))
         rtf = r.get('real_time_factor')
-        print(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
-              + (f', real-time factor {rtf:.2f}' if rtf else '')
-              + (f"; {r['safety_stop']}" if r['safety_stop'] else ''), flush=True)
+        write_line(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
+                   + (f', real-time factor {rtf:.2f}' if rtf else '')
+                   + (f"; {r['safety_stop']}" if r['safety_stop'] else ''), sys.stdout)
         return r
 
     from concurrent.futures import ThreadPoolExecutor

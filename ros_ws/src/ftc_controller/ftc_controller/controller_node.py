@@ -3,8 +3,10 @@
 Subscribes the delayed JointState (`input_topic`) and the fault estimate (the observer's, or
 the plant's true fault for oracle experiments); publishes /ftc_controller/commands
 (std_msgs/Float64MultiArray, 2 torques [N m]) at `control_rate`, and each tick's command once
-more with the tick time on /ftc_controller/command_stamped (sensor_msgs/JointState, effort;
-empty = no command at that tick). In lockstep (ftc_common.lockstep) a tick per /clock message,
+more with the tick time on /ftc_controller/command_stamped (sensor_msgs/JointState: effort = u
+[N m], position = q_des(t) [rad], velocity = dq_des(t) [rad/s] of the reference tracked at the
+tick time t; all three empty = no command at that tick; the plant reads effort only, the
+reference is there for plots). In lockstep (ftc_common.lockstep) a tick per /clock message,
 computed when ControllerRuntime.lockstep_ready says its inputs are in. Behaviour is in
 ftc_controller.runtime; parameters in ftc_controller.params.
 """
@@ -184,6 +186,12 @@ class ControllerNode(Node):
             u = [float(out.u[0]), float(out.u[1])]
             self._pub.publish(Float64MultiArray(data=u))
             msg.effort = u
+            # the tick keeps no desired sample (with the predictor the law's is at t_act, not
+            # t): the reference it tracks, at the tick's plant time, as runtime.tick takes it
+            q_des, dq_des, _ = self.runtime.loop.trajectory.sample(
+                now - max(self.runtime.origin, 0.0))
+            msg.position = [float(q_des[0]), float(q_des[1])]
+            msg.velocity = [float(dq_des[0]), float(dq_des[1])]
         self._pub_stamped.publish(msg)
 
     def _diagnostics(self):
