@@ -55,7 +55,8 @@ class CpuWatch(threading.Thread):
                     with open(f'/proc/{pid}/cmdline', 'rb') as f:
                         cmd = f.read().decode(errors='replace')
                     if self.key in cmd and 'params-file' in cmd.replace('\0', ' '):
-                        name = cmd.split('\0')[0].rsplit('/', 1)[-1]
+                        # argv: the venv's python, then the node's console script
+                        name = next(a for a in cmd.split('\0') if '/lib/' in a).rsplit('/', 1)[-1]
                         self.cpu[int(pid)] = (name, cpu_seconds(int(pid)))
                 except OSError:
                     continue

@@ -44,6 +44,11 @@ class RateLimit:
         self.passed = 0
         self.skipped = 0
 
+    @property
+    def next_allowed(self) -> float:
+        """The earliest time [s] the next message may pass."""
+        return self._next
+
     def allow(self, now: float) -> bool:
         if now < self._next:
             self.skipped += 1

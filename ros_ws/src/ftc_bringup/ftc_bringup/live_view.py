@@ -5,9 +5,12 @@ graph's topics as channels with their ros2msg schemas (the text the recorder wri
 MCAP files) and forwards each message as the raw CDR it arrived in: nothing is deserialized.
 A topic is subscribed in ROS only while some client subscribes to its channel, best-effort, so
 that without clients the graph carries no extra reader and a slow client can never hold a
-writer back (lockstep runs stay what they are); each topic is limited to `max_rate` messages
-per second of wall time. With `sim_time`, /clock is the server's time: Foxglove's timeline
-follows the plant. Parameters in ftc_bringup.live_view_params.
+writer back (lockstep runs stay what they are). A topic with a rate limit (`max_rate`,
+`topic_max_rates`) is not taken message by message: its reader keeps only the newest sample
+(KEEP_LAST 1, on a node that is never spun, as rclpy's wait_for_message does) and a timer
+takes it at that rate, so the cost follows the rate forwarded, not the rate published; a topic
+without a limit (0) is forwarded whole from a callback. With `sim_time`, /clock is the server's
+time (taken the same way): Foxglove's timeline follows the plant. Parameters in ftc_bringup.live_view_params.
 
     ros2 run ftc_bringup live_view --ros-args -p port:=8765
     then Foxglove: Open connection > Foxglove WebSocket > ws://localhost:8765
@@ -66,6 +69,11 @@ class LiveViewNode(Node):
         self._sim_time = p['sim_time']
         self._qos = QoSProfile(depth=p['qos_depth'], history=HistoryPolicy.KEEP_LAST,
                                reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._newest_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                                      reliability=ReliabilityPolicy.BEST_EFFORT)
+        # the polled readers' node: no executor ever sees it, the timer takes from its readers
+        self._poll_node = Node('live_view_poll', context=self.context,
+                               start_parameter_services=False, enable_rosout=False)
         self._store = typestore()
         self._listener = _Listener()
         self._fox = foxglove.Context()  # (not _context: the rclpy Node has one)
@@ -81,7 +89,8 @@ class LiveViewNode(Node):
         self.channels: dict[str, object] = {}   # topic -> foxglove.Channel
         self._types: dict[str, str] = {}
         self.limits: dict[str, RateLimit] = {}
-        self._subs: dict[str, object] = {}
+        self._subs: dict[str, object] = {}     # topic -> its reader (polled or not)
+        self._polled: dict[str, object] = {}   # the rate-limited ones
         self.skipped: dict[str, str] = {}
         self._clock_sub = None
         self._sim_ns = 0
@@ -89,6 +98,9 @@ class LiveViewNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p['discovery_period'], self._discover, clock=wall)
         self.create_timer(0.05, self._apply_subscriptions, clock=wall)
+        # twice the highest limit: a topic is taken at most at its rate, and about at it
+        fastest = max([TIME_RATE, self._rate, *self._rates.values()])
+        self.create_timer(0.5 / fastest, self._poll, clock=wall)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self._discover()
         self.get_logger().info(
@@ -125,43 +137,74 @@ class LiveViewNode(Node):
             self._listener.changed = False
             wanted = {t for t, n in self._listener.subscribers.items() if n > 0}
         for topic in wanted - set(self._subs):
-            if topic in self.channels:
+            if topic not in self.channels:
+                continue
+            msg_type = import_message_type(self._types[topic])
+            if self.limits[topic].period > 0.0:
+                self._subs[topic] = self._polled[topic] = self._poll_node.create_subscription(
+                    msg_type, topic, lambda data: None, self._newest_qos, raw=True)
+            else:
                 self._subs[topic] = self.create_subscription(
-                    import_message_type(self._types[topic]), topic,
-                    lambda data, t=topic: self._forward(t, data), self._qos, raw=True)
+                    msg_type, topic, lambda data, t=topic: self._forward(t, data), self._qos,
+                    raw=True)
         for topic in set(self._subs) - wanted:
-            self.destroy_subscription(self._subs.pop(topic))
+            sub = self._subs.pop(topic)
+            if self._polled.pop(topic, None) is not None:
+                self._poll_node.destroy_subscription(sub)
+            else:
+                self.destroy_subscription(sub)
         if self._sim_time and bool(self._subs) != (self._clock_sub is not None):
             if self._subs:
-                self._clock_sub = self.create_subscription(ClockMsg, '/clock', self._on_clock,
-                                                           self._qos)
+                self._clock_sub = self._poll_node.create_subscription(
+                    ClockMsg, '/clock', lambda msg: None, self._newest_qos)
             else:
-                self.destroy_subscription(self._clock_sub)
+                self._poll_node.destroy_subscription(self._clock_sub)
                 self._clock_sub = None
 
     # -- data path ------------------------------------------------------------------------
     def _forward(self, topic: str, data: bytes) -> None:
-        if self.limits[topic].allow(time.monotonic()):
-            self.channels[topic].log(data, log_time=self._sim_ns if self._sim_time
-                                     else time.time_ns())
+        self.limits[topic].allow(time.monotonic())  # counts it (no limit on this path)
+        self.channels[topic].log(data, log_time=self._sim_ns if self._sim_time
+                                 else time.time_ns())
 
-    def _on_clock(self, msg: ClockMsg) -> None:
-        self._sim_ns = stamp_to_ns(msg.clock)
-        if self._time_limit.allow(time.monotonic()):
-            self.server.broadcast_time(self._sim_ns)
+    def _poll(self) -> None:
+        now = time.monotonic()
+        taken = []
+        for topic, sub in self._polled.items():
+            if now >= self.limits[topic].next_allowed:
+                got = _take(sub)
+                if got is not None and self.limits[topic].allow(now):
+                    taken.append((topic, got))
+        if self._clock_sub is not None:
+            # after the messages: the newest /clock is then at least each one's publication
+            clock = _take(self._clock_sub)
+            if clock is not None:
+                self._sim_ns = stamp_to_ns(clock.clock)
+                if self._time_limit.allow(now):
+                    self.server.broadcast_time(self._sim_ns)
+        log_time = self._sim_ns if self._sim_time else time.time_ns()
+        for topic, data in taken:
+            self.channels[topic].log(data, log_time=log_time)
 
     # -- reporting ------------------------------------------------------------------------
     def _diagnostics(self):
         forwarded = {f'forwarded {t}': lim.passed for t, lim in self.limits.items()}
-        skipped = {f'rate-limited {t}': lim.skipped for t, lim in self.limits.items()}
         yield status('ftc_bringup: live_view', WARN if self.skipped else OK,
                      f'{len(self.channels)} channels, {len(self._subs)} subscribed by clients',
                      {'port': self.server.port, 'channels': len(self.channels),
                       'subscribed': sorted(self._subs), 'not_offered': self.skipped,
-                      **forwarded, **skipped}, hardware_id='live_view')
+                      **forwarded}, hardware_id='live_view')
 
     def close(self) -> None:
         self.server.stop()
+        self._poll_node.destroy_node()
+
+
+def _take(sub):
+    """The newest message a never-spun reader holds, or None."""
+    with sub.handle:
+        got = sub.handle.take_message(sub.msg_type, sub.raw)
+    return None if got is None else got[0]
 
 
 def main(args=None) -> int:

@@ -22,12 +22,13 @@ SPEC = Spec('live_view', (
     Param('topics', [''], "topics offered to clients; [''] or empty = every topic in the graph "
           '(except /rosout, /parameter_events)'),
     Param('max_rate', 50.0, 'most messages forwarded per second of wall time on each topic '
-          '(the rest are skipped, counted); 0 = all', 'Hz', 0.0, 1e6),
+          '(the newest at each period; 0 = every message)', 'Hz', 0.0, 1e6),
     Param('topic_max_rates', [''], "per-topic overrides of max_rate, 'TOPIC=HZ' each",
           check=_check_rates),
     Param('sim_time', False, "forward /clock as the server's time (Foxglove's timeline then "
           'follows the plant) and stamp forwarded messages with it instead of the wall clock'),
-    Param('qos_depth', 100, 'history depth of the best-effort subscriptions', '', 1, 100_000),
+    Param('qos_depth', 100, 'history depth of the best-effort subscriptions of topics without '
+          'a rate limit', '', 1, 100_000),
     Param('message_backlog', 1024, 'messages buffered per client; a slow client loses the '
           'oldest, never holds up the graph', '', 16, 1_000_000),
     Param('discovery_period', 0.5, 'graph polling period (new topics are offered to clients)',
