@@ -141,3 +141,20 @@ def test_a_client_leaving_mid_run_changes_nothing(live_run):
     assert np.array_equal(js.effort[:, :2], sim.u)
     m = json.loads((run / 'run.json').read_text())
     assert m['status'] == 'completed'
+
+
+def test_the_layout_reads_only_topics_the_run_recorded(live_run):
+    """The installed Foxglove layout opens on this run's bag: every topic a panel or a user
+    script reads is in it (user-script outputs, /studio_script/..., excepted)."""
+    import re
+
+    from ament_index_python.packages import get_package_share_directory
+
+    from ftc_analysis.bagdata import open_bag
+    text = (Path(get_package_share_directory('ftc_bringup')) / 'foxglove' / 'ftc.json').read_text()
+    read = {t for t in re.findall(r'"(/[A-Za-z_][A-Za-z0-9_/]*)', text)
+            if not t.startswith('/studio_script/')}
+    with open_bag(live_run['run'] / 'bag') as reader:
+        recorded = {c.topic for c in reader.connections}
+    assert {'/joint_states', '/ftc_controller/command_stamped', '/diagnostics'} <= read
+    assert read <= recorded, read - recorded
