@@ -158,7 +158,10 @@ def shell_commands(commands: list[NodeCommand], env: Mapping[str, str], kinds: H
     lines: list[str] = []
     for host in hosts:
         mine = sorted((c for c in commands if c.host == host), key=lambda c: c.node == 'plant')
-        lines.append(f'# {host}: {" ".join(c.node for c in mine)}')
+        where = ('' if host in kinds.remote else ' (as root, from this checkout after '
+                 'source scripts/env.sh)' if host in kinds.namespaces else
+                 ' (from this checkout after source scripts/env.sh)')
+        lines.append(f'# {host}: {" ".join(c.node for c in mine)}{where}')
         host_vars = dict(variables)
         if static_peers:
             others = [peer_address(h) for h in hosts if h != host]

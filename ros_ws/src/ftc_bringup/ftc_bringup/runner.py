@@ -2,6 +2,7 @@
 
     ftc-run [SCENARIO.yaml ...] [--out DIR] [--set key=value ...] [--no-report]
             [--wall-clock [--respawn]] [--live [PORT]]
+            [--hosts NODE=HOST,... [--print-commands [--static-peers]]]
 
 Without a scenario, the paper's set (share/ftc_bringup/scenarios/paper). For each scenario the
 five nodes (plant, relay, observer, controller, recorder) are started as separate processes
@@ -12,7 +13,16 @@ that dies is started again with its parameters, as a launch file's `respawn=True
 respawned recorder writes bag.<n>/; a respawned plant starts its arm over, with a new time
 origin that the others follow). With --live, the live view (ftc_bringup.live_view) serves
 each running graph to Foxglove on ws://localhost:PORT (default 8765; lane k of --jobs on
-PORT + k). Layout of DIR (default results/<date-time>):
+PORT + k).
+
+With --hosts (ftc_bringup.hosts), nodes run on other hosts and the graph talks Fast DDS over
+UDP/IP (SUBNET discovery) instead of the loopback: a HOST that is a network namespace of this
+machine (`ip netns list`) runs its nodes under `ip netns exec HOST`; unplaced nodes run here.
+A real machine cannot be started from here: --print-commands writes the params files as a run
+would and prints, per host, the shell lines that start each node there (ssh for a real
+machine, the same checkout at the same path; ROS_STATIC_PEERS with --static-peers, where
+multicast is blocked), then exits without starting anything. Layout of DIR (default
+results/<date-time>):
 
     DIR/<scenario>/scenario.yaml  params/<node>.yaml  logs/<node>.log  bag/  run.json
     DIR/metrics.json  DIR/report.md  DIR/figures/*.png      (ftc-report DIR)
@@ -35,6 +45,7 @@ from ftc_analysis.scenario import ScenarioError, load
 
 from ftc_common.processes import node_executable, stop_process
 
+from . import hosts as hostlib
 from .system import LIVE_VIEW, NODES, node_parameters, params_file_text
 
 
@@ -81,10 +92,18 @@ def graph_env(env: dict | None = None) -> dict:
 class Graph:
     """The five node processes of one run, each from its --params-file under out/params,
     logging to out/logs/<node>.log (appended across restarts). Start, kill and restart them
-    one by one (the fault-injection tests do); `stop()` stops them all as a run ends."""
+    one by one (the fault-injection tests do); `stop()` stops them all as a run ends.
+    `hosts`: {node: host} (ftc_bringup.hosts; unplaced nodes here), where a host is this
+    machine or one of its network namespaces (ValueError for any other: nothing can be
+    started on a real machine from here)."""
 
-    def __init__(self, out: Path, params: dict[str, dict], env: dict | None = None) -> None:
-        self.out, self.params, self.env = out, params, graph_env(env)
+    def __init__(self, out: Path, params: dict[str, dict], env: dict | None = None,
+                 hosts: dict[str, str] | None = None) -> None:
+        self.out, self.params = out, params
+        self.hosts = dict(hosts or {})
+        kinds = hostlib.classify(self.hosts, hostlib.list_namespaces() if self.hosts else ())
+        self._prefix = {n: kinds.prefix(hostlib.host_of(self.hosts, n)) for n in params}
+        self.env = hostlib.multihost_env(graph_env(env), self.hosts, params)
         (out / 'params').mkdir(parents=True, exist_ok=True)
         (out / 'logs').mkdir(exist_ok=True)
         self.procs: dict[str, subprocess.Popen] = {}
@@ -106,8 +125,10 @@ class Graph:
         if self.restarts[name]:
             log.write(f'\n[ftc-run] restart {self.restarts[name]} of {name}\n')
             log.flush()
+        # `ip netns exec` execs the node in place: its pid is the node's, signals reach it
         self.procs[name] = subprocess.Popen(
-            [node_executable(*self._exe[name]), '--ros-args', '--params-file', str(pfile)],
+            [*self._prefix[name], node_executable(*self._exe[name]), '--ros-args',
+             '--params-file', str(pfile)],
             stdout=log, stderr=subprocess.STDOUT, env=self.env)
 
     def start_all(self) -> None:
@@ -136,33 +157,41 @@ class Graph:
         return {n: p.returncode for n, p in self.procs.items()}
 
 
-def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
-                 mode: str = 'lockstep', domain_id: int | None = None,
-                 respawn: bool = False, live_port: int | None = None,
-                 progress=None) -> dict:
-    """Run one scenario through the graph; returns what run.json holds. `domain_id`: the
-    ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap.
-    `respawn`: start a node that dies again (wall clock only: a lockstep run with a restarted
-    node would not be the function of its scenario that lockstep promises). `live_port`: serve
-    the graph to Foxglove there (ftc_bringup.live_view). `progress(label, total)`: makes an
-    ftc_analysis.progress.Progress-like object that gets the plant time [s] of `total` as the
-    run goes and its final status at the end; None: a `log` line per new plant time."""
-    if respawn and mode == 'lockstep':
-        raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend on '
-                            'when a node died)')
+def _run_parameters(scn, out: Path, mode: str, live_port: int | None) -> dict[str, dict]:
+    """The node parameters of a run of `scn` into `out` (scenario.yaml written there)."""
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
     if bag.exists():
         raise ScenarioError(f'{bag} exists; choose a new output directory')
     (out / 'scenario.yaml').write_text(yaml.safe_dump(scn.data, sort_keys=False))
     params = node_parameters(scn, str(bag), mode, live_port)
-    status_file = out / 'plant_status.json'
     params['plant'].update({'progress_period': max(scn['duration'] / 10.0, 1.0),
-                            'run_status_file': str(status_file)})
+                            'run_status_file': str(out / 'plant_status.json')})
+    return params
+
+
+def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
+                 mode: str = 'lockstep', domain_id: int | None = None,
+                 respawn: bool = False, live_port: int | None = None,
+                 progress=None, hosts: dict[str, str] | None = None) -> dict:
+    """Run one scenario through the graph; returns what run.json holds. `domain_id`: the
+    ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap.
+    `respawn`: start a node that dies again (wall clock only: a lockstep run with a restarted
+    node would not be the function of its scenario that lockstep promises). `live_port`: serve
+    the graph to Foxglove there (ftc_bringup.live_view). `progress(label, total)`: makes an
+    ftc_analysis.progress.Progress-like object that gets the plant time [s] of `total` as the
+    run goes and its final status at the end; None: a `log` line per new plant time.
+    `hosts`: {node: host} (see Graph; None: every node here, as without --hosts)."""
+    if respawn and mode == 'lockstep':
+        raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend on '
+                            'when a node died)')
+    params = _run_parameters(scn, out, mode, live_port)
+    bag = out / 'bag'
+    status_file = out / 'plant_status.json'
     env = dict(os.environ)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
-    graph = Graph(out, params, env)
+    graph = Graph(out, params, env, hosts)
     procs = graph.procs
     timeout = timeout or 120.0 + 5.0 * scn['duration']
     t0 = time.monotonic()
@@ -240,6 +269,47 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     return result
 
 
+def _checkout_root() -> str:
+    """This checkout (FTC_ROOT of scripts/env.sh, else above the install space)."""
+    if os.environ.get('FTC_ROOT'):
+        return os.environ['FTC_ROOT']
+    exe = node_executable('manip_plant', 'plant_node')
+    return exe.split(f'{os.sep}ros_ws{os.sep}install{os.sep}')[0]
+
+
+def print_commands(scenarios, out: Path, mode: str, live_port: int | None,
+                   placement: dict[str, str], kinds: hostlib.HostKinds,
+                   static_peers: bool = False, stream=None) -> None:
+    """Write each scenario's params files under `out` (absolute paths in them, as every host
+    reads them at the same path) and print the lines that run it on its hosts by hand (to
+    `stream`, default the sys.stdout of the call)."""
+    stream = stream or sys.stdout
+    out = out.resolve()
+    root = _checkout_root()
+    exe = {name: (package, executable) for package, executable, name in NODES + (LIVE_VIEW,)}
+    for scn in scenarios:
+        d = out / scn.name
+        params = _run_parameters(scn, d, mode, live_port)
+        env = hostlib.multihost_env(graph_env(), placement, params)
+        (d / 'params').mkdir(exist_ok=True)
+        commands = []
+        for name, values in params.items():
+            pfile = d / 'params' / f'{name}.yaml'
+            pfile.write_text(params_file_text(name, values))
+            commands.append(hostlib.NodeCommand(
+                name, hostlib.host_of(placement, name),
+                (node_executable(*exe[name]), '--ros-args', '--params-file', str(pfile))))
+        print(f'# {scn.name} ({mode}, {scn["duration"]:g} s of plant time): one line per '
+              'node, each in a terminal of its own (or ended with &), the plant last: it '
+              'starts once the others have joined; Ctrl-C stops a node cleanly', file=stream)
+        for line in hostlib.shell_commands(commands, env, kinds, root, static_peers):
+            print(line, file=stream)
+        recorder_host = hostlib.host_of(placement, 'recorder')
+        fetch = (f'scp -r {recorder_host}:{d / "bag"} {d}/ && '
+                 if recorder_host in kinds.remote else '')
+        print(f'# then: {fetch}ftc-report {out}', file=stream)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='ftc-run', description=__doc__.split('\n\n')[0])
     ap.add_argument('scenarios', nargs='*', help='scenario files (default: the paper set)')
@@ -260,6 +330,17 @@ def main(argv=None) -> int:
     ap.add_argument('--live', nargs='?', type=int, const=8765, metavar='PORT',
                     help='serve each running graph to Foxglove (ftc_bringup.live_view) on '
                     'ws://localhost:PORT (default 8765; lane k of --jobs on PORT + k)')
+    ap.add_argument('--hosts', metavar='NODE=HOST,...',
+                    help='run nodes elsewhere (nodes: plant, relay, fault_observer, '
+                    'ftc_controller, recorder, live_view; unplaced: here): a HOST that is a '
+                    'network namespace here runs its nodes under `ip netns exec HOST`; any '
+                    'other is a real machine, for --print-commands')
+    ap.add_argument('--print-commands', action='store_true',
+                    help='write the params files and print the shell lines that start each '
+                    'node on its host (ssh for a real machine), without starting anything')
+    ap.add_argument('--static-peers', action='store_true',
+                    help='with --print-commands on real machines: give each host the others '
+                    'in ROS_STATIC_PEERS (for networks that block multicast)')
     args = ap.parse_args(argv)
     from ftc_analysis.cli import _parse_set
     try:
@@ -277,10 +358,38 @@ def main(argv=None) -> int:
         if args.respawn and not args.wall_clock:
             raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend '
                                 'on when a node died)')
-    except ScenarioError as exc:
+        nodes = [n for _, _, n in NODES] + ([LIVE_VIEW[2]] if args.live is not None else [])
+        placement = hostlib.parse_placement(args.hosts or '')
+        if 'live_view' in placement and args.live is None:
+            raise ScenarioError('--hosts: live_view is placed, but runs only with --live')
+        if (args.print_commands or args.static_peers) and not args.hosts:
+            raise ScenarioError('--print-commands and --static-peers go with --hosts')
+        if args.static_peers and not args.print_commands:
+            raise ScenarioError('--static-peers goes with --print-commands (real machines)')
+        kinds = hostlib.classify(placement, hostlib.list_namespaces() if placement else ())
+        if kinds.remote and not args.print_commands:
+            raise ScenarioError(
+                f"--hosts: {', '.join(sorted(kinds.remote))}: not a network namespace here, "
+                'and ftc-run cannot start nodes on another machine: use --print-commands')
+    except (ScenarioError, ValueError) as exc:
         print(f'ftc-run: {exc}', file=sys.stderr)
         return 2
     out = Path(args.out or Path('results') / time.strftime('%Y%m%d-%H%M%S'))
+    mode = 'wall' if args.wall_clock else 'lockstep'
+    if args.print_commands:
+        try:
+            print_commands(scenarios, out, mode, args.live, placement, kinds,
+                           args.static_peers)
+        except (ScenarioError, ValueError) as exc:
+            print(f'ftc-run: {exc}', file=sys.stderr)
+            return 2
+        return 0
+    here = [n for n in nodes if hostlib.host_of(placement, n) == hostlib.LOCAL]
+    if kinds.namespaces and here:
+        # nothing routes between this machine's own network and a namespace's by default
+        print(f"ftc-run: warning: {', '.join(here)} run here, outside the namespaces "
+              f"{', '.join(sorted(kinds.namespaces))}: they reach each other only if you "
+              'routed between them', file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     base_domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
@@ -295,13 +404,14 @@ def main(argv=None) -> int:
             raise RuntimeError('stopped')
         r = run_scenario(scn, out / scn.name, args.timeout,
                          log=lambda m: write_line(m, sys.stdout),
-                         mode='wall' if args.wall_clock else 'lockstep',
+                         mode=mode,
                          domain_id=None if jobs == 1 else (base_domain + i % jobs) % 101,
                          respawn=args.respawn,
                          live_port=None if args.live is None else args.live + i % jobs,
                          # lane k keeps row k of the terminal; indented like the lines above
                          progress=lambda label, total: Progress(
-                             f'  {label}', total, 's', position=i % jobs, stream=sys.stdout))
+                             f'  {label}', total, 's', position=i % jobs, stream=sys.stdout),
+                         hosts=placement or None)
         rtf = r.get('real_time_factor')
         write_line(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
                    + (f', real-time factor {rtf:.2f}' if rtf else '')

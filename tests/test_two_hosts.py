@@ -1,0 +1,276 @@
+"""The graph on two hosts: the robot side (plant, and the relay standing for the link) in one
+network namespace, the control side (observer, controller, recorder) in another, talking Fast
+DDS over a veth pair (a real IP link with its own addresses, multicast discovery and all)
+instead of the loopback (ftc_bringup.hosts.TestHosts, ftc-run --hosts).
+
+- lockstep: the same bag to the bit as the graph on one host (the result is a function of the
+  scenario, wherever its nodes run);
+- the hop: a reliable JointState round trip across the link beside one within a namespace;
+- the link cut on the wall clock: the plant's timeout policy engages within command_timeout,
+  and the loop is back on its trajectory within seconds of the link's return.
+
+Skips (with the reason) where network namespaces cannot be made: they need root and `ip`."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ftc_analysis.bagdata import read_run
+from ftc_analysis.scenario import from_dict
+from ftc_bringup.hosts import TestHosts, netns_support
+from ftc_bringup.runner import Graph, graph_env
+from ftc_bringup.system import node_parameters
+from ftc_common.testing import node_executable, stop_process
+from manip_model import SinusoidalTrajectory
+
+# the lockstep scenario of tests/test_system_run.py: fault case 1 (13.5 N m from t = 3 s),
+# PDSMC with the predictor, td = 0.5 s, compensating the true fault; 8 s at 200 Hz
+LOCKSTEP_SCENARIO = {
+    'name': 'short_case1', 'duration': 8.0,
+    'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
+    'network': {'delay': 0.5},
+    'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+    'fault_estimate': 'oracle', 'observer': {'gains': 'paper'},
+}
+# the wall-clock loop of tests/test_fault_injection.py: fault case 1 from plant time 0.5 s,
+# PDSMC compensating the certified observer's estimate, 100 Hz, the relay with td = 0
+WALL_SCENARIO = {
+    'name': 'link_cut', 'duration': 600.0,  # the test stops the graph before
+    'rates': {'physics': 1000.0, 'publish': 100.0, 'control': 100.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -29.5},
+    'network': {'delay': 0.0},
+    'controller': {'type': 'pdsmc', 'delay_compensation': 'none'},
+    'fault_estimate': 'observer', 'observer': {'design': 'certified', 'jump_detection': True},
+}
+ROBOT = ('plant', 'relay')
+CONTROL = ('fault_observer', 'ftc_controller', 'recorder')
+CONVERGED = 0.05     # [rad]: the loop is back on the trajectory
+RECOVER = 5.0        # [s] after the link's return
+ONSET_SLACK = 0.1    # [s] beyond command_timeout for the timeout policy to engage
+SETTLE, CUT, AFTER = 6.0, 2.0, 8.0  # [s]: plant time before the cut, the cut, after it
+PINGS = 300
+
+
+@pytest.fixture
+def hosts():
+    reason = netns_support()
+    if reason is not None:
+        pytest.skip(f'two hosts need network namespaces: {reason}')
+    with TestHosts() as h:
+        yield h
+
+
+def _placement(h: TestHosts) -> dict[str, str]:
+    return {**dict.fromkeys(ROBOT, h.a), **dict.fromkeys(CONTROL, h.b)}
+
+
+# -- lockstep: the same numbers on one host and on two ------------------------------------------
+
+def _ftc_run(scenario: Path, out: Path, *extra: str) -> float:
+    t0 = time.monotonic()
+    r = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                        str(out), '--no-report', *extra], capture_output=True, text=True,
+                       env={**os.environ, 'FTC_EXECUTOR': 'events'}, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    report = subprocess.run([sys.executable, '-m', 'ftc_analysis.report', str(out), '--quiet'],
+                            capture_output=True, text=True, timeout=300)
+    assert report.returncode == 0, report.stdout + report.stderr
+    return time.monotonic() - t0
+
+
+# what depends on the machine, not on the scenario: where the run went, its wall time, the
+# /diagnostics the nodes publish on the wall clock (and so the bag's size), and the relay
+# delay as the recorder saw it (receive times on its sim clock, the last /clock tick it heard:
+# see test_system_run.py)
+MACHINE_DEPENDENT = {'bag', 'bags', 'bag_bytes', 'wall_time_s', 'real_time_factor',
+                     'tick_rate_hz_wall', 'relay_delay', '/diagnostics'}
+
+
+def _differences(a: object, b: object, path: str = '') -> list[str]:
+    """Where two metrics.json trees differ, but for MACHINE_DEPENDENT keys."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b), key=str) if k not in MACHINE_DEPENDENT
+                for d in _differences(a.get(k), b.get(k), f'{path}/{k}')]
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [d for i, (x, y) in enumerate(zip(a, b))
+                for d in _differences(x, y, f'{path}[{i}]')]
+    same = a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
+    return [] if same else [f'{path}: {a!r} != {b!r}']  # (NaN is the same number here)
+
+
+def test_lockstep_on_two_hosts_gives_the_same_numbers(tmp_path, hosts):
+    scenario = tmp_path / 'short_case1.yaml'
+    scenario.write_text(yaml.safe_dump(LOCKSTEP_SCENARIO))
+    placement = ','.join(f'{n}={h}' for n, h in _placement(hosts).items())
+    wall = {'one host': _ftc_run(scenario, tmp_path / 'one'),
+            'two hosts': _ftc_run(scenario, tmp_path / 'two', '--hosts', placement)}
+    runs = {k: tmp_path / d for k, d in (('one host', 'one'), ('two hosts', 'two'))}
+    js = {k: read_run(d / 'short_case1' / 'bag').get('/joint_states') for k, d in runs.items()}
+    a, b = js['one host'], js['two hosts']
+    assert len(a.stamp) == 1600
+    for field in ('stamp', 'position', 'velocity', 'effort'):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    metrics = {k: json.loads((d / 'metrics.json').read_text()) for k, d in runs.items()}
+    assert metrics['two hosts']['runs'][0]['run']['status'] == 'completed'
+    assert not _differences(metrics['one host'], metrics['two hosts'])
+    print(f"\nlockstep: /joint_states ({len(a.stamp)} samples) and metrics.json equal on one "
+          f"host and on two; ftc-run + ftc-report {wall['one host']:.1f} s wall on one host, "
+          f"{wall['two hosts']:.1f} s on two; real-time factor "
+          + ', '.join(f"{k} {m['runs'][0]['run']['real_time_factor']:.2f}"
+                      for k, m in metrics.items()))
+
+
+# -- the hop: one reliable message's way, across the link and within a host ---------------------
+
+def _hop(ns_echo: str, ns_ping: str) -> np.ndarray:
+    """One-way times [s] (round trip / 2) of PINGS messages from a pinger in `ns_ping` to an
+    echo in `ns_echo` and back (tests/_pingpong.py)."""
+    script = str(Path(__file__).with_name('_pingpong.py'))
+    env = graph_env()
+    echo = subprocess.Popen(['ip', 'netns', 'exec', ns_echo, sys.executable, script, 'echo'],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    try:
+        ping = subprocess.run(['ip', 'netns', 'exec', ns_ping, sys.executable, script, 'ping',
+                               '--count', str(PINGS), '--timeout', '60'],
+                              capture_output=True, text=True, env=env, timeout=120)
+    finally:
+        stop_process(echo)
+    assert ping.returncode == 0, ping.stdout + ping.stderr + echo.stderr.read()
+    result = json.loads(ping.stdout.strip().splitlines()[-1])
+    assert result['received'] == result['sent'] == PINGS, result
+    return np.array(result['one_way_s'])
+
+
+def test_hop_latency_across_the_link_beside_localhost(hosts):
+    hops = {'within a namespace': _hop(hosts.a, hosts.a),
+            'across the veth': _hop(hosts.b, hosts.a)}
+    stats = {k: (np.median(v) * 1e3, np.percentile(v, 99) * 1e3) for k, v in hops.items()}
+    print('\nhop (round trip / 2, reliable JointState, ' + f'{PINGS} messages): '
+          + '; '.join(f'{k}: median {m:.3f} ms, p99 {p:.3f} ms' for k, (m, p) in stats.items()))
+    # no ratio asserted: on a shared 2-core machine either can be the slower
+    for k, (median, _) in stats.items():
+        assert np.isfinite(median) and median < 50.0, (k, stats)
+
+
+# -- the link cut on the wall clock -------------------------------------------------------------
+
+def _status(path: Path) -> dict:
+    for _ in range(100):
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            time.sleep(0.05)  # not written yet, or caught mid-write
+    raise AssertionError(f'{path} unreadable')
+
+
+def _wait_until(t_wall: float, graph: Graph) -> None:
+    while time.time() < t_wall:
+        assert not graph.dead(), f'{graph.dead()} exited unasked; see {graph.out / "logs"}'
+        time.sleep(0.02)
+
+
+def _log_times(log: Path, pattern: str) -> list[float]:
+    """ROS log times [s] of the lines of `log` that contain `pattern`."""
+    out = []
+    for line in log.read_text().splitlines():
+        parts = line.split('] [')
+        if pattern in line and len(parts) > 1:
+            try:
+                out.append(float(parts[1].split(']')[0]))
+            except ValueError:
+                continue
+    return out
+
+
+def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
+    out = tmp_path / 'run'
+    scn = from_dict(WALL_SCENARIO)
+    params = node_parameters(scn, str(out / 'bag'), 'wall')
+    status_file = out / 'plant_status.json'
+    params['plant'].update({'run_status_file': str(status_file), 'progress_period': 0.5})
+    graph = Graph(out, params, dict(os.environ), hosts=_placement(hosts))
+    t_launch = time.monotonic()
+    graph.start_all()
+    try:
+        deadline = time.monotonic() + 60.0
+        while not status_file.exists():
+            assert time.monotonic() < deadline, 'the plant never started'
+            assert not graph.dead(), f'{graph.dead()} exited at start'
+            time.sleep(0.1)
+        start = _status(status_file)['start_stamp_ns'] * 1e-9  # plant time 0 [s, wall]
+        # the moment of the cut sets when the data flow again (see the print below): the
+        # relay's writer heartbeats every 3 s from its first sample (~plant time 0), so a cut
+        # at 6 s for 2 s is repaired by the one at ~9 s; at worst 3 s after the link returns
+        _wait_until(start + SETTLE, graph)
+        t_cut = time.time()
+        hosts.cut()
+        _wait_until(t_cut + CUT, graph)
+        hosts.restore()
+        t_back = time.time()
+        _wait_until(t_back + AFTER, graph)
+    finally:
+        codes = graph.stop()
+    took_wall = time.monotonic() - t_launch
+    assert all(c == 0 for c in codes.values()), codes
+    plant = _status(status_file)
+    assert plant['start_stamp_ns'] * 1e-9 == start  # one plant instance throughout
+
+    # the plant held the arm by its timeout policy within command_timeout of the cut
+    timeout = graph.params['plant']['command_timeout']
+    cut_pt, back_pt = t_cut - start, t_back - start  # [s of plant time]
+    onsets = [o for o, _ in plant['timeout_episodes'] if cut_pt <= o <= back_pt]
+    assert onsets, (cut_pt, plant['timeout_episodes'])
+    onset = onsets[0] - cut_pt
+    assert onset <= timeout + ONSET_SLACK, (onset, plant['timeout_episodes'])
+
+    # and the loop is back on its trajectory within RECOVER of the link's return
+    run = read_run(out / 'bag')
+    js = run.get('/joint_states')
+    stamps = js.stamp + run.origin
+    traj = SinusoidalTrajectory()
+    q_des = np.array([traj.sample(t)[0] for t in stamps - start])
+    error = np.max(np.abs(js.position[:, :2] - q_des), axis=1)
+    settled = (stamps > start + SETTLE - 2.0) & (stamps < t_cut)
+    assert np.count_nonzero(settled) > 100 and np.max(error[settled]) < CONVERGED, \
+        'the loop had not settled before the cut'
+    after = stamps >= t_back
+    assert np.count_nonzero(after) > 0.8 * AFTER * scn['rates']['publish'], 'no samples after'
+    bad = stamps[after][error[after] >= CONVERGED]
+    recovered = 0.0 if bad.size == 0 else bad[-1] - t_back
+    during = (stamps >= t_cut) & (stamps < t_back)
+    # when the relay's samples reached the control side again (the recorder there): a
+    # reliable reader delivers nothing newer until what the cut lost is repaired, which the
+    # writer's next heartbeat starts (Fast DDS's default period: 3 s)
+    delayed = run.get('/joint_states_delayed')
+    received = delayed.log + run.origin
+    flowing = np.min(received[received >= t_back], initial=np.inf) - t_back
+
+    # what came back when: each side sees the other's writers alive again
+    logs = out / 'logs'
+    alive = 'a writer is alive again'
+    seen = {name: min((t - t_back for t in _log_times(logs / f'{name}.log', alive)
+                       if t >= t_back), default=float('inf'))
+            for name in ('plant', 'ftc_controller')}
+    lost = {name: min((t - t_cut for t in _log_times(logs / f'{name}.log', 'stopped asserting')
+                       if t_cut <= t < t_back), default=float('inf'))
+            for name in ('plant', 'ftc_controller')}
+    print(f'\nlink cut at plant time {cut_pt:.2f} s for {CUT:g} s: timeout policy engaged '
+          f'{onset * 1e3:.0f} ms after the cut (command_timeout {timeout * 1e3:.0f} ms); '
+          f'the peers lost seen after {({k: round(v, 2) for k, v in lost.items()})} s; '
+          f'back: writers alive again after {({k: round(v, 2) for k, v in seen.items()})} s, '
+          f'samples flowing to the control side after {flowing:.2f} s, '
+          f'tracking error below {CONVERGED} rad {recovered:.2f} s after the link returned '
+          f'(max during the cut {np.max(error[during], initial=0.0):.3f} rad, '
+          f'{np.count_nonzero(during)} samples of it recorded); '
+          f'{took_wall:.1f} s wall in all')
+    assert recovered <= RECOVER, (recovered, seen)
