@@ -219,6 +219,9 @@ def cmd_table(args) -> int:
 
 def sim_main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == 'campaign':
+        from .campaign import main as campaign_main
+        return campaign_main(argv[1:])
     if argv and argv[0] == 'table':
         ap = argparse.ArgumentParser(prog='ftc-sim table')
         ap.add_argument('--scenario', help='base scenario (default: the paper defaults)')
