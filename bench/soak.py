@@ -69,12 +69,34 @@ def bag_figures(bag: Path, rate: float) -> dict:
     out['/ftc_controller/command_stamped'] = {
         'recorded': run.counts.get('/ftc_controller/command_stamped', 0),
         'lost': int(ctl.get('ticks', 0)) - first_ticks - after}
-    return {'topics': out, 'relay_queue_last': int(relay.get('queue_length', -1)),
+    return {'topics': out, 'loop': loop_figures(run),
+            'relay_queue_last': int(relay.get('queue_length', -1)),
             'relay_dropped_by_bound': int(relay.get('dropped_by_bound', -1)),
             'middleware_lost': {'recorder': int(rec.get('samples_lost', 0)),
                                 'observer': int(d.get('fault_observer', {}).get('samples_lost', 0)),
                                 'controller': int(ctl.get('sample_samples_lost', 0))},
             'queue_max': _max_queue(bag)}
+
+
+def loop_figures(run) -> dict:
+    """How the loop did: tracking RMS against the reference the controller published (after
+    the 5 s start transient) and the largest |f_hat| while the true fault is 0 (all of it is
+    estimation error; late commands that act off the observer's input model show up here)."""
+    js, cmd = run.get('/joint_states'), run.get('/ftc_controller/command_stamped')
+    est, truth = run.get('/fault_observer/fault'), run.get('/plant/true_fault')
+    out = {}
+    if js is not None and cmd is not None and cmd.stamp.size > 1:
+        ok = np.isfinite(cmd.position[:, 0])
+        m = js.stamp > 5.0
+        q_des = np.column_stack([np.interp(js.stamp[m], cmd.stamp[ok], cmd.position[ok, j])
+                                 for j in range(2)])
+        out['tracking_rms'] = np.sqrt(np.mean((js.position[m] - q_des) ** 2, 0)).tolist()
+    if est is not None and truth is not None and truth.stamp.size > 1:
+        f = np.interp(est.stamp, truth.stamp, truth.effort[:, 0])
+        quiet = (est.stamp > 5.0) & (np.abs(f) == 0.0)
+        out['f_hat_max_without_fault'] = float(np.abs(est.effort[quiet, 0]).max()) \
+            if quiet.any() else float('nan')
+    return out
 
 
 def _first_ticks(bag: Path) -> tuple[float, int]:
@@ -170,6 +192,11 @@ def main() -> int:
     print('  topic                            recorded   lost')
     for topic, v in r['topics'].items():
         print(f"  {topic:32s} {v['recorded']:8d} {v['lost']:6d}")
+    loop = r['loop']
+    if loop:
+        print(f"  loop: tracking RMS {np.round(loop.get('tracking_rms', []), 4).tolist()} rad "
+              f"after 5 s; largest |f_hat| while the true fault is 0: "
+              f"{loop.get('f_hat_max_without_fault', float('nan')):.3f} N m")
     print(f"  relay queue: max {r['queue_max']}, last {r['relay_queue_last']}, dropped by its "
           f"bound {r['relay_dropped_by_bound']}; middleware sample-lost {r['middleware_lost']}")
     growth_ok = all(v['growth_pct'] < GOAL_RSS_GROWTH for v in r['rss'].values())

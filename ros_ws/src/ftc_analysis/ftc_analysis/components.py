@@ -37,6 +37,9 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
         'initial_velocity': _f(p['initial_velocity']),
         'disturbance_bound': _f(p['disturbance_bound']), 'disturbance_seed': int(scn['seed']),
         'effort_limit': _f(p['effort_limit']),
+        # commands switch the torque on the control grid only (as in the lockstep round):
+        # what the observer's input model and the controller's act_time assume
+        'command_rate': _f(r['control']) if p['command_grid'] else 0.0,
         # as the reference loop: no timeout policy before the first command (t < td)
         'command_timeout': 1e9,
         'safety_velocity_limit': SAFETY_VELOCITY_LIMIT,

@@ -6,7 +6,8 @@
     rates: {physics: 1000.0, publish: 1000.0, control: 1000.0}   # Hz
     plant: {fault_case: 3, fault_case3_form: printed, fault_scale: 1.0,
             fault_time_shift: 0.0, initial_position: [0, 0], initial_velocity: [0, 0],
-            disturbance_bound: 0.0, effort_limit: 300.0}
+            disturbance_bound: 0.0, effort_limit: 300.0,
+            command_grid: true}   # commands act on the control grid only (false: on arrival)
     network: {delay: 0.5, jitter: 0.0, drop_probability: 0.0}
     controller: {type: pdsmc, feedforward: corrected, fault_compensation: true,
                  delay_compensation: predictor, predictor: incremental,
@@ -41,7 +42,7 @@ DEFAULTS: dict[str, Any] = {
     'plant': {'fault_case': 3, 'fault_case3_form': 'printed', 'fault_scale': 1.0,
               'fault_time_shift': 0.0, 'initial_position': [0.0, 0.0],
               'initial_velocity': [0.0, 0.0], 'disturbance_bound': 0.0,
-              'effort_limit': 300.0},
+              'effort_limit': 300.0, 'command_grid': True},
     'network': {'delay': 0.5, 'jitter': 0.0, 'drop_probability': 0.0},
     'controller': {'type': 'pdsmc', 'feedforward': 'corrected', 'fault_compensation': True,
                    'delay_compensation': 'predictor', 'predictor': 'incremental',
@@ -133,6 +134,8 @@ def _validate(d: dict) -> None:
         raise ScenarioError('plant.fault_case must be 0, 1, 2 or 3')
     if p['fault_case3_form'] not in CASE3_FORMS:
         raise ScenarioError(f'plant.fault_case3_form must be one of {CASE3_FORMS}')
+    if not isinstance(p['command_grid'], bool):
+        raise ScenarioError('plant.command_grid must be true or false')
     n = d['network']
     if not (0.0 <= n['delay'] and 0.0 <= n['jitter'] <= n['delay']
             and 0.0 <= n['drop_probability'] <= 1.0):

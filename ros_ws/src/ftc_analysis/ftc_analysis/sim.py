@@ -56,7 +56,8 @@ class SimResult:
                             diverged_at=np.nan if self.diverged_at is None else self.diverged_at)
 
 
-def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> SimResult:
+def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
+             command_lateness=None) -> SimResult:
     """Run the scenario; `progress(fraction)` is called about every 5 % of plant time.
 
     The run ends at the scenario's duration or at the plant's safety stop; `diverged_at` is
@@ -64,6 +65,10 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
     controller then stops commanding, as in the graph).
     record_predictions: keep every predicted state with the time it is for, as
     extras['predictions'] rows (t_act, q1, q2, dq1, dq2), to check against the truth.
+    command_lateness: a model of a loaded machine's late commands, for studies and tests of
+    the wall clock (not a scenario key: the graph has the real thing): a callable
+    `(tick index) -> physics steps` by which that tick's command reaches the plant after the
+    step it would reach it on the grid; commands keep their order.
     """
     params = component_parameters(scn)
     plant = PlantRuntime(params['plant'])
@@ -88,6 +93,7 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
     next_progress = 0.05
     wall0 = time.perf_counter()
     j = 0
+    in_transit: list[tuple[int, np.ndarray]] = []  # (step it reaches the plant, command)
     for k in range(steps):
         e = plant.emission()
         if e is not None:
@@ -123,6 +129,12 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False) -> 
             if record_predictions and use_predictor and command is not None:
                 predictions.append((outcome.tick.t_act, *outcome.tick.x_law))
         plant.step()
+        if command is not None and command_lateness is not None:
+            due = k + int(command_lateness(k // ctl_every))
+            in_transit.append((max(due, in_transit[-1][0]) if in_transit else due, command))
+            command = None
+        while in_transit and in_transit[0][0] <= k:
+            plant.set_command(in_transit.pop(0)[1])
         if command is not None:
             plant.set_command(command)
         if plant.finished:

@@ -3,6 +3,7 @@ its prediction to when the command acts), the desired sample of that reading, th
 the command history the predictor needs. Pure; shared by controller_node and ftc-sim."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,21 @@ class DelayCompensatedLaw:
     latency: float
     use_predictor: bool
     effort_limit: float = float('inf')  # [N m] the plant's saturation, applied here too
+    period: float = 0.0   # [s] the control grid the plant takes commands on; 0 = none
+    transit: float = 0.0  # [s] from a tick until its command is at the plant
+
+    def act_time(self, t: float) -> float:
+        """When the command of a tick at t [s] acts. On the control grid (lockstep, the
+        reference loop): t + latency. Off it (a wall-clock tick, late by its wake-up): the
+        first command instant k period + latency that the command, `transit` after t, can
+        still make, since the plant takes commands at those instants only."""
+        T = self.period
+        if T <= 0.0:
+            return t + self.latency
+        k = round(t / T)
+        if abs(t - k * T) <= 1e-9:
+            return t + self.latency
+        return math.ceil((t + self.transit - self.latency) / T) * T + self.latency
 
     def command(self, t: float, t_sample: float, x_sample, u_sample, f_hat,
                 f_rate=None) -> ControlTick:
@@ -36,7 +52,7 @@ class DelayCompensatedLaw:
 
         f_rate: the slope [1/s] of an f_hat that refers to the sample's time (the observer's);
         with the predictor, the estimate is then carried to when the command acts."""
-        t_act = t + self.latency
+        t_act = self.act_time(t)
         if self.use_predictor:
             x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat, f_rate)
             desired, horizon = self.trajectory.sample(t_act), t_act - t_sample

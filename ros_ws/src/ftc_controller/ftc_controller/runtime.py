@@ -87,7 +87,8 @@ class ControllerRuntime:
             self.loop = DelayCompensatedLaw(self.law, self.predictor, trajectory,
                                             p['command_latency'],
                                             p['delay_compensation'] == 'predictor',
-                                            p['effort_limit'])
+                                            p['effort_limit'], 1.0 / p['control_rate'],
+                                            p['command_transit'])
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
         self.rate = (FaultRateEstimator(self.N.shape[1], p['fault_rate_window'],

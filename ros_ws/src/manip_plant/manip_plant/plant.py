@@ -38,6 +38,8 @@ class PlantCounters:
     commands_rejected: int = 0
     saturated_steps: int = 0
     timeout_steps: int = 0
+    # command_rate > 0: accepted commands a newer one replaced before their step came
+    commands_superseded: int = 0
     last_reject_reason: str = ''
 
 
@@ -51,6 +53,15 @@ class PlantSimulator:
     'zero_torque', or 'hold_position' (tau = g(q) + timeout_stiffness * (q_hold - q) -
     timeout_damping * dq, q_hold where the timeout began). Applied torques saturate at
     +/- effort_limit per joint.
+
+    `command_rate` [Hz] > 0: a command takes effect only at the physics step right after an
+    instant k / command_rate (a hardware loop that reads its command buffer once per cycle);
+    one accepted in between waits for that step, and a newer one replaces it. The torque then
+    switches at known instants only, which is what the fault observer's input model (the
+    sample's effort held from one physics step after the sample, `input_step`) and the
+    lockstep round assume: commands that act whenever they happen to arrive put the switch
+    anywhere in the sample interval, and the observer reads the difference as a fault
+    (README, "A late command"). 0: at the step after its arrival.
     """
 
     arm: TwoLinkArm = field(default_factory=TwoLinkArm)
@@ -66,6 +77,7 @@ class PlantSimulator:
     timeout_policy: str = 'gravity_damping'
     timeout_damping: float = 5.0
     timeout_stiffness: float = 100.0
+    command_rate: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.physics_rate) and self.physics_rate > 0.0):
@@ -89,6 +101,14 @@ class PlantSimulator:
             raise ParameterError(f'D is 2x{self.D.shape[1]} but the disturbance has '
                                  f'{self.disturbance.dim} component(s)')
         self.h = 1.0 / self.physics_rate
+        self._command_period = 0  # physics steps between command instants (0: on arrival)
+        if self.command_rate != 0.0:
+            ratio = self.physics_rate / self.command_rate if self.command_rate > 0 else -1.0
+            if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
+                raise ParameterError(f'command_rate {self.command_rate} must be 0 or divide '
+                                     f'physics_rate {self.physics_rate}')
+            self._command_period = int(round(ratio))
+        self._pending: np.ndarray | None = None
         self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
         self._params = arm_params(self.arm)
         # compile (or load from numba's cache) now, not in the first paced step
@@ -108,17 +128,30 @@ class PlantSimulator:
         """Plant time [s] of the current state."""
         return self.counters.steps * self.h
 
+    def _on_command_step(self) -> bool:
+        """Whether the next step may take a new command (command_rate)."""
+        period = self._command_period
+        return period <= 1 or self.counters.steps % period == 1
+
     def set_command(self, tau) -> str | None:
-        """Hold `tau` [N m] from now on; returns the reason it was rejected, or None."""
+        """Hold `tau` [N m] from the next step on (command_rate > 0: from the next command
+        step); returns the reason it was rejected, or None."""
         reason = command_error(tau, limit=self.command_limit)
         if reason is not None:
             self.counters.commands_rejected += 1
             self.counters.last_reject_reason = reason
             return reason
-        self._command = np.array(tau, dtype=float)
-        self._command_time = self.t
         self.counters.commands_accepted += 1
+        if self._pending is not None or (self._command_period > 1 and self._command_time == self.t):
+            self.counters.commands_superseded += 1  # one that had not acted yet is replaced
+        self._pending = np.array(tau, dtype=float)
+        if self._on_command_step():
+            self._take_pending()
         return None
+
+    def _take_pending(self) -> None:
+        self._command, self._pending = self._pending, None
+        self._command_time = self.t
 
     def fault_torque(self, t: float) -> np.ndarray:
         """N f(t) [N m per joint]."""
@@ -172,5 +205,7 @@ class PlantSimulator:
         self.x = rk4_step_jit(self._params, self.x, stages[0], stages[1], stages[2], h)
         self.applied = applied
         self.counters.steps += 1
+        if self._pending is not None and self._on_command_step():
+            self._take_pending()  # now, so that held_torque() says what the next step applies
         return applied
 

@@ -82,7 +82,7 @@ class PlantRuntime:
                 effort_limit=p['effort_limit'], command_limit=p['command_limit'],
                 command_timeout=p['command_timeout'],
                 timeout_policy=p['timeout_policy'], timeout_damping=p['timeout_damping'],
-                timeout_stiffness=p['timeout_stiffness'])
+                timeout_stiffness=p['timeout_stiffness'], command_rate=p['command_rate'])
         except ModelError as exc:
             raise ValueError(f'invalid plant parameter: {exc}') from exc
         self.duration = p['duration']
