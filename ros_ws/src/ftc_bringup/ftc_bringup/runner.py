@@ -331,8 +331,8 @@ def main(argv=None) -> int:
                     help='serve each running graph to Foxglove (ftc_bringup.live_view) on '
                     'ws://localhost:PORT (default 8765; lane k of --jobs on PORT + k)')
     ap.add_argument('--hosts', metavar='NODE=HOST,...',
-                    help='run nodes elsewhere (nodes: plant, relay, fault_observer, '
-                    'ftc_controller, recorder, live_view; unplaced: here): a HOST that is a '
+                    help=f"run nodes elsewhere (nodes: {', '.join(hostlib.PLACEABLE)}; "
+                    'unplaced: here): a HOST that is a '
                     'network namespace here runs its nodes under `ip netns exec HOST`; any '
                     'other is a real machine, for --print-commands')
     ap.add_argument('--print-commands', action='store_true',

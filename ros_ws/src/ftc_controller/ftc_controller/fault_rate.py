@@ -10,11 +10,61 @@ units per second.
 from __future__ import annotations
 
 import math
-from collections import deque
-
 import numpy as np
 
 from manip_model import ParameterError
+
+
+class _Window:
+    """The (t, f) points of the slope window in time order, kept in one array each so that a
+    fit reads a contiguous slice instead of building arrays from a deque per call: every
+    point is written twice, at i and i + capacity, so the live points are always one slice.
+    A copy of it holds the same values in the same layout as np.array(list) would: the fit's
+    arithmetic, and hence its result, is the same to the bit."""
+
+    def __init__(self, dim: int, capacity: int = 256) -> None:
+        self._t = np.empty(2 * capacity)
+        self._f = np.empty((2 * capacity, dim))
+        self._cap = capacity
+        self._start = 0
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def clear(self) -> None:
+        self._start = self._n = 0
+
+    def append(self, t: float, f: np.ndarray) -> None:
+        if self._n == self._cap:
+            self._grow()
+        i = (self._start + self._n) % self._cap
+        self._t[i] = self._t[i + self._cap] = t
+        self._f[i] = self._f[i + self._cap] = f
+        self._n += 1
+
+    def popleft(self) -> None:
+        self._start = (self._start + 1) % self._cap
+        self._n -= 1
+
+    def first_t(self) -> float:
+        return float(self._t[self._start])
+
+    def last(self) -> tuple[float, np.ndarray]:
+        i = self._start + self._n - 1
+        return float(self._t[i]), self._f[i]
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t, f) of the live points, oldest first, as fresh arrays (a fresh allocation is
+        aligned as np.array's is, and the reductions' SIMD paths may depend on that)."""
+        a, b = self._start, self._start + self._n
+        return self._t[a:b].copy(), self._f[a:b].copy()
+
+    def _grow(self) -> None:
+        t, f = self.arrays()
+        self.__init__(self._f.shape[1], 2 * self._cap)
+        for ti, fi in zip(t, f):
+            self.append(ti, fi)
 
 
 class FaultRateEstimator:
@@ -36,8 +86,7 @@ class FaultRateEstimator:
         self.jump_threshold = jump_threshold
         self.jumps = 0
         self._line = None  # (t0, f0, slope) of the last fit, to extrapolate
-        self._t: deque[float] = deque()
-        self._f: deque[np.ndarray] = deque()
+        self._points = _Window(dim)
         self._rate = np.zeros(dim)
 
     @property
@@ -45,34 +94,30 @@ class FaultRateEstimator:
         return self._rate
 
     def update(self, t: float, f_hat) -> np.ndarray:
-        if self._t and t <= self._t[-1]:
-            if t < self._t[-1]:
+        points = self._points
+        if points and t <= points.last()[0]:
+            if t < points.last()[0]:
                 self.reset()
             else:
                 return self._rate
         f = np.asarray(f_hat, float)
-        if self._line is not None or self._f:
-            t0, f0, slope = self._line if self._line is not None else (self._t[-1],
-                                                                        self._f[-1], 0.0)
+        if self._line is not None or points:
+            t0, f0, slope = self._line if self._line is not None else (*points.last(), 0.0)
             if np.max(np.abs(f - (f0 + slope * (t - t0)))) > self.jump_threshold:
                 self.jumps += 1
                 self.reset()
-        self._t.append(float(t))
-        self._f.append(f.copy())
-        while self._t[0] < t - self.window:
-            self._t.popleft()
-            self._f.popleft()
-        if len(self._t) >= 3 and self._t[-1] - self._t[0] >= 0.5 * self.window:
-            ts = np.fromiter(self._t, float)
+        points.append(float(t), f)
+        while points.first_t() < t - self.window:
+            points.popleft()
+        if len(points) >= 3 and float(t) - points.first_t() >= 0.5 * self.window:
+            ts, fs = points.arrays()
             ts -= ts.mean()
-            fs = np.array(self._f)
             slope = ts @ (fs - fs.mean(axis=0)) / (ts @ ts)
             self._rate = np.clip(slope, -self.max_rate, self.max_rate)
             self._line = (t, fs.mean(axis=0) + slope * ts[-1], self._rate)
         return self._rate
 
     def reset(self) -> None:
-        self._t.clear()
-        self._f.clear()
+        self._points.clear()
         self._rate = np.zeros_like(self._rate)
         self._line = None

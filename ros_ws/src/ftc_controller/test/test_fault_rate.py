@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from ftc_controller.fault_rate import FaultRateEstimator
 from ftc_controller.laws import make_law
@@ -63,3 +64,28 @@ def test_law_compensates_the_estimate_carried_to_when_the_command_acts():
     expected = law.torque_unchecked(tick.x_law[:2], tick.x_law[2:], desired,
                                     [2.0 + 0.7 * 0.501])
     assert np.allclose(tick.u, expected, atol=1e-12)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(st.booleans(), st.floats(-1e3, 1e3, allow_nan=False)),
+                max_size=400))
+def test_the_window_keeps_the_points_of_a_deque_in_order(ops):
+    from collections import deque
+
+    from ftc_controller.fault_rate import _Window
+    w, ref, t = _Window(2, capacity=4), deque(), 0.0
+    for pop, v in ops:
+        if pop and ref:
+            ref.popleft()
+            w.popleft()
+        else:
+            t += 1.0
+            ref.append((t, np.array([v, -v])))
+            w.append(t, np.array([v, -v]))
+        assert len(w) == len(ref)
+        if ref:
+            ts, fs = w.arrays()
+            assert ts.tolist() == [p[0] for p in ref]
+            assert np.array_equal(fs, np.array([p[1] for p in ref]))
+            assert fs.flags['C_CONTIGUOUS'] and w.first_t() == ref[0][0]
+            assert w.last()[0] == ref[-1][0]
