@@ -23,6 +23,6 @@ def test_a_minute_on_the_wall_clock_loses_nothing_and_leaks_nothing(tmp_path):
     assert 0 < r['queue_max'] <= 0.5 * 200 + 20 and r['relay_dropped_by_bound'] == 0
     assert all(v['growth_pct'] < GOAL_RSS_GROWTH for v in r['rss'].values()), r['rss']
     # the loop itself: no fault before 25 s, so f_hat there is all error (commands acting
-    # off the observer's input model read as a fault: 2-50 N m under a CPU hog before the
-    # plant took commands on the control grid; 0.03-0.07 since)
-    assert r['loop']['f_hat_max_without_fault'] < 1.0, r['loop']
+    # off the observer's input model read as a fault: 0.12-50 N m in four runs under a CPU
+    # hog before the plant took commands on the control grid; 0.010-0.027 N m since)
+    assert r['loop']['f_hat_max_without_fault'] < 0.2, r['loop']

@@ -66,6 +66,7 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
         'fault_compensation': bool(c['fault_compensation']),
         'delay_compensation': c['delay_compensation'], 'predictor': c['predictor'],
         'command_latency': _f(c['command_latency']), 'control_rate': _f(r['control']),
+        'command_grid': bool(p['command_grid']),
         'predictor_step': 1.0 / float(r['physics']),
         'max_horizon': _f(n['delay'] + n['jitter'] + 1.0),
         'fault_estimate_source': scn['fault_estimate'],

@@ -8,6 +8,7 @@ ftc_controller:
     delay_compensation: predictor
     predictor: incremental
     command_latency: 0.001
+    command_grid: false
     command_transit: 0.0005
     control_rate: 1000.0
     predictor_step: 0.001

@@ -25,12 +25,15 @@ SPEC = Spec('ftc_controller', (
     Param('predictor', 'incremental',
           'incremental (O(1) per tick) or exact (re-integrates the horizon)',
           choices=PREDICTORS),
-    Param('command_latency', 0.001, 'from a control tick until its command acts (the '
-          "plant's command step: one physics step after the tick's instant)", 's', 0.0, 1.0),
-    Param('command_transit', 0.0005, 'wall clock: how long a command takes to reach the '
-          'plant; a tick off the control grid predicts to the first command instant k / '
-          'control_rate + command_latency it can still make (the plant takes commands on that '
-          'grid only, manip_plant command_rate)', 's', 0.0, 1.0),
+    Param('command_latency', 0.001, 'from a control tick until its command acts (with '
+          "command_grid: the plant's offset, one physics step after each grid instant)", 's',
+          0.0, 1.0),
+    Param('command_grid', False, 'the plant takes commands on the control grid only '
+          '(manip_plant command_rate = control_rate): a tick off the grid (the wall clock) '
+          'predicts to the first command instant k / control_rate + command_latency that its '
+          'command, command_transit later, can still make'),
+    Param('command_transit', 0.0005, 'command_grid: how long a command takes to reach the '
+          'plant', 's', 0.0, 1.0),
     Param('control_rate', 1000.0, 'command rate', 'Hz', 1.0, 1e5),
     Param('predictor_step', 0.001, 'longest RK4 step of the predictor (the physics step)', 's',
           1e-5, 0.1),

@@ -84,11 +84,15 @@ class ControllerRuntime:
                 p['predictor'], arm, self.N, h=p['predictor_step'], horizon=p['max_horizon'],
                 fault_history='latest' if self.delayed_frame else 'recorded')
             self.base_trajectory = trajectory
+            period = 1.0 / p['control_rate'] if p['command_grid'] else 0.0
+            if period and not p['command_latency'] < period:
+                raise ValueError(f"command_grid needs command_latency "
+                                 f"{p['command_latency']:g} s below the control period "
+                                 f'{period:g} s')
             self.loop = DelayCompensatedLaw(self.law, self.predictor, trajectory,
                                             p['command_latency'],
                                             p['delay_compensation'] == 'predictor',
-                                            p['effort_limit'], 1.0 / p['control_rate'],
-                                            p['command_transit'])
+                                            p['effort_limit'], period, p['command_transit'])
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
         self.rate = (FaultRateEstimator(self.N.shape[1], p['fault_rate_window'],

@@ -41,3 +41,9 @@ def test_examples_of_late_ticks():
     assert math.isclose(loop.act_time(10.0007), 10.006)   # too late for it: the next one
     assert math.isclose(loop.act_time(10.0032), 10.006)
     assert _loop(0.0005, period=0.0).act_time(10.0032) == 10.0032 + L  # no grid
+
+
+def test_a_transit_beyond_the_latency_misses_even_the_own_instant():
+    # on the grid but slower than the plant's offset: the next cycle's step, continuously
+    for t in (10.0, 10.0 + 1e-12, 10.0 + 2e-9, 10.0001):
+        assert math.isclose(_loop(0.002).act_time(t), 10.006)

@@ -22,7 +22,7 @@ plant:
     effort_limit: 300.0
     command_limit: 10000.0
     command_timeout: 0.1
-    command_rate: 1000.0
+    command_rate: 0.0
     timeout_policy: gravity_damping
     timeout_damping: 5.0
     timeout_stiffness: 100.0

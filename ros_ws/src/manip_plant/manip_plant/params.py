@@ -39,11 +39,12 @@ SPEC = Spec('plant', (
           read_only=False, live='command_limit'),
     Param('command_timeout', 0.1, 'no command for this long -> timeout policy', 's', 1e-6,
           BIG, read_only=False, live='command_timeout'),
-    Param('command_rate', 1000.0, 'commands take effect only at the physics step right after '
+    Param('command_rate', 0.0, 'commands take effect only at the physics step right after '
           'each instant k / command_rate of plant time (a hardware loop reading its command '
-          'once per cycle; what the observer, the lockstep round and the controller\'s '
-          'act_time assume: set it to the control_rate); one arriving in between waits for '
-          'it. 0 = at the step after arrival. Must divide physics_rate', 'Hz', 0.0, 1e6),
+          'once per cycle: what the observer\'s input model assumes; set it to the '
+          "controller's control_rate with its command_grid true); one arriving in between "
+          'waits for it and a newer one replaces it. 0 = at the step after arrival. Must '
+          'divide physics_rate (and publish_rate in lockstep)', 'Hz', 0.0, 1e6),
     Param('timeout_policy', 'gravity_damping', 'what to apply without commands: '
           'gravity_damping tau = g(q) - timeout_damping dq, zero_torque, or hold_position '
           'tau = g(q) + timeout_stiffness (q_hold - q) - timeout_damping dq (q_hold: where the '

@@ -38,7 +38,7 @@ class PlantCounters:
     commands_rejected: int = 0
     saturated_steps: int = 0
     timeout_steps: int = 0
-    # command_rate > 0: accepted commands a newer one replaced before their step came
+    # accepted commands a newer one replaced before they acted
     commands_superseded: int = 0
     last_reject_reason: str = ''
 
@@ -128,6 +128,11 @@ class PlantSimulator:
         """Plant time [s] of the current state."""
         return self.counters.steps * self.h
 
+    @property
+    def command_period(self) -> int:
+        """Physics steps between command instants (command_rate); 0 = on arrival."""
+        return self._command_period
+
     def _on_command_step(self) -> bool:
         """Whether the next step may take a new command (command_rate)."""
         period = self._command_period
@@ -142,7 +147,7 @@ class PlantSimulator:
             self.counters.last_reject_reason = reason
             return reason
         self.counters.commands_accepted += 1
-        if self._pending is not None or (self._command_period > 1 and self._command_time == self.t):
+        if self._pending is not None or self._command_time == self.t:
             self.counters.commands_superseded += 1  # one that had not acted yet is replaced
         self._pending = np.array(tau, dtype=float)
         if self._on_command_step():

@@ -307,7 +307,8 @@ class PlantNode(Node):
         yield status('manip_plant: physics', level, message, {
             'plant_time': sim.t, 'steps': c.steps,
             'commands_accepted': c.commands_accepted, 'commands_rejected': c.commands_rejected,
-            'commands_superseded': c.commands_superseded, 'last_reject_reason': c.last_reject_reason, 'saturated_steps': c.saturated_steps,
+            'commands_superseded': c.commands_superseded,
+            'last_reject_reason': c.last_reject_reason, 'saturated_steps': c.saturated_steps,
             'timeout_steps': c.timeout_steps, 'in_timeout': sim.in_timeout,
             'max_lag_steps': rt.max_lag_steps, 'start_stamp_ns': self.start_stamp_ns,
             'lockstep': self._lockstep, 'rounds': rt.lockstep_rounds,

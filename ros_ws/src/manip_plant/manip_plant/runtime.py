@@ -85,6 +85,12 @@ class PlantRuntime:
                 timeout_stiffness=p['timeout_stiffness'], command_rate=p['command_rate'])
         except ModelError as exc:
             raise ValueError(f'invalid plant parameter: {exc}') from exc
+        period = self.sim.command_period
+        if p['lockstep'] and period > 1 and self.decimation % period:
+            # a round's answer is taken at the step after its sample: that must be a command step
+            raise ValueError(f"invalid plant parameter: lockstep needs command_rate "
+                             f"{p['command_rate']:g} to divide publish_rate "
+                             f"{p['publish_rate']:g} (or 0)")
         self.duration = p['duration']
         self.velocity_limit = p['safety_velocity_limit']
         self.state = 'starting'

@@ -11,8 +11,10 @@ from manip_model import ParameterError
 from manip_plant.plant import PlantSimulator
 
 
-def _run(arrivals: dict[int, float], steps: int, command_rate: float) -> list[float]:
-    """Torque applied at each step, joint 1; arrivals: step index -> command (set before it)."""
+def _run(arrivals: dict[int, float], steps: int,
+         command_rate: float) -> tuple[list[float], PlantSimulator]:
+    """Torque applied at each step, joint 1, and the plant; arrivals: step index -> command
+    (set before that step)."""
     sim = PlantSimulator(command_rate=command_rate, command_timeout=10.0)
     applied = []
     for k in range(steps):
@@ -50,6 +52,21 @@ def test_on_arrival_and_one_step_grids_are_the_old_behaviour():
     for rate in (0.0, 1000.0):
         applied, sim = _run(arrivals, 10, rate)
         assert applied == expected and sim.counters.commands_superseded == 0
+        # two before one step: the first never acts
+        sim.set_command([5.0, 0.0])
+        sim.set_command([6.0, 0.0])
+        assert sim.counters.commands_superseded == 1 and sim.step()[0] == 6.0
+
+
+def test_lockstep_refuses_a_command_grid_off_its_rounds():
+    from manip_plant.params import SPEC
+    from manip_plant.runtime import PlantRuntime
+    base = {'physics_rate': 1000.0, 'publish_rate': 200.0, 'truth_rate': 200.0,
+            'lockstep': True, 'sim_time': True}
+    PlantRuntime(SPEC.resolve({**base, 'command_rate': 200.0}))
+    PlantRuntime(SPEC.resolve({**base, 'command_rate': 1000.0}))
+    with pytest.raises(ValueError, match='lockstep needs command_rate'):
+        PlantRuntime(SPEC.resolve({**base, 'command_rate': 100.0}))
 
 
 def test_a_waiting_command_is_reported_as_held_only_once_it_acts():
