@@ -85,10 +85,6 @@ class ControllerRuntime:
                 fault_history='latest' if self.delayed_frame else 'recorded')
             self.base_trajectory = trajectory
             period = 1.0 / p['control_rate'] if p['command_grid'] else 0.0
-            if period and not p['command_latency'] < period:
-                raise ValueError(f"command_grid needs command_latency "
-                                 f"{p['command_latency']:g} s below the control period "
-                                 f'{period:g} s')
             self.loop = DelayCompensatedLaw(self.law, self.predictor, trajectory,
                                             p['command_latency'],
                                             p['delay_compensation'] == 'predictor',
