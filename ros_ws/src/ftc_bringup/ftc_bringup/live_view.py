@@ -39,22 +39,26 @@ TIME_RATE = 30.0  # [Hz] of server-time broadcasts: a timeline needs no more
 
 
 class _Listener:
-    """The server's callbacks (its own thread): subscriber counts per topic, applied by the
-    node's timer in the executor's thread (rclpy entities are made there only)."""
+    """The server's callbacks (its own thread): the clients subscribed to each topic, applied
+    by the node's timer in the executor's thread (rclpy entities are made there only).
+
+    Kept as sets of client ids, not counts: the SDK calls on_unsubscribe when a client
+    unsubscribes *or* disconnects, so one client leaving can report more unsubscriptions than
+    it made, and a count would then drop a topic that another client still watches."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
-        self.subscribers: dict[str, int] = {}
+        self.subscribers: dict[str, set[int]] = {}
         self.changed = False
 
     def on_subscribe(self, client, channel) -> None:
         with self.lock:
-            self.subscribers[channel.topic] = self.subscribers.get(channel.topic, 0) + 1
+            self.subscribers.setdefault(channel.topic, set()).add(client.id)
             self.changed = True
 
     def on_unsubscribe(self, client, channel) -> None:
         with self.lock:
-            self.subscribers[channel.topic] = max(0, self.subscribers.get(channel.topic, 0) - 1)
+            self.subscribers.get(channel.topic, set()).discard(client.id)
             self.changed = True
 
 
@@ -135,7 +139,7 @@ class LiveViewNode(Node):
             if not self._listener.changed:
                 return
             self._listener.changed = False
-            wanted = {t for t, n in self._listener.subscribers.items() if n > 0}
+            wanted = {t for t, ids in self._listener.subscribers.items() if ids}
         for topic in wanted - set(self._subs):
             if topic not in self.channels:
                 continue
