@@ -10,6 +10,7 @@ units per second.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from manip_model import ParameterError
@@ -95,8 +96,9 @@ class FaultRateEstimator:
 
     def update(self, t: float, f_hat) -> np.ndarray:
         points = self._points
-        if points and t <= points.last()[0]:
-            if t < points.last()[0]:
+        t_last = points.last()[0] if points else -math.inf
+        if t <= t_last:
+            if t < t_last:
                 self.reset()
             else:
                 return self._rate

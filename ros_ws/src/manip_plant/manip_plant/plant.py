@@ -29,6 +29,15 @@ def command_error(data, n: int = 2, limit: float = math.inf) -> str | None:
     return None
 
 
+def steps_per(rate: float, physics_rate: float, name: str) -> int:
+    """Physics steps per period of `rate` [Hz]; ParameterError (a ValueError) unless the
+    rate divides physics_rate."""
+    ratio = physics_rate / rate if rate > 0.0 else -1.0
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParameterError(f'{name} {rate} must divide physics_rate {physics_rate}')
+    return int(round(ratio))
+
+
 @dataclass
 class PlantCounters:
     """What the plant did that an operator should know about."""
@@ -101,13 +110,9 @@ class PlantSimulator:
             raise ParameterError(f'D is 2x{self.D.shape[1]} but the disturbance has '
                                  f'{self.disturbance.dim} component(s)')
         self.h = 1.0 / self.physics_rate
-        self._command_period = 0  # physics steps between command instants (0: on arrival)
-        if self.command_rate != 0.0:
-            ratio = self.physics_rate / self.command_rate if self.command_rate > 0 else -1.0
-            if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
-                raise ParameterError(f'command_rate {self.command_rate} must be 0 or divide '
-                                     f'physics_rate {self.physics_rate}')
-            self._command_period = int(round(ratio))
+        # physics steps between command instants (0: on arrival)
+        self._command_period = (steps_per(self.command_rate, self.physics_rate, 'command_rate')
+                                if self.command_rate != 0.0 else 0)
         self._pending: np.ndarray | None = None
         self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
         self._params = arm_params(self.arm)

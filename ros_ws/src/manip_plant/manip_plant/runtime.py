@@ -15,7 +15,7 @@ import numpy as np
 from manip_model import ModelError, TwoLinkArm
 
 from .faults import BoundedDisturbance, ZeroDisturbance, fault_case
-from .plant import PlantSimulator
+from .plant import PlantSimulator, steps_per
 
 @dataclass
 class Emission:
@@ -51,19 +51,12 @@ class RunStatus:
         return asdict(self)
 
 
-def _divides(rate: float, physics_rate: float, name: str) -> int:
-    ratio = physics_rate / rate
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ValueError(f'{name} {rate} must divide physics_rate {physics_rate}')
-    return int(round(ratio))
-
-
 class PlantRuntime:
     """Built from a resolved parameter set (manip_plant.params.SPEC)."""
 
     def __init__(self, p: dict) -> None:
-        self.decimation = _divides(p['publish_rate'], p['physics_rate'], 'publish_rate')
-        self.truth_decimation = _divides(p['truth_rate'], p['physics_rate'], 'truth_rate')
+        self.decimation = steps_per(p['publish_rate'], p['physics_rate'], 'publish_rate')
+        self.truth_decimation = steps_per(p['truth_rate'], p['physics_rate'], 'truth_rate')
         try:
             arm = TwoLinkArm(l1=p['l1'], l2=p['l2'], m1=p['m1'], m2=p['m2'], g=p['gravity'])
             fault = fault_case(p['fault_case'], p['fault_case3_form'], p['fault_scale'],
