@@ -1,12 +1,18 @@
 """What the whole graph holds on the wall clock: plant, relay, observer, controller and recorder
 (five rclpy processes) at several sample/control rates, against the reference simulation.
 
-    python bench/graph.py [--seconds 30] [--rates 1000,500,200,100]
+    python bench/graph.py [--seconds 30] [--rates 1000,500,200,100] [--modes grid,timed]
+                          [--fault-case 3]
 
-For each rate: one `ftc-run --wall-clock` run of fault case 3 (ramp from 5 s), PDSMC with the
-predictor at td = 0.5 s compensating with the true fault; from its bag: the rates achieved,
+For each rate and mode: one `ftc-run --wall-clock` run of fault case 3 (ramp from 5 s; or
+--fault-case), PDSMC with the predictor at td = 0.5 s compensating with the true fault; from
+its bag: the rates achieved,
 the plant -> recorder hop latency, the relay's delay error, the controller's tick jitter, and
-the tracking RMS beside the reference simulation's (what lockstep reproduces exactly).
+the tracking RMS beside the reference simulation's (what lockstep reproduces exactly), and
+which commands acted at the instant the controller predicted for them
+(ftc_analysis.command_timing). Modes: 'grid', the plant takes each command at the first command
+instant after it arrives; 'timed' (scenario plant.timed_commands), at the instant its tick
+predicted (ftc_common.command_grid).
 """
 from __future__ import annotations
 
@@ -22,16 +28,20 @@ import numpy as np
 import yaml
 
 from ftc_analysis.bagdata import read_run
+from ftc_analysis.command_timing import command_timing
 from ftc_analysis.metrics import tracking_metrics
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
+from ftc_controller.params import SPEC as CONTROLLER_SPEC
+from ftc_controller.runtime import ControllerRuntime
 from manip_model import SinusoidalTrajectory
 
 
-def scenario(rate: float, seconds: float) -> dict:
-    return {'name': f'wall_{int(rate)}hz', 'duration': seconds,
+def scenario(rate: float, seconds: float, mode: str = 'grid', fault_case: int = 3) -> dict:
+    return {'name': f'wall_{int(rate)}hz_{mode}', 'duration': seconds,
             'rates': {'physics': 1000.0, 'publish': rate, 'control': rate},
-            'plant': {'fault_case': 3, 'fault_time_shift': -15.0},
+            'plant': {'fault_case': fault_case, 'fault_time_shift': -15.0,
+                      'timed_commands': mode == 'timed'},
             'network': {'delay': 0.5},
             'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
             'fault_estimate': 'oracle'}
@@ -46,8 +56,11 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument('--seconds', type=float, default=30.0)
     ap.add_argument('--rates', default='1000,500,200,100')
+    ap.add_argument('--modes', default='grid,timed')
+    ap.add_argument('--fault-case', type=int, default=3, choices=(0, 1, 2, 3))
     args = ap.parse_args()
     rates = [float(r) for r in args.rates.split(',')]
+    modes = args.modes.split(',')
     work = Path(tempfile.mkdtemp(prefix='bench_graph_'))
     print(f'bench/graph.py: {args.seconds:g} s wall per rate, td = 0.5 s, executor '
           f"{os.environ.get('FTC_EXECUTOR', 'events')}, 2 cores")
@@ -56,8 +69,8 @@ def main() -> int:
     print('  [Hz]                   | median   p99     max  | median   p99     max  | '
           'median   p99     max  |')
     rows = []
-    for rate in rates:
-        scn = scenario(rate, args.seconds)
+    for rate, mode in [(r, m) for r in rates for m in modes]:
+        scn = scenario(rate, args.seconds, mode, args.fault_case)
         f = work / f"{scn['name']}.yaml"
         f.write_text(yaml.safe_dump(scn))
         r = subprocess.run(['ftc-run', str(f), '--wall-clock', '--no-report', '--out',
@@ -80,15 +93,28 @@ def main() -> int:
         sim = simulate(from_dict(scn))
         late_s = sim.t > 5.0
         ref = tracking_metrics(sim.t[late_s], sim.q[late_s], sim.q_des[late_s])['rms_error']
+        # the controller's own act_time, from the parameters the run gave it
+        ran = yaml.safe_load((work / scn['name'] / scn['name'] / 'params' /
+                              'ftc_controller.yaml').read_text())
+        ran = ran['ftc_controller']['ros__parameters']
+        act_time = ControllerRuntime(CONTROLLER_SPEC.resolve(
+            {k: v for k, v in ran.items() if k in CONTROLLER_SPEC})).loop.act_time
+        timing = command_timing(cmd.stamp, cmd.effort, js.stamp, js.effort[:, :2], act_time)
         print(f'  {rate:5.0f}  {len(js.stamp) / span:8.1f} {len(acted) / span:7.1f} | '
               f'{ms(hop)} | {ms(relay)} | {ms(tick)} | {wall[0]:.4f} / {wall[1]:.4f} | '
               f'{ref[0]:.4f} / {ref[1]:.4f}', flush=True)
-        rows.append({'rate': rate, 'states_per_s': len(js.stamp) / span,
+        transit = cmd.log - cmd.stamp  # tick to recorder: the tick's compute and one hop
+        print(f'         {mode}: {timing.row()} ({100 * timing.on_time_share:.1f} % on '
+              f'time); tick -> recorder [ms] {ms(transit)}', flush=True)
+        rows.append({'rate': rate, 'mode': mode, 'states_per_s': len(js.stamp) / span,
                      'commands_per_s': len(acted) / span,
                      'hop_ms_p99': float(np.percentile(hop, 99) * 1e3),
                      'relay_err_ms_p99': float(np.percentile(relay, 99) * 1e3),
                      'tick_err_ms_p99': float(np.percentile(tick, 99) * 1e3),
-                     'rms_wall': wall, 'rms_reference': ref})
+                     'rms_wall': wall, 'rms_reference': ref,
+                     'commands_on_time': timing.on_time, 'commands_late': timing.late,
+                     'commands_early': timing.early, 'commands_never': timing.never,
+                     'commands_matched': timing.matched})
     (work / 'graph.json').write_text(json.dumps(rows, indent=2))
     print(f'  (bags and figures under {work})')
     return 0

@@ -17,8 +17,8 @@ stand-in -> relay stand-in -> observer and controller stand-ins; observer -> con
 estimate); controller -> plant (the command), which then publishes the next sample. 'raw' and
 'typed': that ring alone (five hops, four publications, five takes), as serialized bytes (the
 pass-through of bench/_passthrough.py) and as JointState objects. 'same': every message the
-graph carries at a tick, with no work done on it (/clock to every sim-time node, the relay's
-and the controller's own /clock readers, ready(k), the truth / fault / residual /
+graph carries at a tick, with no work done on it (/clock to every sim-time node's ROS clock,
+ready(k), the truth / fault / residual /
 Float64MultiArray topics, a recorder stand-in taking what the recorder takes), typed where
 the nodes are. --floor-variants: 'same' without /clock, without the extra topics, without the
 recorder, and without all three (what each would save, at the message level).
@@ -492,7 +492,7 @@ def profile_graph(out: Path, profile_dir: Path, seconds: int) -> dict:
 # -- the floor ----------------------------------------------------------------------------
 # Floors: 'raw' and 'typed' are the bare ring (five hops); 'same' carries every message the
 # graph carries at a tick, with no work done on it: /clock to every sim-time node (rclpy's
-# TimeSource, use_sim_time) and the relay's and controller's own /clock readers, ready(k),
+# TimeSource, use_sim_time; the protocol itself reads none since round 2 session 5), ready(k),
 # the truth, fault, residual and Float64MultiArray topics, and a recorder stand-in that takes
 # what the recorder takes (raw) and writes nothing; typed where the nodes are, raw where they
 # are. Options of 'same' for what-if runs (--floor-variants): without /clock, without the
@@ -526,8 +526,8 @@ def floor_topology(spec: dict) -> dict[str, tuple[int, int]]:
             F_COMMAND: (1, 1 + rec)}
     if spec['same']:
         topo['/lockstep/ready'] = (1, 1)  # ftc_common.lockstep.READY_TOPIC
-    if spec['clock']:  # TimeSource in relay, observer, controller, recorder; own in relay, ctl
-        topo['/clock'] = (1, 5 + rec)
+    if spec['clock']:  # TimeSource in relay, observer, controller, recorder
+        topo['/clock'] = (1, 3 + rec)
     if spec['extra']:
         topo.update({F_TRUTH: (1, rec), F_FAULT: (1, rec), F_RESIDUAL: (1, rec),
                      F_COMMANDS: (1, 0)})
@@ -638,9 +638,6 @@ def floor_role(a) -> None:
                 ready.publish(k[0] * 5_000_000, k[0] * 5_000_000)
         node.create_subscription(JointState, F_STATE, on_state, QoSProfile(
             depth=5000, reliability=ReliabilityPolicy.RELIABLE), raw=raw)
-        if clock:
-            node.create_subscription(ClockMsg, '/clock', lambda m: None, QoSProfile(
-                depth=5000, reliability=ReliabilityPolicy.RELIABLE))
 
     elif a.role == 'observer':  # the estimate (and, in 'same', the fault and the residual)
         outs = [(node.create_publisher(JointState, t, OUTPUT_QOS), JointState(name=names))
@@ -658,8 +655,7 @@ def floor_role(a) -> None:
         pub_u = node.create_publisher(Float64MultiArray, F_COMMANDS, OUTPUT_QOS) \
             if extra else None
         cmd = JointState(name=names)
-        inputs = ['sample', 'estimate'] + (['clock'] if clock else []) + (
-            ['ready'] if same else [])
+        inputs = ['sample', 'estimate'] + (['ready'] if same else [])
         count = dict.fromkeys(inputs, 0)
         state = {'sent': 0, 'last': None}
 
@@ -686,8 +682,6 @@ def floor_role(a) -> None:
                                  raw=raw_in)
         node.create_subscription(JointState, F_ESTIMATE, counter('estimate'), STATE_QOS,
                                  raw=raw_in)
-        if clock:
-            node.create_subscription(ClockMsg, '/clock', counter('clock'), STATE_QOS)
         if same:
             lockstep.subscribe_ready(node, counter('ready'))
 

@@ -7,7 +7,8 @@
     plant: {fault_case: 3, fault_case3_form: printed, fault_scale: 1.0,
             fault_time_shift: 0.0, initial_position: [0, 0], initial_velocity: [0, 0],
             disturbance_bound: 0.0, effort_limit: 300.0,
-            command_grid: true}   # commands act on the control grid only (false: on arrival)
+            command_grid: true,   # commands act on the control grid only (false: on arrival)
+            timed_commands: false}  # wall clock: each at the instant its tick predicted
     network: {delay: 0.5, jitter: 0.0, drop_probability: 0.0}
     controller: {type: pdsmc, feedforward: corrected, fault_compensation: true,
                  delay_compensation: predictor, predictor: incremental,
@@ -42,7 +43,7 @@ DEFAULTS: dict[str, Any] = {
     'plant': {'fault_case': 3, 'fault_case3_form': 'printed', 'fault_scale': 1.0,
               'fault_time_shift': 0.0, 'initial_position': [0.0, 0.0],
               'initial_velocity': [0.0, 0.0], 'disturbance_bound': 0.0,
-              'effort_limit': 300.0, 'command_grid': True},
+              'effort_limit': 300.0, 'command_grid': True, 'timed_commands': False},
     'network': {'delay': 0.5, 'jitter': 0.0, 'drop_probability': 0.0},
     'controller': {'type': 'pdsmc', 'feedforward': 'corrected', 'fault_compensation': True,
                    'delay_compensation': 'predictor', 'predictor': 'incremental',
@@ -134,8 +135,16 @@ def _validate(d: dict) -> None:
         raise ScenarioError('plant.fault_case must be 0, 1, 2 or 3')
     if p['fault_case3_form'] not in CASE3_FORMS:
         raise ScenarioError(f'plant.fault_case3_form must be one of {CASE3_FORMS}')
-    if not isinstance(p['command_grid'], bool):
-        raise ScenarioError('plant.command_grid must be true or false')
+    for key in ('command_grid', 'timed_commands'):
+        if not isinstance(p[key], bool):
+            raise ScenarioError(f'plant.{key} must be true or false')
+    if p['timed_commands'] and not p['command_grid']:
+        raise ScenarioError('plant.timed_commands needs plant.command_grid: true')
+    if p['timed_commands'] and d['controller']['command_latency'] != 1.0 / d['rates']['physics']:
+        # the plant's command instants are one physics step after the grid's: the controller
+        # must predict to the same ones
+        raise ScenarioError('plant.timed_commands needs controller.command_latency = one '
+                            'physics step (1 / rates.physics)')
     n = d['network']
     if not (0.0 <= n['delay'] and 0.0 <= n['jitter'] <= n['delay']
             and 0.0 <= n['drop_probability'] <= 1.0):

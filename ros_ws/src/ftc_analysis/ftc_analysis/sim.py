@@ -65,6 +65,7 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
     controller then stops commanding, as in the graph).
     record_predictions: keep every predicted state with the time it is for, as
     extras['predictions'] rows (t_act, q1, q2, dq1, dq2), to check against the truth.
+    extras['commands']: rows (tick time, u1, u2) of every command sent.
     command_lateness: a model of a loaded machine's late commands, for studies and tests of
     the wall clock (not a scenario key: the graph has the real thing): a callable
     `(tick index) -> physics steps` by which that tick's command reaches the plant after the
@@ -88,7 +89,7 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
     out = {k: np.empty((n_out, 2)) for k in ('q', 'dq', 'q_des', 'u', 'f')}
     out_t = np.empty(n_out)
     out_fhat = np.empty((n_out, N.shape[1]))
-    est_t, est_f, predictions = [], [], []
+    est_t, est_f, predictions, commands = [], [], [], []
     diverged_at = None
     next_progress = 0.05
     wall0 = time.perf_counter()
@@ -126,6 +127,8 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
             now = tick_ns * 1e-9
             outcome = ctl.tick(now, now)
             command = outcome.u
+            if command is not None:
+                commands.append((now, command[0], command[1]))
             if record_predictions and use_predictor and command is not None:
                 predictions.append((outcome.tick.t_act, *outcome.tick.x_law))
         plant.step()
@@ -154,4 +157,5 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
                              'fault_onset': None if observer is None
                              else observer.observer.detection.first_onset,
                              'predictions': np.array(predictions).reshape(-1, 5),
+                             'commands': np.array(commands).reshape(-1, 3),
                              'stopped': plant.reason})

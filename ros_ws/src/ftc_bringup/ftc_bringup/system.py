@@ -8,6 +8,7 @@ slow machine, and those of `ftc-sim` on the same scenario.
 from __future__ import annotations
 
 from ftc_analysis.components import component_parameters
+from ftc_common.command_grid import WALL_CLOCK_TRANSIT
 from manip_plant.params import SPEC as PLANT_SPEC
 from ftc_analysis.scenario import Scenario, ScenarioError
 
@@ -82,6 +83,12 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep',
         # push it away from a gravity-and-damping policy at up to |N f| / damping rad/s)
         params['plant'].update({'wait_for_controller': True, 'timeout_policy': 'hold_position',
                                 'timeout_stiffness': 100.0, 'timeout_damping': 20.0})
+        if scn['plant']['timed_commands']:
+            # each stamped command acts at the instant its tick predicted, with a transit
+            # that covers the tick's compute and the hop (ftc_common.command_grid)
+            params['plant'].update({'timed_commands': True,
+                                    'command_transit': WALL_CLOCK_TRANSIT})
+            params['ftc_controller']['command_transit'] = WALL_CLOCK_TRANSIT
     params['relay'].update({
         'use_sim_time': lock, 'input_topic': '/joint_states',
         'output_topic': '/joint_states_delayed', 'message_type': 'sensor_msgs/msg/JointState',

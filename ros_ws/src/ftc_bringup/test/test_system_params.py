@@ -22,7 +22,8 @@ CLASSES = {'plant': PlantNode, 'relay': RelayNode, 'fault_observer': ObserverNod
 @pytest.mark.parametrize('raw', [
     {'fault_estimate': 'observer', 'rates': {'publish': 200.0, 'control': 200.0}},
     {'controller': {'type': 'pd_comp', 'feedforward': 'printed', 'gains': {'Kk': [10, 10]}},
-     'network': {'delay': 0.0}, 'fault_estimate': 'oracle'}])
+     'network': {'delay': 0.0}, 'fault_estimate': 'oracle'},
+    {'plant': {'timed_commands': True}, 'rates': {'publish': 500.0, 'control': 500.0}}])
 def test_every_parameter_is_declared_and_taken(tmp_path, mode, raw):
     scn = from_dict(raw)
     per_node = node_parameters(scn, str(tmp_path / 'bag'), mode)
@@ -48,3 +49,36 @@ def test_every_parameter_is_declared_and_taken(tmp_path, mode, raw):
 def test_lockstep_refuses_with_the_reason(raw, reason):
     with pytest.raises(ScenarioError, match=reason):
         node_parameters(from_dict(raw), 'bag')
+
+
+@pytest.mark.parametrize('rate', [100.0, 200.0, 500.0, 1000.0])
+def test_timed_commands_act_where_the_controller_predicts(tmp_path, rate):
+    """On the wall clock with plant.timed_commands the plant applies each stamped command at
+    the instant the controller's act_time predicted for its tick: the same function on the
+    same numbers (ftc_common.command_grid), for any tick time."""
+    from hypothesis import given, settings, strategies as st
+
+    from ftc_common.command_grid import WALL_CLOCK_TRANSIT, act_instant
+    from ftc_controller.runtime import ControllerRuntime
+    from manip_plant.runtime import PlantRuntime
+    from manip_plant.params import SPEC as PLANT
+    from ftc_controller.params import SPEC as CONTROLLER
+    scn = from_dict({'plant': {'timed_commands': True},
+                     'rates': {'publish': rate, 'control': rate}})
+    p = node_parameters(scn, str(tmp_path / 'bag'), 'wall')
+    plant = PlantRuntime(PLANT.resolve({k: v for k, v in p['plant'].items() if k in PLANT}))
+    ctl = ControllerRuntime(CONTROLLER.resolve(
+        {k: v for k, v in p['ftc_controller'].items() if k in CONTROLLER}))
+    assert plant.timed_commands and plant.command_transit == WALL_CLOCK_TRANSIT
+    assert ctl.loop.transit == WALL_CLOCK_TRANSIT
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.integers(0, 10 ** 11))  # tick times in ns of plant time (up to 100 s)
+    def agree(t_ns):
+        t = t_ns * 1e-9
+        assert ctl.loop.act_time(t) == act_instant(t, 1.0 / rate, plant.sim.h,
+                                                   plant.command_transit)
+    agree()
+    # lockstep keeps the untimed path (its round is the timing)
+    p = node_parameters(scn, str(tmp_path / 'bag'), 'lockstep')
+    assert not p['plant'].get('timed_commands', False)

@@ -9,12 +9,15 @@ Roles and messages (sensor_msgs/TimeReference; `source` names the sender):
   subscriptions of others.
 - Tick k: the plant publishes /clock = t_k and then the sample stamped t_k, and steps on only
   when the controller's answer for t_k (/ftc_controller/command_stamped, stamp t_k) arrives.
+  /clock sets the nodes' ROS clocks (use_sim_time), which bound the stamps they accept and
+  tell the controller a stalled relay (no ready(k) while /clock is past its last tick); no
+  tick is taken from it.
 - The relay answers every tick on /lockstep/ready: header.stamp = t_k, time_ref = the stamp of
-  the newest sample it has released by t_k (negative: none yet). It answers once the sample
-  stamped t_k has reached it (a later one cannot be due before t_k), after releasing.
-- The controller computes tick k once it has the relay's ready(k), the sample that ready names
-  and that sample's fault estimate (ControllerRuntime.lockstep_ready); its command is its
-  answer. It need not know td.
+  the newest sample it has released by t_k (negative: none yet). The sample stamped t_k is its
+  tick: on its arrival (a later one cannot be due before t_k) it releases, then answers.
+- The controller's tick k is the relay's ready(k): it computes it once it also has the sample
+  that ready names and that sample's fault estimate (ControllerRuntime.lockstep_ready); its
+  command is its answer. It need not know td.
 - The observer answers implicitly: its estimate is stamped with the sample it refers to.
 """
 from __future__ import annotations

@@ -6,8 +6,9 @@ the plant's true fault for oracle experiments); publishes /ftc_controller/comman
 more with the tick time on /ftc_controller/command_stamped (sensor_msgs/JointState: effort = u
 [N m], position = q_des(t) [rad], velocity = dq_des(t) [rad/s] of the reference tracked at the
 tick time t; all three empty = no command at that tick; the plant reads effort only, the
-reference is there for plots). In lockstep (ftc_common.lockstep) a tick per /clock message,
-computed when ControllerRuntime.lockstep_ready says its inputs are in. Behaviour is in
+reference is there for plots). In lockstep (ftc_common.lockstep) a tick per ready(k) of the
+relay (which answers every tick of the plant), computed when ControllerRuntime.lockstep_ready
+says its inputs are in. Behaviour is in
 ftc_controller.runtime; parameters in ftc_controller.params.
 """
 from __future__ import annotations
@@ -16,7 +17,6 @@ import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
@@ -26,7 +26,7 @@ from ftc_common.guard import CallbackGuard
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare_spec
 from ftc_common.liveliness import PeerWatch
-from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS, STATE_QOS
+from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns
 from ftc_common.throttle import Throttled
@@ -69,16 +69,18 @@ class ControllerNode(Node):
         self._pub_stamped = self.create_publisher(
             JointState, '/ftc_controller/command_stamped', OUTPUT_QOS)
         self._pending_ns = None        # lockstep: the tick awaiting its inputs
-        self._ready: dict[int, int] = {}   # lockstep: tick -> the relay's released-through
+        self._pending_released_ns = -1  # lockstep: the newest stamp its ready(k) names
         if self._lockstep:
             if not self.get_parameter('use_sim_time').value:
                 raise ValueError('lockstep needs use_sim_time: true (the plant drives /clock)')
-            inputs.append(self.create_subscription(ClockMsg, '/clock', guard(self._on_clock),
-                                                   STATE_QOS))
-            # the relay's ready(k) is an input too: joined only once it is connected
+            # the relay's ready(k) is the tick (and an input): joined once it is connected,
+            # and /clock's (the ROS clock the stamps are bounded against follows it)
             inputs.append(lockstep.subscribe_ready(self, guard(self._on_ready)))
-            lockstep.Participant(self, lambda: all(s.get_publisher_count() for s in inputs))
+            lockstep.Participant(self, lambda: all(s.get_publisher_count() for s in inputs)
+                                 and self.count_publishers('/clock') > 0)
             self._timeout = p['lockstep_timeout']
+            self._last_tick_ns = -1
+            self._clock_ahead_since = None  # since when the plant's clock is past our tick
             self.create_timer(0.1, self._check_stall,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
@@ -117,7 +119,8 @@ class ControllerNode(Node):
             self._on_timer()
 
     def _on_origin(self, msg: TimeReference) -> None:
-        if self.runtime.set_origin(stamp_to_ns(msg.time_ref) * 1e-9, self._now()):
+        t_ns = stamp_to_ns(msg.time_ref)
+        if self.runtime.set_origin(t_ns * 1e-9, self._now(), t_ns):
             self.get_logger().info(f'plant time origin: {self.runtime.origin:.3f} s')
 
     def _on_estimate_liveliness(self, alive: int) -> None:
@@ -132,23 +135,32 @@ class ControllerNode(Node):
             self._try_tick()
 
     # -- lockstep -----------------------------------------------------------------------
-    def _on_clock(self, msg: ClockMsg) -> None:
+    def _on_ready(self, tick_ns: int, released_through_ns: int) -> None:
+        if tick_ns <= self._last_tick_ns:
+            return  # answered already (after a stall, without it)
         if self._pending_ns is not None:  # a tick the plant did not wait for
             self._tick(self._pending_ns)
-        self._pending_ns = stamp_to_ns(msg.clock)
+        self._pending_ns, self._pending_released_ns = tick_ns, released_through_ns
         self._pending_since = time.monotonic()
-        self._try_tick()
-
-    def _on_ready(self, tick_ns: int, released_through_ns: int) -> None:
-        self._ready[tick_ns] = released_through_ns
         self._try_tick()
 
     def _try_tick(self) -> None:
         t = self._pending_ns
-        if t is not None and self.runtime.lockstep_ready(t, self._ready.get(t)):
+        if t is not None and self.runtime.lockstep_ready(t, self._pending_released_ns):
             self._tick(t)
 
     def _check_stall(self) -> None:
+        if self._pending_ns is None:
+            # no ready(k) within the timeout although the plant's clock moved past the last
+            # tick: the relay stalls; the clock's tick is then the stalled one
+            now_ns = self.get_clock().now().nanoseconds
+            if now_ns <= max(self._last_tick_ns, 0):  # (0: no /clock yet, or t = 0)
+                self._clock_ahead_since = None
+            elif self._clock_ahead_since is None:
+                self._clock_ahead_since = time.monotonic()
+            elif time.monotonic() - self._clock_ahead_since > self._timeout:
+                self._pending_ns, self._pending_released_ns = now_ns, None
+                self._pending_since = self._clock_ahead_since
         if self._pending_ns is not None and \
                 time.monotonic() - self._pending_since > self._timeout:
             self.runtime.counters.lockstep_stalls += 1
@@ -161,9 +173,7 @@ class ControllerNode(Node):
             self._tick(self._pending_ns)
 
     def _tick(self, t_ns: int) -> None:
-        self._pending_ns = None
-        for k in [k for k in self._ready if k <= t_ns]:
-            del self._ready[k]
+        self._pending_ns, self._last_tick_ns, self._clock_ahead_since = None, t_ns, None
         self._command(t_ns, t_ns * 1e-9, t_ns * 1e-9)
 
     # -- wall clock ---------------------------------------------------------------------
@@ -172,10 +182,10 @@ class ControllerNode(Node):
         if now_ns - self._last_tick_ns < 0.5 * self._period_ns:
             return  # a sample took this tick already
         self._last_tick_ns = now_ns
-        self._command(now_ns, now_ns * 1e-9, self.runtime.last_rx)
+        self._command(now_ns, now_ns * 1e-9, self.runtime.last_rx, exact=True)
 
-    def _command(self, t_ns: int, now: float, last_rx) -> None:
-        out = self.runtime.tick(now, last_rx)
+    def _command(self, t_ns: int, now: float, last_rx, exact: bool = False) -> None:
+        out = self.runtime.tick(now, last_rx, t_ns if exact else None)
         if out.reason.startswith('diverged:'):
             self.get_logger().error(out.reason)
         elif out.reason.startswith('no command'):

@@ -3,11 +3,11 @@ its prediction to when the command acts), the desired sample of that reading, th
 the command history the predictor needs. Pure; shared by controller_node and ftc-sim."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_common.command_grid import act_instant
 from manip_model import SinusoidalTrajectory
 
 
@@ -33,19 +33,12 @@ class DelayCompensatedLaw:
     transit: float = 0.0  # [s] from a tick until its command is at the plant
 
     def act_time(self, t: float) -> float:
-        """When the command of a tick at t [s] acts. Without a grid (period 0), and on the
-        control grid (lockstep, the reference loop): t + latency. Off it (a wall-clock tick,
-        late by its wake-up): the first command instant k period + latency that the command,
-        `transit` after t, can still make, since the plant takes commands at those instants
-        only. (On the grid with transit <= latency that instant is t + latency too; it is
-        returned as such so that lockstep stays bit-identical to the reference loop.)"""
-        T = self.period
-        if T <= 0.0:
-            return t + self.latency
-        k = round(t / T)
-        if abs(t - k * T) <= 1e-9 and self.transit <= self.latency:
-            return t + self.latency
-        return math.ceil((t + self.transit - self.latency) / T) * T + self.latency
+        """When the command of a tick at t [s] acts (ftc_common.command_grid.act_instant).
+        Without a grid (period 0), and on the control grid (lockstep, the reference loop):
+        t + latency. Off it (a wall-clock tick, late by its wake-up): the first command
+        instant k period + latency that the command, `transit` after t, can still make,
+        since the plant takes commands at those instants only."""
+        return act_instant(t, self.period, self.latency, self.transit)
 
     def command(self, t: float, t_sample: float, x_sample, u_sample, f_hat,
                 f_rate=None) -> ControlTick:

@@ -1,6 +1,7 @@
 """The controller's parameters, once (ftc_common.paramspec): declarations, config, README."""
 from __future__ import annotations
 
+from ftc_common.command_grid import COMMAND_TRANSIT
 from ftc_common.paramspec import Param, Spec, of_length
 from manip_plant.params import SPEC as PLANT_SPEC
 
@@ -32,8 +33,8 @@ SPEC = Spec('ftc_controller', (
           '(manip_plant command_rate = control_rate): a tick off the grid (the wall clock) '
           'predicts to the first command instant k / control_rate + command_latency that its '
           'command, command_transit later, can still make'),
-    Param('command_transit', 0.0005, 'command_grid: how long a command takes to reach the '
-          'plant', 's', 0.0, 1.0),
+    Param('command_transit', COMMAND_TRANSIT, 'command_grid: how long a command takes to '
+          "reach the plant (a plant with timed_commands must have the same)", 's', 0.0, 1.0),
     Param('control_rate', 1000.0, 'command rate', 'Hz', 1.0, 1e5),
     Param('predictor_step', 0.001, 'longest RK4 step of the predictor (the physics step)', 's',
           1e-5, 0.1),
@@ -45,11 +46,12 @@ SPEC = Spec('ftc_controller', (
           'an estimate this far from the slope line through its window is a jump, not a '
           'ramp: the slope window restarts there', 'N m', 1e-6, 1e9),
     Param('lockstep', False,
-          'sim time: one tick per /clock message, once the relay says its sample for that '
-          'tick is out and it (and its estimate) arrived (ftc_common.lockstep)'),
+          "sim time: one tick per ready(k) of the relay (the plant's tick k), computed once "
+          'the sample it names and that sample\'s estimate arrived (ftc_common.lockstep)'),
     Param('lockstep_timeout', 5.0,
-          "lockstep: wall time to wait for a tick's inputs before computing without them "
-          '(counted as a stall)', 's', 0.01, 3600.0),
+          "lockstep: wall time to wait for a tick's inputs (its ready(k), or once /clock is "
+          'past the last tick, the sample and estimate it names) before computing without '
+          'them (counted as a stall)', 's', 0.01, 3600.0),
     Param('effort_limit', PLANT_SPEC['effort_limit'].default,
           "the plant's torque saturation: commands are clipped to it, so the predictor "
           'integrates the torque the plant applies', 'N m', 1e-6, 1e9),

@@ -68,6 +68,7 @@ class ControllerRuntime:
         self.stale_estimate_policy = p['stale_estimate_policy']
         self.divergence_threshold = p['divergence_threshold']
         self.origin = p['time_origin']
+        self.origin_ns: int | None = None  # the announced origin, exactly (set_origin)
         self.origin_announced = False
         self.first_rx = math.nan  # when the first sample arrived [s], time_origin < 0
         try:
@@ -143,15 +144,16 @@ class ControllerRuntime:
             self._set_estimate(stamp_ns, truth[i][1])
             del truth[:i]
 
-    def set_origin(self, t: float, now: float | None = None) -> bool:
-        """The plant's announced time origin [s] (time_origin < 0); True if it changed. An
-        origin after the clock `now` (beyond max_future_stamp) is dropped and counted."""
+    def set_origin(self, t: float, now: float | None = None, t_ns: int | None = None) -> bool:
+        """The plant's announced time origin [s] (time_origin < 0; `t_ns` the same in integer
+        ns, for exact plant times of wall-clock ticks); True if it changed. An origin after
+        the clock `now` (beyond max_future_stamp) is dropped and counted."""
         if self.params['time_origin'] >= 0.0 or (self.origin_announced and self.origin == t):
             return False
         if not math.isfinite(t) or (now is not None and t - now > self.max_future_stamp):
             self.counters.origins_dropped += 1
             return False
-        self.origin, self.origin_announced = t, True
+        self.origin, self.origin_announced, self.origin_ns = t, True, t_ns
         return True
 
     def drop(self, reason: str) -> str:
@@ -203,9 +205,12 @@ class ControllerRuntime:
         return not self.delayed_frame or self.f_stamp_ns >= released_through_ns
 
     # -- the tick -----------------------------------------------------------------------
-    def tick(self, now: float, last_rx: float | None) -> TickOutcome:
+    def tick(self, now: float, last_rx: float | None, now_ns: int | None = None) -> TickOutcome:
         """The command for a tick at ROS time `now` [s], given when the newest sample arrived
-        (`last_rx`, on the same clock), or None with the reason."""
+        (`last_rx`, on the same clock), or None with the reason. `now_ns`: `now` in integer
+        ns; with an announced origin the tick's plant time is then exact (a float of ROS time
+        near 1.7e9 s is good to 0.2 us only, and the plant computes the instant its command
+        acts at from the exact stamp: ftc_common.command_grid)."""
         c = self.counters
         c.ticks += 1
         if self.diverged_at is not None:
@@ -220,7 +225,8 @@ class ControllerRuntime:
             return TickOutcome(None, "no command: waiting for the plant's time origin")
         c0 = time.perf_counter()
         origin = max(self.origin, 0.0)
-        t = now - origin
+        t = (now - origin if now_ns is None or self.origin_ns is None
+             else (now_ns - self.origin_ns) * 1e-9)
         t_s, x_s, u_s = self.latest
         t_s -= origin
         if self.commanding_since is None:

@@ -23,6 +23,8 @@ plant:
     command_limit: 10000.0
     command_timeout: 0.1
     command_rate: 0.0
+    timed_commands: false
+    command_transit: 0.0005
     timeout_policy: gravity_damping
     timeout_damping: 5.0
     timeout_stiffness: 100.0

@@ -1,6 +1,7 @@
 """The plant's parameters, once (ftc_common.paramspec): declarations, config, README."""
 from __future__ import annotations
 
+from ftc_common.command_grid import COMMAND_TRANSIT
 from ftc_common.paramspec import Param, Spec, of_length
 
 from .faults import CASE3_FORMS
@@ -45,6 +46,14 @@ SPEC = Spec('plant', (
           "controller's control_rate with its command_grid true); one arriving in between "
           'waits for it and a newer one replaces it. 0 = at the step after arrival. Must '
           'divide physics_rate (and publish_rate in lockstep)', 'Hz', 0.0, 1e6),
+    Param('timed_commands', False, "wall clock: take the controller's stamped commands "
+          '(/ftc_controller/command_stamped) instead of /ftc_controller/commands and apply '
+          'each at the command instant its controller predicted for it (the first instant '
+          'command_transit after its stamp, ftc_common.command_grid), however early it arrives; '
+          'one that arrives after it is counted late and acts at the next (unless a newer one '
+          'replaces it there). Needs command_rate'),
+    Param('command_transit', COMMAND_TRANSIT, "timed_commands: the controller's "
+          'command_transit (the two must be equal)', 's', 0.0, 1.0),
     Param('timeout_policy', 'gravity_damping', 'what to apply without commands: '
           'gravity_damping tau = g(q) - timeout_damping dq, zero_torque, or hold_position '
           'tau = g(q) + timeout_stiffness (q_hold - q) - timeout_damping dq (q_hold: where the '

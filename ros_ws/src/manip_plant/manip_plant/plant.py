@@ -38,6 +38,9 @@ def steps_per(rate: float, physics_rate: float, name: str) -> int:
     return int(round(ratio))
 
 
+MAX_TIMED = 64  # timed commands waiting for their instant, at most
+
+
 @dataclass
 class PlantCounters:
     """What the plant did that an operator should know about."""
@@ -49,6 +52,9 @@ class PlantCounters:
     timeout_steps: int = 0
     # accepted commands a newer one replaced before they acted
     commands_superseded: int = 0
+    # timed commands (set_command not_before) that arrived after their instant: acted at the
+    # next command step, one period later than their controller predicted
+    commands_late: int = 0
     last_reject_reason: str = ''
 
 
@@ -71,6 +77,13 @@ class PlantSimulator:
     lockstep round assume: commands that act whenever they happen to arrive put the switch
     anywhere in the sample interval, and the observer reads the difference as a fault
     (README, "A late command"). 0: at the step after its arrival.
+
+    A timed command (`set_command(tau, not_before=a)`, a a command instant: the controller's
+    ftc_common.command_grid.act_instant of its tick) waits for the command step at a, however
+    early it arrives, so it acts when the controller predicted it would; one that arrives
+    after a is counted late and acts at the next command step, unless a newer one due there
+    replaces it. Of several due at one step the newest (by arrival) acts; the others count as
+    superseded, as do the oldest waiting ones beyond MAX_TIMED.
     """
 
     arm: TwoLinkArm = field(default_factory=TwoLinkArm)
@@ -114,6 +127,7 @@ class PlantSimulator:
         self._command_period = (steps_per(self.command_rate, self.physics_rate, 'command_rate')
                                 if self.command_rate != 0.0 else 0)
         self._pending: np.ndarray | None = None
+        self._timed: list[tuple[float, np.ndarray]] = []  # (instant [s], tau), by arrival
         self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
         self._params = arm_params(self.arm)
         # compile (or load from numba's cache) now, not in the first paced step
@@ -143,15 +157,31 @@ class PlantSimulator:
         period = self._command_period
         return period <= 1 or self.counters.steps % period == 1
 
-    def set_command(self, tau) -> str | None:
+    def set_command(self, tau, not_before: float | None = None) -> str | None:
         """Hold `tau` [N m] from the next step on (command_rate > 0: from the next command
-        step); returns the reason it was rejected, or None."""
+        step; with `not_before` [s of plant time], a command instant: from the command step
+        at that instant, or the next one if it has passed); returns the reason it was
+        rejected, or None."""
         reason = command_error(tau, limit=self.command_limit)
+        if reason is None and not_before is not None and not (
+                self._command_period and math.isfinite(not_before)):
+            reason = ('a timed command needs command_rate > 0 and a finite instant, got '
+                      f'{not_before!r}')
         if reason is not None:
             self.counters.commands_rejected += 1
             self.counters.last_reject_reason = reason
             return reason
         self.counters.commands_accepted += 1
+        if not_before is not None:
+            if not_before < self.t - 0.5 * self.h:
+                self.counters.commands_late += 1
+            self._timed.append((not_before, np.array(tau, dtype=float)))
+            if len(self._timed) > MAX_TIMED:  # (instants far ahead: the caller's stamp bound)
+                del self._timed[0]
+                self.counters.commands_superseded += 1
+            if self._on_command_step():
+                self._take_due()
+            return None
         if self._pending is not None or self._command_time == self.t:
             self.counters.commands_superseded += 1  # one that had not acted yet is replaced
         self._pending = np.array(tau, dtype=float)
@@ -162,6 +192,20 @@ class PlantSimulator:
     def _take_pending(self) -> None:
         self._command, self._pending = self._pending, None
         self._command_time = self.t
+
+    def _take_due(self) -> None:
+        """At a command step: the newest timed command due by now acts; older due ones are
+        superseded (only one acts per step); later ones wait."""
+        now = self.t + 0.5 * self.h
+        due = [i for i, (instant, _) in enumerate(self._timed) if instant <= now]
+        if not due:
+            return
+        if self._command_time == self.t:  # one acted at this step already
+            self.counters.commands_superseded += 1
+        self.counters.commands_superseded += len(due) - 1
+        self._command = self._timed[due[-1]][1]
+        self._command_time = self.t
+        self._timed = [e for e in self._timed if e[0] > now]
 
     def fault_torque(self, t: float) -> np.ndarray:
         """N f(t) [N m per joint]."""
@@ -217,5 +261,7 @@ class PlantSimulator:
         self.counters.steps += 1
         if self._pending is not None and self._on_command_step():
             self._take_pending()  # now, so that held_torque() says what the next step applies
+        if self._timed and self._on_command_step():
+            self._take_due()
         return applied
 

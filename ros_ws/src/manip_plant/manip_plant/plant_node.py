@@ -1,7 +1,8 @@
 """plant_node: the simulated two-link arm with an actuator fault, as a ROS 2 node.
 
 Subscribes /ftc_controller/commands (std_msgs/Float64MultiArray, 2 torques [N m], held), or in
-lockstep /ftc_controller/command_stamped; publishes /joint_states, the true fault and
+lockstep and with `timed_commands` /ftc_controller/command_stamped (each applied at the instant
+its controller predicted from its stamp); publishes /joint_states, the true fault and
 disturbance torques for analysis, /diagnostics, and /clock when it is the sim-time source.
 
 Clock modes: wall clock (stepping follows the ROS clock, catching up after a stall); sim time
@@ -91,7 +92,8 @@ class PlantNode(Node):
         self._awaiting_ns = None
         # a dead controller is seen within the liveliness lease (ftc_common.qos), not only
         # by the command timeout (which cannot tell a dead controller from a slow one)
-        command_topic = ('/ftc_controller/command_stamped' if self._lockstep
+        timed = p['timed_commands'] and not self._lockstep
+        command_topic = ('/ftc_controller/command_stamped' if self._lockstep or timed
                          else '/ftc_controller/commands')
         self._command_watch = PeerWatch(self, command_topic)
         if self._lockstep:
@@ -104,7 +106,8 @@ class PlantNode(Node):
                                             clock=self._pace_clock)
         else:
             self._sub_command = self.create_subscription(
-                Float64MultiArray, command_topic, self._on_command, LIVE_STATE_QOS,
+                JointState if timed else Float64MultiArray, command_topic,
+                self._on_timed_command if timed else self._on_command, LIVE_STATE_QOS,
                 event_callbacks=self._command_watch.callbacks)
             period = 1.0 / p['physics_rate'] / (self._rtf if self._sim_time else 1.0) \
                 if self._rtf > 0.0 or not self._sim_time else 0.0
@@ -153,6 +156,14 @@ class PlantNode(Node):
     # -- free-running modes ---------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
         self._set_command(msg.data, '/ftc_controller/commands')
+
+    def _on_timed_command(self, msg: JointState) -> None:
+        if not len(msg.effort):
+            return  # the controller's tick sent no command (its stamped record says so)
+        t = (stamp_to_ns(msg.header.stamp) - self.start_stamp_ns) * 1e-9
+        reason = self.runtime.set_timed_command(msg.effort, t)
+        if reason is not None:
+            self._rejected(reason)
 
     def _set_command(self, torques, topic: str) -> None:
         reason = self.runtime.set_command(torques)
@@ -308,6 +319,7 @@ class PlantNode(Node):
             'plant_time': sim.t, 'steps': c.steps,
             'commands_accepted': c.commands_accepted, 'commands_rejected': c.commands_rejected,
             'commands_superseded': c.commands_superseded,
+            'commands_late': c.commands_late,
             'last_reject_reason': c.last_reject_reason, 'saturated_steps': c.saturated_steps,
             'timeout_steps': c.timeout_steps, 'in_timeout': sim.in_timeout,
             'max_lag_steps': rt.max_lag_steps, 'start_stamp_ns': self.start_stamp_ns,

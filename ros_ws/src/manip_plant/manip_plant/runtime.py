@@ -12,10 +12,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ftc_common.command_grid import act_instant
 from manip_model import ModelError, TwoLinkArm
 
 from .faults import BoundedDisturbance, ZeroDisturbance, fault_case
 from .plant import PlantSimulator, steps_per
+
+MAX_COMMAND_OFFSET = 1.0  # [s] timed commands: how far from plant time a stamp may be
 
 @dataclass
 class Emission:
@@ -84,6 +87,11 @@ class PlantRuntime:
             raise ValueError(f"invalid plant parameter: lockstep needs command_rate "
                              f"{p['command_rate']:g} to divide publish_rate "
                              f"{p['publish_rate']:g} (or 0)")
+        self.timed_commands, self.command_transit = p['timed_commands'], p['command_transit']
+        if self.timed_commands and not period:
+            raise ValueError('invalid plant parameter: timed_commands needs command_rate > 0 '
+                             '(the instants it applies commands at)')
+        self._command_rate = p['command_rate']
         self.duration = p['duration']
         self.velocity_limit = p['safety_velocity_limit']
         self.state = 'starting'
@@ -128,6 +136,22 @@ class PlantRuntime:
 
     def set_command(self, torques) -> str | None:
         return self.sim.set_command(torques)
+
+    def set_timed_command(self, torques, tick_time: float) -> str | None:
+        """The stamped command of a tick at `tick_time` [s of plant time], applied at the
+        instant its controller predicted (ftc_common.command_grid.act_instant, with the
+        controller's offset of one physics step and command_transit); the reason it was
+        rejected, or None. A stamp more than MAX_COMMAND_OFFSET from plant time is rejected
+        (ahead, it would wait that long; behind, it is not a tick of this run)."""
+        instant = act_instant(tick_time, 1.0 / self._command_rate, self.sim.h,
+                              self.command_transit)
+        if not abs(instant - self.sim.t) <= MAX_COMMAND_OFFSET:
+            self.sim.counters.commands_rejected += 1
+            reason = (f'stamp {tick_time:.3f} s is more than {MAX_COMMAND_OFFSET:g} s from '
+                      f'plant time {self.sim.t:.3f} s')
+            self.sim.counters.last_reject_reason = reason
+            return reason
+        return self.sim.set_command(torques, not_before=instant)
 
     # -- lockstep -----------------------------------------------------------------------
     def lockstep_round(self, effort, emit, on_rejected) -> None:

@@ -30,8 +30,9 @@ SPEC = Spec('relay', (
           'stamp (deterministic in sim time; the message must start with a std_msgs/Header)',
           choices=REFERENCE_TIMES),
     Param('lockstep', False,
-          "sim time: release at each /clock message of the plant's lockstep and answer "
-          'ready(k) (ftc_common.lockstep); needs reference_time header_stamp'),
+          "sim time: release at each tick of the plant's lockstep (the arrival of its sample "
+          'stamped at the tick) and answer ready(k) (ftc_common.lockstep); needs '
+          'reference_time header_stamp'),
     Param('qos_depth', 5000, 'depth of the reliable in/out QoS (ftc_common.qos.OUTPUT_DEPTH)',
           '', 1, 100000),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),

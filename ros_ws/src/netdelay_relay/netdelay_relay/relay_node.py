@@ -2,8 +2,8 @@
 
 Subscribes `input_topic` raw (serialized; never deserialized) and republishes each message on
 `output_topic` unchanged (content and header stamp) once the delay line releases it: on one
-timer re-armed to the next release, or, in lockstep, at each /clock tick of the plant
-(ftc_common.lockstep). One instance relays one topic. Behaviour is in netdelay_relay.runtime,
+timer re-armed to the next release, or, in lockstep, at each tick of the plant, which is the
+arrival of the plant's sample of that tick (ftc_common.lockstep; no /clock needed). One instance relays one topic. Behaviour is in netdelay_relay.runtime,
 parameters in netdelay_relay.params.
 """
 from __future__ import annotations
@@ -12,7 +12,6 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
@@ -20,7 +19,6 @@ from ftc_common.msgtypes import import_message_type
 from ftc_common.params import declare_spec
 from ftc_common.qos import LIVE_WRITER_QOS
 from ftc_common.spin import run_node
-from ftc_common.stamps import stamp_to_ns
 
 from .params import SPEC
 from .runtime import RelayRuntime
@@ -45,12 +43,10 @@ class RelayNode(Node):
         # One timer for the whole queue, re-armed to the next due time (never one per message).
         self._due_timer = self.create_timer(3600.0, self._on_due, clock=self._clock,
                                             autostart=False)
-        self._clock_now = 0.0  # lockstep: the last /clock received [s]
         if self.runtime.lockstep:
-            clock_sub = self.create_subscription(ClockMsg, '/clock', self._on_clock, self._qos)
             self._ready = lockstep.ReadyPublisher(self)
-            lockstep.Participant(self, lambda: self._sub is not None and all(
-                s.get_publisher_count() for s in (self._sub, clock_sub)))
+            lockstep.Participant(self, lambda: self._sub is not None
+                                 and self._sub.get_publisher_count() > 0)
         self._discovery_timer = None
         if self._type_name:
             self._connect(import_message_type(self._type_name))
@@ -103,15 +99,9 @@ class RelayNode(Node):
 
     # -- data path ------------------------------------------------------------------------
     def _now(self) -> float:
-        if self.runtime.lockstep:
-            return self._clock_now
+        if self.runtime.lockstep:  # the tick of the newest sample
+            return max(self.runtime.newest_in_ns, 0) * 1e-9
         return self._clock.now().nanoseconds * 1e-9
-
-    def _on_clock(self, msg) -> None:
-        t_ns = stamp_to_ns(msg.clock)
-        self._clock_now = t_ns * 1e-9
-        self.runtime.on_tick(t_ns)
-        self._lockstep_step()
 
     def _lockstep_step(self) -> None:
         out, ready = self.runtime.lockstep_step()

@@ -1,6 +1,7 @@
 """The relay's whole behaviour, ROS-free: the delay line, the reference time of a message,
-and its part of the lockstep protocol (ftc_common.lockstep): at tick t_k, once the sample
-stamped t_k is in, release what is due and say which stamp is the newest out.
+and its part of the lockstep protocol (ftc_common.lockstep): the sample stamped t_k is the
+plant's tick t_k (the plant publishes one with every /clock), so on it release what is due at
+t_k and say which stamp is the newest out.
 
 Messages are opaque serialized bytes; times float seconds, stamps int nanoseconds.
 """
@@ -81,6 +82,8 @@ class RelayRuntime:
                 return None
             t = sec + nanosec * 1e-9
             stamp_ns = sec * 1_000_000_000 + nanosec
+            if self.lockstep and stamp_ns > self.newest_in_ns:
+                self._pending_tick_ns = stamp_ns
             self.newest_in_ns = max(self.newest_in_ns, stamp_ns)
             item = (stamp_ns, data) if self.lockstep else data
         else:
@@ -91,15 +94,12 @@ class RelayRuntime:
         return self.line.pop_due(now)
 
     # -- lockstep -----------------------------------------------------------------------
-    def on_tick(self, tick_ns: int) -> None:
-        self._pending_tick_ns = tick_ns
-
     def lockstep_step(self) -> tuple[list[bytes], Ready | None]:
-        """What to publish now: the messages due at the pending tick and its ready(k), once
-        the sample stamped at the tick is in (the plant publishes it right after /clock;
-        nothing stamped later can be due at the tick). ([], None) while waiting."""
+        """What to publish now: after a sample that opens a tick (stamped later than any
+        before it), the messages due at that tick and its ready(k); nothing stamped later can
+        be due at the tick. ([], None) otherwise."""
         t = self._pending_tick_ns
-        if t is None or self.newest_in_ns < t:
+        if t is None:
             return [], None
         self._pending_tick_ns = None
         out = []

@@ -96,38 +96,49 @@ def test_delay_equals_td_within_one_sample_in_lockstep_sim_time():
         assert [m.position[0] for _, m in sink.got] == list(range(len(sink.got)))
 
 
-@pytest.mark.parametrize('on_clock', [False, True])
+@pytest.mark.parametrize('lockstep', [False, True])
 @pytest.mark.parametrize('delay_steps', [0, 100])
 def test_sample_due_at_the_current_tick_is_released_without_another_tick(delay_steps,
-                                                                          on_clock):
-    """Lockstep: /clock stands at t until the loop answers, so a sample due at t (delay 0, or a
-    stamp t - td arriving late) must go out at once, not when the clock next moves."""
+                                                                          lockstep):
+    """Sim time: /clock stands at t until the loop answers, so a sample due at t (delay 0, or a
+    stamp t - td arriving late) must go out at once, not when the clock next moves. In
+    lockstep the relay reads no /clock at all: the sample stamped t is the tick t."""
     from rosgraph_msgs.msg import Clock as ClockMsg
     h = 5_000_000
     with ros_context() as (ctx, ex):
         relay = RelayNode(context=ctx, parameter_overrides=_params(
             use_sim_time=True, delay=delay_steps * h * 1e-9, input_topic='/a',
             output_topic='/a_delayed', message_type='sensor_msgs/msg/JointState',
-            reference_time='header_stamp', lockstep=on_clock))
+            reference_time='header_stamp', lockstep=lockstep))
         src = Node('clock_source', context=ctx)
         clock_pub = src.create_publisher(ClockMsg, '/clock', 10)
         js_pub = src.create_publisher(JointState, '/a', QOS)
         sink = Sink(ctx, '/a_delayed')
+        ready = []
+        if lockstep:
+            from ftc_common.lockstep import subscribe_ready
+            subscribe_ready(src, lambda k, through: ready.append((k, through)))
         for n in (relay, src, sink):
             ex.add_node(n)
         assert spin_until(ex, lambda: js_pub.get_subscription_count() > 0
                           and relay._pub.get_subscription_count() > 0
-                          and clock_pub.get_subscription_count() >= 1 + on_clock, 10.0)
+                          and clock_pub.get_subscription_count() >= 1
+                          and (not lockstep or relay._ready._pub.get_subscription_count()),
+                          10.0)
         for k in range(300):
             t = k * h
-            clock_pub.publish(ClockMsg(clock=ns_to_stamp(t)))
-            assert spin_until(ex, lambda: round(relay._now() * 1e9) == t, 5.0), (
-                k, relay._now())
+            if not lockstep:
+                clock_pub.publish(ClockMsg(clock=ns_to_stamp(t)))
+                assert spin_until(ex, lambda: round(relay._now() * 1e9) == t, 5.0), (
+                    k, relay._now())
             msg = JointState(position=[float(k)])
             msg.header.stamp = ns_to_stamp(t)
             js_pub.publish(msg)
             due = k - delay_steps + 1  # samples 0 .. k - delay_steps are due at t
             assert spin_until(ex, lambda: len(sink.got) == max(due, 0), 5.0), (k, len(sink.got))
+            if lockstep:  # one ready(k) per tick, naming the newest stamp out
+                assert spin_until(ex, lambda: len(ready) == k + 1, 5.0), (k, ready[-3:])
+                assert ready[k] == (t, (due - 1) * h if due > 0 else -1), (k, ready[k])
         assert [m.position[0] for _, m in sink.got] == list(range(300 - delay_steps))
 
 
