@@ -17,6 +17,7 @@ counted.
 """
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 from typing import Callable
 
@@ -53,9 +54,7 @@ def command_timing(cmd_stamp, cmd_effort, sample_stamp, sample_effort,
     sample_effort = np.asarray(sample_effort, float)
     sent = np.all(np.isfinite(cmd_effort), axis=1)
     keys = [tuple(u) for u in cmd_effort[sent]]
-    counts: dict[tuple, int] = {}
-    for k in keys:
-        counts[k] = counts.get(k, 0) + 1
+    counts = Counter(keys)
     first_seen: dict[tuple, int] = {}
     for i, u in enumerate(sample_effort):
         first_seen.setdefault(tuple(u), i)

@@ -182,10 +182,11 @@ class ControllerNode(Node):
         if now_ns - self._last_tick_ns < 0.5 * self._period_ns:
             return  # a sample took this tick already
         self._last_tick_ns = now_ns
-        self._command(now_ns, now_ns * 1e-9, self.runtime.last_rx, exact=True)
+        self._command(now_ns, now_ns * 1e-9, self.runtime.last_rx)
 
-    def _command(self, t_ns: int, now: float, last_rx, exact: bool = False) -> None:
-        out = self.runtime.tick(now, last_rx, t_ns if exact else None)
+    def _command(self, t_ns: int, now: float, last_rx) -> None:
+        # (t_ns: exact plant times once the origin is announced; lockstep announces none)
+        out = self.runtime.tick(now, last_rx, t_ns)
         if out.reason.startswith('diverged:'):
             self.get_logger().error(out.reason)
         elif out.reason.startswith('no command'):

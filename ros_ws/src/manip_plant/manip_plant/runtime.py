@@ -91,7 +91,6 @@ class PlantRuntime:
         if self.timed_commands and not period:
             raise ValueError('invalid plant parameter: timed_commands needs command_rate > 0 '
                              '(the instants it applies commands at)')
-        self._command_rate = p['command_rate']
         self.duration = p['duration']
         self.velocity_limit = p['safety_velocity_limit']
         self.state = 'starting'
@@ -143,7 +142,7 @@ class PlantRuntime:
         controller's offset of one physics step and command_transit); the reason it was
         rejected, or None. A stamp more than MAX_COMMAND_OFFSET from plant time is rejected
         (ahead, it would wait that long; behind, it is not a tick of this run)."""
-        instant = act_instant(tick_time, 1.0 / self._command_rate, self.sim.h,
+        instant = act_instant(tick_time, 1.0 / self.sim.command_rate, self.sim.h,
                               self.command_transit)
         if not abs(instant - self.sim.t) <= MAX_COMMAND_OFFSET:
             self.sim.counters.commands_rejected += 1

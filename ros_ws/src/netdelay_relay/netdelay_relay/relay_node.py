@@ -3,8 +3,9 @@
 Subscribes `input_topic` raw (serialized; never deserialized) and republishes each message on
 `output_topic` unchanged (content and header stamp) once the delay line releases it: on one
 timer re-armed to the next release, or, in lockstep, at each tick of the plant, which is the
-arrival of the plant's sample of that tick (ftc_common.lockstep; no /clock needed). One instance relays one topic. Behaviour is in netdelay_relay.runtime,
-parameters in netdelay_relay.params.
+arrival of the plant's sample of that tick (ftc_common.lockstep; no /clock needed). One
+instance relays one topic. Behaviour is in netdelay_relay.runtime, parameters in
+netdelay_relay.params.
 """
 from __future__ import annotations
 
