@@ -1,4 +1,5 @@
-"""Baseline for bench/plant.py: an rclpy node whose 1 kHz timer does nothing but note the time."""
+"""Baseline for bench/plant.py and bench/graph.py: an rclpy node whose timer (1 kHz, or the rate
+in Hz given after the duration) does nothing but note the time."""
 from __future__ import annotations
 
 import json
@@ -16,7 +17,8 @@ def main() -> None:
     rclpy.init()
     node = Node('bare_timer')
     times: list[float] = []
-    node.create_timer(0.001, lambda: times.append(time.monotonic()))
+    rate = float(sys.argv[2]) if len(sys.argv) > 2 else 1000.0
+    node.create_timer(1.0 / rate, lambda: times.append(time.monotonic()))
     executor = make_executor()
     executor.add_node(node)
     end = time.monotonic() + duration

@@ -19,15 +19,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from ftc_analysis.bagdata import read_run
+from ftc_analysis.bagdata import cpu_shares, read_run
 from ftc_analysis.command_timing import command_timing
 from ftc_analysis.metrics import tracking_metrics
 from ftc_analysis.scenario import from_dict
@@ -50,6 +52,27 @@ def scenario(rate: float, seconds: float, mode: str = 'grid', fault_case: int = 
 def ms(v) -> str:
     v = np.asarray(v) * 1e3
     return f'{np.median(v):7.2f} {np.percentile(v, 99):7.2f} {np.max(v):8.2f}'
+
+
+def ticks_answered(stamps: np.ndarray, rate: float, t0: float, t1: float) -> float:
+    """The share of the control periods [k / rate, (k + 1) / rate) within [t0, t1) in which
+    at least one command was computed (a tick answered; a second one in a period counts once)."""
+    k0, k1 = int(np.ceil(t0 * rate)), int(np.floor(t1 * rate))
+    k = np.floor(stamps * rate + 1e-6).astype(int)
+    return len(np.unique(k[(k >= k0) & (k < k1)])) / max(k1 - k0, 1)
+
+
+def bare_timer_share(rate: float, seconds: float = 5.0) -> float:
+    """CPU share of an rclpy node whose timer at `rate` does nothing (bench/_bare_timer.py),
+    the floor of any node woken at that rate."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.monotonic()
+    subprocess.run([sys.executable, str(Path(__file__).with_name('_bare_timer.py')),
+                    str(seconds), str(rate)], capture_output=True, check=True)
+    wall = time.monotonic() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return cpu / wall  # (includes its start-up: an upper bound)
 
 
 def main() -> int:
@@ -106,6 +129,13 @@ def main() -> int:
         transit = cmd.log - cmd.stamp  # tick to recorder: the tick's compute and one hop
         print(f'         {mode}: {timing.row()} ({100 * timing.on_time_share:.1f} % on '
               f'time); tick -> recorder [ms] {ms(transit)}', flush=True)
+        answered = ticks_answered(acted, rate, 1.0, js.stamp[-1] - 0.5)
+        shares = cpu_shares(data, 2.0, js.stamp[-1] - 0.5)
+        floor = bare_timer_share(rate)
+        print(f'         ticks answered {100 * answered:.1f} %; CPU [% of a core]: '
+              + ', '.join(f'{name.split(":")[0]} {100 * v:.0f}' for name, v in
+                          sorted(shares.items()))
+              + f'; a bare {rate:g} Hz rclpy timer {100 * floor:.0f}', flush=True)
         rows.append({'rate': rate, 'mode': mode, 'states_per_s': len(js.stamp) / span,
                      'commands_per_s': len(acted) / span,
                      'hop_ms_p99': float(np.percentile(hop, 99) * 1e3),
@@ -114,7 +144,8 @@ def main() -> int:
                      'rms_wall': wall, 'rms_reference': ref,
                      'commands_on_time': timing.on_time, 'commands_late': timing.late,
                      'commands_early': timing.early, 'commands_never': timing.never,
-                     'commands_matched': timing.matched})
+                     'commands_matched': timing.matched, 'ticks_answered': answered,
+                     'cpu_shares': shares, 'bare_timer_share': floor})
     (work / 'graph.json').write_text(json.dumps(rows, indent=2))
     print(f'  (bags and figures under {work})')
     return 0

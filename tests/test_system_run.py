@@ -15,7 +15,7 @@ import yaml
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from ftc_analysis.bagdata import read_run
+from ftc_analysis.bagdata import cpu_shares, read_run
 from ftc_analysis.metrics import tracking_metrics
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
@@ -93,6 +93,17 @@ def test_two_runs_agree(runs):
     qa = read_run(runs[0] / 'short_case1' / 'bag').get('/joint_states').position
     qb = read_run(runs[1] / 'short_case1' / 'bag').get('/joint_states').position
     assert np.array_equal(qa, qb)
+
+
+def test_every_node_reports_its_cpu_share(runs):
+    """Each node's /diagnostics carry its process CPU time and a steady clock: the bag gives
+    every node's CPU share, which no process can push past the machine's cores."""
+    shares = cpu_shares(read_run(runs[0] / 'short_case1' / 'bag'))
+    names = {'manip_plant: physics', 'netdelay_relay: relay', 'fault_observer',
+             'ftc_controller', 'ftc_bringup: recorder'}
+    assert names <= set(shares), shares
+    for name in names:
+        assert 0.0 < shares[name] <= os.cpu_count(), (name, shares[name])
 
 
 def test_graph_agrees_with_the_reference_simulation(runs):

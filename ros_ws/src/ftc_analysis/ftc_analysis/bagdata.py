@@ -13,6 +13,7 @@ their number against the index.
 """
 from __future__ import annotations
 
+import math
 import struct
 import zlib
 from collections import Counter
@@ -328,6 +329,8 @@ class RunData:
     topics: dict[str, Series] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # last per status
+    # per status: (log time [s], process CPU [s], steady clock [s]) of every /diagnostics
+    cpu: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
     duration: float = 0.0
     size_bytes: int = 0
     origin: float = 0.0  # ROS time of plant time 0 [s]; subtracted from every stamp
@@ -383,8 +386,14 @@ def _read_into(run: RunData, rows: dict, store, progress) -> None:
                 r['effort'].append(msg.effort)
             else:
                 for st in msg.status:
-                    run.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
-                    run.diagnostics[st.name]['_message'] = st.message
+                    values = run.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
+                    values['_message'] = st.message
+                    try:
+                        point = (log_ns * 1e-9, float(values['process_cpu_s']),
+                                 float(values['steady_s']))
+                    except (KeyError, ValueError):
+                        continue  # a bag from before these were published, or garbled
+                    run.cpu.setdefault(st.name, []).append(point)
             if progress is not None and done >= next_report * total:
                 progress(done / total)
                 next_report += 0.05
@@ -412,6 +421,8 @@ def read_run(bag_dir: str | Path, progress=None) -> RunData:
         run.origin = int(float(start)) * 1e-9
     except (ValueError, OverflowError):
         run.origin = 0.0
+    run.cpu = {name: [(t - run.origin, c, w) for t, c, w in points]
+               for name, points in run.cpu.items()}
     for topic, r in rows.items():
         r['stamp'] = [v - run.origin for v in r['stamp']]
         r['log'] = [v - run.origin for v in r['log']]
@@ -421,3 +432,15 @@ def read_run(bag_dir: str | Path, progress=None) -> RunData:
             np.array(r['stamp']), np.array(r['log']),
             *(_stack(r[k], widths[k] or None) for k in ('position', 'velocity', 'effort')))
     return run
+
+
+def cpu_shares(run: RunData, t0: float = -math.inf, t1: float = math.inf) -> dict[str, float]:
+    """Each node's CPU share (1.0 = one core) between its first and last /diagnostics logged
+    in [t0, t1] (plant time [s]), from the process CPU time and steady clock every status
+    carries (ftc_common.diagnostics); statuses with fewer than two such points are left out."""
+    shares = {}
+    for name, points in run.cpu.items():
+        inside = [p for p in points if t0 <= p[0] <= t1]
+        if len(inside) >= 2 and inside[-1][2] > inside[0][2]:
+            shares[name] = (inside[-1][1] - inside[0][1]) / (inside[-1][2] - inside[0][2])
+    return shares

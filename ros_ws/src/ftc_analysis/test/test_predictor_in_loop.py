@@ -136,3 +136,31 @@ def test_estimation_metrics_on_a_known_estimate():
     # of (1 - 0.01 / 0.5) after a jump
     assert m['max_error_after_convergence'] == pytest.approx(13.5 * 0.98 ** 300, rel=0.03)
     assert first_detection(t, np.zeros_like(t), 1.0, 0.1) is None
+
+
+def test_an_oracle_a_few_samples_old_tracks_as_one_stamped_at_the_tick(monkeypatch):
+    """On the wall clock the true fault reaches the controller a hop after its stamp. Held,
+    that age is a torque error the predictor integrates over the whole horizon (case 3's
+    ramp, td = 0.5 s, 500 Hz: 3 samples of age doubled joint 2's RMS, measured); carried by
+    its slope to when the command acts, the aged oracle tracks as the fresh one."""
+    from collections import deque
+    orig = runtime_module.ControllerRuntime.on_fault_torque
+
+    def rms(age, extrapolate=True):
+        queue = deque()
+
+        def aged(self, stamp_ns, effort, now=None):
+            queue.append((stamp_ns, effort))
+            return orig(self, *queue.popleft(), now) if len(queue) > age else True
+        monkeypatch.setattr(runtime_module.ControllerRuntime, 'on_fault_torque', aged)
+        scn = from_dict({'duration': 8.0,
+                         'rates': {'physics': 1000.0, 'publish': 500.0, 'control': 500.0},
+                         'plant': {'fault_case': 3, 'fault_time_shift': -18.0},
+                         'network': {'delay': 0.5}, 'fault_estimate': 'oracle',
+                         'controller': {'fault_extrapolation': extrapolate}})
+        r = simulate(scn)
+        late = r.t > 3.0  # the ramp runs from 2 s
+        return np.sqrt(np.mean((r.q_des[late] - r.q[late]) ** 2, axis=0))
+    fresh, aged_carried, aged_held = rms(0), rms(3), rms(3, extrapolate=False)
+    assert np.all(aged_carried <= 1.05 * fresh), (aged_carried, fresh)
+    assert aged_held[1] > 1.5 * fresh[1], (aged_held, fresh)  # the age, held, shows

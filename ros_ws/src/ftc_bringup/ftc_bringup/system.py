@@ -88,7 +88,8 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep',
             # that covers the tick's compute and the hop (ftc_common.command_grid)
             params['plant'].update({'timed_commands': True,
                                     'command_transit': WALL_CLOCK_TRANSIT})
-            params['ftc_controller']['command_transit'] = WALL_CLOCK_TRANSIT
+            params['ftc_controller'].update({'command_transit': WALL_CLOCK_TRANSIT,
+                                             'timed_commands': True})
     params['relay'].update({
         'use_sim_time': lock, 'input_topic': '/joint_states',
         'output_topic': '/joint_states_delayed', 'message_type': 'sensor_msgs/msg/JointState',

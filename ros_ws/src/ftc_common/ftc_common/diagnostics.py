@@ -1,6 +1,7 @@
 """Building /diagnostics messages from counters."""
 from __future__ import annotations
 
+import time
 from typing import Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -27,7 +28,11 @@ def _fmt(v: object) -> str:
 
 
 class DiagnosticsPublisher:
-    """Publishes the statuses returned by `collect()` on /diagnostics every `period` seconds."""
+    """Publishes the statuses returned by `collect()` on /diagnostics every `period` seconds.
+
+    Every status also carries the node process's CPU time (`process_cpu_s`, user + system,
+    all threads) and a steady clock (`steady_s`), both in seconds: two of them give the
+    process's CPU share between them (ftc_analysis.bagdata.cpu_shares)."""
 
     def __init__(self, node: Node, collect, period: float = 1.0) -> None:
         self._node = node
@@ -39,4 +44,8 @@ class DiagnosticsPublisher:
         msg = DiagnosticArray()
         msg.header.stamp = self._node.get_clock().now().to_msg()
         msg.status = list(self._collect())
+        process = [KeyValue(key='process_cpu_s', value=f'{time.process_time():.6f}'),
+                   KeyValue(key='steady_s', value=f'{time.monotonic():.6f}')]
+        for st in msg.status:
+            st.values.extend(process)
         self._pub.publish(msg)

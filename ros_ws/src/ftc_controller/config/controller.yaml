@@ -10,6 +10,7 @@ ftc_controller:
     command_latency: 0.001
     command_grid: false
     command_transit: 0.0005
+    timed_commands: false
     control_rate: 1000.0
     predictor_step: 0.001
     fault_extrapolation: true

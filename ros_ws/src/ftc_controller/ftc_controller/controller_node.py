@@ -182,7 +182,9 @@ class ControllerNode(Node):
         if now_ns - self._last_tick_ns < 0.5 * self._period_ns:
             return  # a sample took this tick already
         self._last_tick_ns = now_ns
-        self._command(now_ns, now_ns * 1e-9, self.runtime.last_rx)
+        t_ns = self.runtime.wall_tick_ns(now_ns)
+        if t_ns is not None:
+            self._command(t_ns, t_ns * 1e-9, self.runtime.last_rx)
 
     def _command(self, t_ns: int, now: float, last_rx) -> None:
         # (t_ns: exact plant times once the origin is announced; lockstep announces none)

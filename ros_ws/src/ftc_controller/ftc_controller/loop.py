@@ -41,7 +41,7 @@ class DelayCompensatedLaw:
         return act_instant(t, self.period, self.latency, self.transit)
 
     def command(self, t: float, t_sample: float, x_sample, u_sample, f_hat,
-                f_rate=None) -> ControlTick:
+                f_rate=None, f_time=None) -> ControlTick:
         """The command for a tick at time t [s]; raises the predictor's HorizonError when the
         sample is too far from t to predict from (then nothing is recorded).
 
@@ -52,10 +52,13 @@ class DelayCompensatedLaw:
             x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat, f_rate)
             desired, horizon = self.trajectory.sample(t_act), t_act - t_sample
             if f_rate is not None:
-                f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * horizon
+                f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (
+                    horizon if f_time is None else t_act - f_time)
         else:
             x_law = x_sample
             desired, horizon = self.trajectory.sample(t), t - t_sample
+            if f_rate is not None and f_time is not None and t > f_time:
+                f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (t - f_time)
         u = self.law.torque_unchecked(x_law[:2], x_law[2:], desired, f_hat)
         if not np.all(np.abs(u) <= self.effort_limit):
             # what the plant will apply: the predictor must integrate that, not the demand

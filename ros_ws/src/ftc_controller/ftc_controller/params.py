@@ -35,11 +35,18 @@ SPEC = Spec('ftc_controller', (
           'command, command_transit later, can still make'),
     Param('command_transit', COMMAND_TRANSIT, 'command_grid: how long a command takes to '
           "reach the plant (a plant with timed_commands must have the same)", 's', 0.0, 1.0),
+    Param('timed_commands', False, "command_grid, wall clock: the plant applies each stamped "
+          "command at its tick's instant (manip_plant timed_commands); a tick whose instant "
+          "has its command already is then the next period's, computed early (ticks follow "
+          "the samples' jittered arrival: two can fall before one instant, none before the "
+          "next)"),
     Param('control_rate', 1000.0, 'command rate', 'Hz', 1.0, 1e5),
     Param('predictor_step', 0.001, 'longest RK4 step of the predictor (the physics step)', 's',
           1e-5, 0.1),
     Param('fault_extrapolation', True,
-          'observer estimate: carry f_hat across the delay by its least-squares slope'),
+          'carry f_hat by its least-squares slope: the observer\'s (and the delayed '
+          'oracle\'s) across the delay, the oracle\'s from its stamp to the tick (its hop '
+          'on the wall clock; nothing in lockstep)'),
     Param('fault_rate_window', 0.5, 'window of the f_hat slope', 's', 1e-3, 60.0),
     Param('fault_rate_limit', 5.0, 'bound of the f_hat slope', '1/s', 0.0, 1e6),
     Param('fault_jump_threshold', 1.0,

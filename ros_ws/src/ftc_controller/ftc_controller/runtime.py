@@ -36,6 +36,8 @@ class ControllerCounters:
     model_errors: int = 0
     origins_dropped: int = 0
     origin_wait_ticks: int = 0
+    ticks_advanced: int = 0    # timed commands: ticks computed for the next period's instant
+    ticks_covered: int = 0     # timed commands: ticks skipped, both instants had commands
     last_drop_reason: str = ''
 
     def __getitem__(self, name: str):
@@ -92,9 +94,14 @@ class ControllerRuntime:
                                             p['effort_limit'], period, p['command_transit'])
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
+        # the estimate's slope: to carry an estimate in the delayed frame across the delay
+        # (loop.command), and the oracle's newest truth across the hop it took (tick)
+        if p['timed_commands'] and not p['command_grid']:
+            raise ValueError('invalid controller parameter: timed_commands needs command_grid '
+                             '(the instants the plant applies stamped commands at)')
         self.rate = (FaultRateEstimator(self.N.shape[1], p['fault_rate_window'],
                                         p['fault_rate_limit'], p['fault_jump_threshold'])
-                     if self.delayed_frame and p['fault_extrapolation'] else None)
+                     if p['fault_extrapolation'] and self.fault_source != 'zero' else None)
         self._truth: list[tuple[int, np.ndarray]] = []  # delayed oracle: (stamp, f), in order
         self.latest = None             # (t [s], x (4,), u (2,)) of the newest sample
         self.last_stamp_ns = -1        # its stamp
@@ -106,6 +113,8 @@ class ControllerRuntime:
         self.commanding_since = None  # the tick [s] from which commands were computed
         self.horizon = float('nan')
         self.tick_cost: list[float] = []
+        self.last_act = -math.inf  # the instant [s, plant time] the newest command acts at
+        self.period_ns = round(1e9 / p['control_rate'])
 
     @classmethod
     def from_overrides(cls, **overrides) -> 'ControllerRuntime':
@@ -225,8 +234,7 @@ class ControllerRuntime:
             return TickOutcome(None, "no command: waiting for the plant's time origin")
         c0 = time.perf_counter()
         origin = max(self.origin, 0.0)
-        t = (now - origin if now_ns is None or self.origin_ns is None
-             else (now_ns - self.origin_ns) * 1e-9)
+        t = self._plant_time(now, now_ns)
         t_s, x_s, u_s = self.latest
         t_s -= origin
         if self.commanding_since is None:
@@ -251,8 +259,13 @@ class ControllerRuntime:
             f_rate = None
             if self.stale_estimate_policy == 'zero':
                 f_hat = np.zeros_like(self.f_hat)
+        f_time = None  # the time f_hat refers to: the sample's (delayed frame), or its stamp
+        if not self.delayed_frame and f_rate is not None:
+            f_time = ((self.f_stamp_ns - self.origin_ns) * 1e-9
+                      if now_ns is not None and self.origin_ns is not None
+                      else self.f_stamp_ns * 1e-9 - origin)
         try:
-            tick = self.loop.command(t, t_s, x_s, u_s, f_hat, f_rate)
+            tick = self.loop.command(t, t_s, x_s, u_s, f_hat, f_rate, f_time)
         except HorizonError as exc:
             c.horizon_rejected += 1
             return TickOutcome(None, f'no command: {exc}')
@@ -265,11 +278,35 @@ class ControllerRuntime:
             c.model_errors += 1  # never publish what the plant would have to reject
             return TickOutcome(None, 'no command: the law gave a non-finite torque')
         self.horizon = tick.horizon
+        self.last_act = tick.t_act
         c.commands += 1
         self.tick_cost.append(time.perf_counter() - c0)
         if len(self.tick_cost) > 4000:
             del self.tick_cost[:2000]
         return TickOutcome(tick.u, tick=tick)
+
+    def _plant_time(self, now: float, now_ns: int | None) -> float:
+        """The plant time [s] of ROS time `now` (exact from `now_ns` once the origin is
+        announced in ns)."""
+        if now_ns is None or self.origin_ns is None:
+            return now - max(self.origin, 0.0)
+        return (now_ns - self.origin_ns) * 1e-9
+
+    def wall_tick_ns(self, now_ns: int) -> int | None:
+        """The tick [ns, ROS time] a wall-clock tick at `now_ns` computes: itself; with timed
+        commands, when its command instant already has a command, the next period's tick
+        (its stamp then says so, and the plant applies it at that instant); None when that one
+        has its command too."""
+        if not self.params['timed_commands']:
+            return now_ns
+        for t_ns in (now_ns, now_ns + self.period_ns):
+            if self.loop.act_time(self._plant_time(t_ns * 1e-9, t_ns)) > \
+                    self.last_act + 0.5 * self.loop.period:
+                if t_ns != now_ns:
+                    self.counters.ticks_advanced += 1
+                return t_ns
+        self.counters.ticks_covered += 1
+        return None
 
     def _rejoin(self, t_s: float, x_s: np.ndarray) -> None:
         """Commands (re)start from the sample (t_s, x_s): with rejoin_time, track a reference

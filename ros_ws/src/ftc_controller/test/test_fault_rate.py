@@ -89,3 +89,33 @@ def test_the_window_keeps_the_points_of_a_deque_in_order(ops):
             assert np.array_equal(fs, np.array([p[1] for p in ref]))
             assert fs.flags['C_CONTIGUOUS'] and w.first_t() == ref[0][0]
             assert w.last()[0] == ref[-1][0]
+
+
+@pytest.mark.parametrize('age_ms', [0, 3, 7])
+def test_the_oracle_is_carried_from_its_stamp_to_when_the_command_acts(age_ms):
+    """The true fault of a ramp arrives `age_ms` after its stamp (a hop on the wall clock);
+    the torque the predictor records for the command is then u + N f(t_act) exactly, the
+    same as for an oracle stamped at the tick: its age costs nothing."""
+    from ftc_controller.runtime import ControllerRuntime
+    ctl = ControllerRuntime.from_overrides(
+        fault_estimate_source='oracle', delay_compensation='predictor', control_rate=500.0,
+        time_origin=0.0, max_stamp_offset=5.0)
+    slope, period_ns, age_ns = 0.7, 2_000_000, age_ms * 1_000_000
+    f = lambda t_ns: 2.0 + slope * t_ns * 1e-9  # noqa: E731
+    x = np.array([0.1, 0.2, 0.0, 0.0])
+    for k in range(1, 800):
+        now_ns = k * period_ns
+        if now_ns > 500_000_000:
+            ctl.on_sample(now_ns - 500_000_000, x, np.zeros(2), now_ns * 1e-9)
+        stamp = now_ns - age_ns
+        if stamp > 0:
+            ctl.on_fault_torque(stamp, ctl.N @ [f(stamp)], now_ns * 1e-9)
+        out = ctl.tick(now_ns * 1e-9, now_ns * 1e-9, now_ns)
+    assert out.u is not None
+    t_act = out.tick.t_act
+    recorded = ctl.predictor.history.u[-1] - out.u
+    assert np.allclose(recorded, ctl.N @ [2.0 + slope * t_act], rtol=0, atol=1e-9)
+    held = ControllerRuntime.from_overrides(
+        fault_estimate_source='oracle', delay_compensation='predictor', control_rate=500.0,
+        fault_extrapolation=False)
+    assert held.rate is None  # without extrapolation, the newest truth as it is
