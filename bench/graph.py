@@ -54,11 +54,16 @@ def ms(v) -> str:
     return f'{np.median(v):7.2f} {np.percentile(v, 99):7.2f} {np.max(v):8.2f}'
 
 
-def ticks_answered(stamps: np.ndarray, rate: float, t0: float, t1: float) -> float:
-    """The share of the control periods [k / rate, (k + 1) / rate) within [t0, t1) in which
-    at least one command was computed (a tick answered; a second one in a period counts once)."""
+def instants_answered(stamps: np.ndarray, act_time, rate: float, t0: float,
+                      t1: float) -> float:
+    """The share of the command instants in [t0, t1) for which a command was computed: each
+    command's instant is its tick's act_time (the instant the controller predicted to, and with
+    timed commands the one the plant applies it at; a timed tick's stamp can be the next
+    period's). Two commands for one instant count once; this is the plant's view of the ticks
+    the controller answered."""
+    acts = np.array([act_time(t) for t in stamps])
+    k = np.floor(acts * rate + 1e-6).astype(int)
     k0, k1 = int(np.ceil(t0 * rate)), int(np.floor(t1 * rate))
-    k = np.floor(stamps * rate + 1e-6).astype(int)
     return len(np.unique(k[(k >= k0) & (k < k1)])) / max(k1 - k0, 1)
 
 
@@ -129,10 +134,10 @@ def main() -> int:
         transit = cmd.log - cmd.stamp  # tick to recorder: the tick's compute and one hop
         print(f'         {mode}: {timing.row()} ({100 * timing.on_time_share:.1f} % on '
               f'time); tick -> recorder [ms] {ms(transit)}', flush=True)
-        answered = ticks_answered(acted, rate, 1.0, js.stamp[-1] - 0.5)
+        answered = instants_answered(acted, act_time, rate, 1.0, js.stamp[-1] - 0.5)
         shares = cpu_shares(data, 2.0, js.stamp[-1] - 0.5)
         floor = bare_timer_share(rate)
-        print(f'         ticks answered {100 * answered:.1f} %; CPU [% of a core]: '
+        print(f'         instants answered {100 * answered:.1f} %; CPU [% of a core]: '
               + ', '.join(f'{name.split(":")[0]} {100 * v:.0f}' for name, v in
                           sorted(shares.items()))
               + f'; a bare {rate:g} Hz rclpy timer {100 * floor:.0f}', flush=True)
@@ -144,7 +149,7 @@ def main() -> int:
                      'rms_wall': wall, 'rms_reference': ref,
                      'commands_on_time': timing.on_time, 'commands_late': timing.late,
                      'commands_early': timing.early, 'commands_never': timing.never,
-                     'commands_matched': timing.matched, 'ticks_answered': answered,
+                     'commands_matched': timing.matched, 'instants_answered': answered,
                      'cpu_shares': shares, 'bare_timer_share': floor})
     (work / 'graph.json').write_text(json.dumps(rows, indent=2))
     print(f'  (bags and figures under {work})')
