@@ -44,9 +44,10 @@ SPEC = Spec('ftc_controller', (
     Param('predictor_step', 0.001, 'longest RK4 step of the predictor (the physics step)', 's',
           1e-5, 0.1),
     Param('fault_extrapolation', True,
-          'carry f_hat by its least-squares slope: the observer\'s (and the delayed '
-          'oracle\'s) across the delay, the oracle\'s from its stamp to the tick (its hop '
-          'on the wall clock; nothing in lockstep)'),
+          'carry f_hat by its least-squares slope: with the predictor to when the command '
+          'acts (the observer\'s and the delayed oracle\'s from their sample\'s time, the '
+          'oracle\'s from its stamp, a hop old on the wall clock); without, the oracle\'s to '
+          'the tick'),
     Param('fault_rate_window', 0.5, 'window of the f_hat slope', 's', 1e-3, 60.0),
     Param('fault_rate_limit', 5.0, 'bound of the f_hat slope', '1/s', 0.0, 1e6),
     Param('fault_jump_threshold', 1.0,

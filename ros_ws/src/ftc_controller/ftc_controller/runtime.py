@@ -94,11 +94,11 @@ class ControllerRuntime:
                                             p['effort_limit'], period, p['command_transit'])
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
-        # the estimate's slope: to carry an estimate in the delayed frame across the delay
-        # (loop.command), and the oracle's newest truth across the hop it took (tick)
         if p['timed_commands'] and not p['command_grid']:
             raise ValueError('invalid controller parameter: timed_commands needs command_grid '
                              '(the instants the plant applies stamped commands at)')
+        # the estimate's slope, to carry it to when the command acts (loop.command): an
+        # estimate in the delayed frame across the delay, the oracle's truth across its hop
         self.rate = (FaultRateEstimator(self.N.shape[1], p['fault_rate_window'],
                                         p['fault_rate_limit'], p['fault_jump_threshold'])
                      if p['fault_extrapolation'] and self.fault_source != 'zero' else None)
