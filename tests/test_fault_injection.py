@@ -282,9 +282,18 @@ def _flood_run(out: Path, flood: bool) -> dict:
                                                      'plant time origin')}
 
 
-def _rms(run: dict, t0: float, t1: float) -> np.ndarray:
-    w = (run['t'] >= t0) & (run['t'] < t1)
-    return np.sqrt(np.mean(run['error'][w] ** 2, axis=0)) if np.any(w) else np.full(2, np.inf)
+def _rms(run: dict, t0: float, t1: float, parts: int = 5) -> np.ndarray:
+    """Tracking RMS [rad] per joint over [t0, t1): the median of its `parts` equal pieces' RMS.
+    A flood that disturbs the loop does so while it lasts, in every piece; one stall of the VM
+    (a 100 ms hop seen with a CPU hog, flood or not) fills one piece only, and the RMS of the
+    whole window alone would count it against the flood (seen once: 4.4x in one window)."""
+    edges = np.linspace(t0, t1, parts + 1)
+    rms = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        w = (run['t'] >= a) & (run['t'] < b)
+        rms.append(np.sqrt(np.mean(run['error'][w] ** 2, axis=0)) if np.any(w)
+                   else np.full(2, np.inf))
+    return np.median(rms, axis=0)
 
 
 def test_floods_of_bad_messages_on_every_input(tmp_path):
