@@ -46,7 +46,8 @@ from ftc_analysis.scenario import ScenarioError, load
 from ftc_common.processes import node_executable, stop_process
 
 from . import hosts as hostlib
-from .system import LIVE_VIEW, NODES, node_parameters, params_file_text
+from .system import (CONTROL_PATH_NICE, LIVE_VIEW, NODES, control_path, node_parameters,
+                     params_file_text)
 
 
 def paper_scenarios() -> list[Path]:
@@ -98,8 +99,11 @@ class Graph:
     started on a real machine from here)."""
 
     def __init__(self, out: Path, params: dict[str, dict], env: dict | None = None,
-                 hosts: dict[str, str] | None = None) -> None:
+                 hosts: dict[str, str] | None = None, nice: dict[str, int] | None = None,
+                 log=print) -> None:
         self.out, self.params = out, params
+        self.nice = dict(nice or {})
+        self._log = log
         self.hosts = dict(hosts or {})
         kinds = hostlib.classify(self.hosts, hostlib.list_namespaces() if self.hosts else ())
         self._prefix = {n: kinds.prefix(hostlib.host_of(self.hosts, n)) for n in params}
@@ -130,6 +134,18 @@ class Graph:
             [*self._prefix[name], node_executable(*self._exe[name]), '--ros-args',
              '--params-file', str(pfile)],
             stdout=log, stderr=subprocess.STDOUT, env=self.env)
+        if self.nice.get(name):
+            self._set_nice(name)
+
+    def _set_nice(self, name: str) -> None:
+        # set before the node's interpreter has made its threads (DDS, executor), which
+        # inherit it; Linux nice values are per thread
+        try:
+            os.setpriority(os.PRIO_PROCESS, self.procs[name].pid, self.nice[name])
+        except OSError as exc:  # below 0 needs root or CAP_SYS_NICE: run without it
+            self._log(f'  {name}: cannot set nice {self.nice[name]} ({exc.strerror}); '
+                      'running at the default priority')
+            self.nice = {}
 
     def start_all(self) -> None:
         # the plant last: it waits for its peers, which start listening in any order
@@ -173,7 +189,8 @@ def _run_parameters(scn, out: Path, mode: str, live_port: int | None) -> dict[st
 def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
                  mode: str = 'lockstep', domain_id: int | None = None,
                  respawn: bool = False, live_port: int | None = None,
-                 progress=None, hosts: dict[str, str] | None = None) -> dict:
+                 progress=None, hosts: dict[str, str] | None = None,
+                 nice: int = 0) -> dict:
     """Run one scenario through the graph; returns what run.json holds. `domain_id`: the
     ROS_DOMAIN_ID of its processes (default: the environment's), so runs can overlap.
     `respawn`: start a node that dies again (wall clock only: a lockstep run with a restarted
@@ -181,7 +198,9 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     the graph to Foxglove there (ftc_bringup.live_view). `progress(label, total)`: makes an
     ftc_analysis.progress.Progress-like object that gets the plant time [s] of `total` as the
     run goes and its final status at the end; None: a `log` line per new plant time.
-    `hosts`: {node: host} (see Graph; None: every node here, as without --hosts)."""
+    `hosts`: {node: host} (see Graph; None: every node here, as without --hosts). `nice`: the
+    nice value of the nodes on the control path (system.control_path), wall clock only (0:
+    none; lockstep results do not depend on scheduling)."""
     if respawn and mode == 'lockstep':
         raise ScenarioError('--respawn needs --wall-clock (lockstep results would depend on '
                             'when a node died)')
@@ -191,7 +210,8 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     env = dict(os.environ)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
-    graph = Graph(out, params, env, hosts)
+    graph = Graph(out, params, env, hosts, log=log, nice=dict.fromkeys(
+        control_path(scn), nice) if mode == 'wall' else None)
     procs = graph.procs
     timeout = timeout or 120.0 + 5.0 * scn['duration']
     t0 = time.monotonic()
@@ -324,6 +344,11 @@ def main(argv=None) -> int:
     ap.add_argument('--wall-clock', action='store_true',
                     help='run on the wall clock instead of lockstep sim time (results then '
                     'depend on the machine; for measuring what the graph holds)')
+    ap.add_argument('--nice', type=int, default=CONTROL_PATH_NICE, metavar='N',
+                    help='with --wall-clock: the nice value of the nodes a command waits for '
+                    '(plant, relay, controller, and the observer when its estimate is '
+                    f'compensated), so that they take a core before the recorder (default '
+                    f'{CONTROL_PATH_NICE}; needs root or CAP_SYS_NICE below 0; 0: none)')
     ap.add_argument('--respawn', action='store_true',
                     help='start a node that dies again (with --wall-clock), like a launch '
                     "file's respawn=True")
@@ -411,7 +436,7 @@ def main(argv=None) -> int:
                          # lane k keeps row k of the terminal; indented like the lines above
                          progress=lambda label, total: Progress(
                              f'  {label}', total, 's', position=i % jobs, stream=sys.stdout),
-                         hosts=placement or None)
+                         hosts=placement or None, nice=args.nice)
         rtf = r.get('real_time_factor')
         write_line(f"  {scn.name}: {r['status']}, {r['wall_time_s']:.1f} s wall"
                    + (f', real-time factor {rtf:.2f}' if rtf else '')

@@ -30,6 +30,20 @@ NODES = (  # (package, executable, node name)
     ('ftc_controller', 'controller_node', 'ftc_controller'),
     ('ftc_bringup', 'recorder_node', 'recorder'),
 )
+#: the nice value `ftc-run --wall-clock` gives the nodes on the control path (control_path): on
+#: two cores shared with the recorder they then take a core first when one frees, as a
+#: control loop's threads get a real-time priority on a robot (bench/graph.py: instants
+#: answered at 500 Hz 85 % -> 98-99 % with it, measured in one session)
+CONTROL_PATH_NICE = -10
+
+
+def control_path(scn) -> tuple[str, ...]:
+    """The nodes a command waits for: plant, relay, controller, and the observer when the
+    controller compensates its estimate (not the recorder, nor a live view)."""
+    return ('plant', 'relay', 'ftc_controller') + (
+        ('fault_observer',) if scn['fault_estimate'] == 'observer' else ())
+
+
 # beside a run with ftc-run --live: passive, never a lockstep participant (ftc_bringup.live_view)
 LIVE_VIEW = ('ftc_bringup', 'live_view', 'live_view')
 

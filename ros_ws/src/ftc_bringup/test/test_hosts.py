@@ -3,6 +3,7 @@ reason, and the command lines ftc-run prints for namespaces and real machines. N
 creates a namespace or starts a node (tests/test_two_hosts.py does)."""
 from __future__ import annotations
 
+import os
 import shlex
 from pathlib import Path
 
@@ -201,3 +202,47 @@ def test_no_namespace_support_is_said_with_the_reason(monkeypatch):
     monkeypatch.setattr(hostlib.shutil, 'which', lambda name: None)
     assert 'no `ip` command' in hostlib.netns_support()
     assert hostlib.list_namespaces() == set()
+
+
+def test_the_control_path_runs_at_its_nice_value_and_the_recorder_does_not(tmp_path,
+                                                                           monkeypatch):
+    """Graph(nice=...) renices the nodes it names as it starts them (ftc-run --wall-clock: the
+    control path at CONTROL_PATH_NICE); a machine that refuses (no root) logs it and runs on."""
+    import ftc_bringup.runner as runner
+    from ftc_bringup.system import CONTROL_PATH_NICE, control_path
+    from ftc_analysis.scenario import from_dict
+    stand_in = tmp_path / 'node'
+    stand_in.write_text('#!/bin/sh\nexec sleep 30\n')
+    stand_in.chmod(0o755)
+    monkeypatch.setattr(runner, 'node_executable', lambda package, exe: str(stand_in))
+    params = {**{n: {} for n in NODES}, 'recorder': {'output': str(tmp_path / 'bag')}}
+    path = control_path(from_dict({'fault_estimate': 'observer'}))
+    assert set(path) == {'plant', 'relay', 'ftc_controller', 'fault_observer'}
+    assert 'fault_observer' not in control_path(from_dict({'fault_estimate': 'oracle'}))
+    lines = []
+    g = runner.Graph(tmp_path, params, {}, nice=dict.fromkeys(path, CONTROL_PATH_NICE),
+                     log=lines.append)
+    try:
+        g.start_all()
+        nice = {n: os.getpriority(os.PRIO_PROCESS, p.pid) for n, p in g.procs.items()}
+    finally:
+        for p in g.procs.values():
+            p.kill()
+            p.wait()
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    if os.geteuid() == 0:
+        assert {n: nice[n] for n in path} == dict.fromkeys(path, CONTROL_PATH_NICE), nice
+        assert lines == []
+    assert nice['recorder'] == base
+
+    def refuse(*args):
+        raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(runner.os, 'setpriority', refuse)
+    g = runner.Graph(tmp_path, params, {}, nice={'plant': -10}, log=lines.append)
+    try:
+        g.start('plant')
+        assert g.procs['plant'].poll() is None  # it runs, at the default priority
+    finally:
+        g.procs['plant'].kill()
+        g.procs['plant'].wait()
+    assert lines and 'cannot set nice -10' in lines[-1], lines
