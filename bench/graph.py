@@ -2,7 +2,7 @@
 (five rclpy processes) at several sample/control rates, against the reference simulation.
 
     python bench/graph.py [--seconds 30] [--rates 1000,500,200,100] [--modes grid,timed]
-                          [--fault-case 3]
+                          [--fault-case 3] [--nice N]
 
 For each rate and mode: one `ftc-run --wall-clock` run of fault case 3 (ramp from 5 s; or
 --fault-case), PDSMC with the predictor at td = 0.5 s compensating with the true fault; from
@@ -86,6 +86,7 @@ def main() -> int:
     ap.add_argument('--rates', default='1000,500,200,100')
     ap.add_argument('--modes', default='grid,timed')
     ap.add_argument('--fault-case', type=int, default=3, choices=(0, 1, 2, 3))
+    ap.add_argument('--nice', type=int, help="ftc-run's --nice (default: ftc-run's)")
     args = ap.parse_args()
     rates = [float(r) for r in args.rates.split(',')]
     modes = args.modes.split(',')
@@ -101,7 +102,8 @@ def main() -> int:
         scn = scenario(rate, args.seconds, mode, args.fault_case)
         f = work / f"{scn['name']}.yaml"
         f.write_text(yaml.safe_dump(scn))
-        r = subprocess.run(['ftc-run', str(f), '--wall-clock', '--no-report', '--out',
+        nice = [] if args.nice is None else ['--nice', str(args.nice)]
+        r = subprocess.run(['ftc-run', str(f), '--wall-clock', '--no-report', *nice, '--out',
                             str(work / scn['name'])], capture_output=True, text=True)
         if r.returncode != 0:
             print(f'  {rate:5.0f}  run failed: {r.stderr.strip()[-300:]}')
