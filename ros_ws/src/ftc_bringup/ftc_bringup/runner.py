@@ -1,7 +1,7 @@
 """ftc-run: the experiments through the ROS graph, one scenario at a time.
 
     ftc-run [SCENARIO.yaml ...] [--out DIR] [--set key=value ...] [--no-report]
-            [--wall-clock [--respawn]] [--live [PORT]]
+            [--wall-clock [--respawn] [--nice N]] [--live [PORT]]
             [--hosts NODE=HOST,... [--print-commands [--static-peers]]]
 
 Without a scenario, the paper's set (share/ftc_bringup/scenarios/paper). For each scenario the
@@ -96,7 +96,8 @@ class Graph:
     one by one (the fault-injection tests do); `stop()` stops them all as a run ends.
     `hosts`: {node: host} (ftc_bringup.hosts; unplaced nodes here), where a host is this
     machine or one of its network namespaces (ValueError for any other: nothing can be
-    started on a real machine from here)."""
+    started on a real machine from here). `nice`: {node: nice value} set on each as it starts
+    (a refusal is logged once and the rest start at the default priority)."""
 
     def __init__(self, out: Path, params: dict[str, dict], env: dict | None = None,
                  hosts: dict[str, str] | None = None, nice: dict[str, int] | None = None,
