@@ -87,7 +87,6 @@ class ControllerNode(Node):
             # a tick is taken when a sample makes one due, and by the timer when samples stop
             # (its stale rule): a flood of messages delays a timer in rclpy's executors, not
             # the sample that comes with it
-            self._period_ns = int(1e9 / p['control_rate'])
             self._last_tick_ns = 0
             self.create_timer(1.0 / p['control_rate'], guard(self._on_timer))
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
@@ -115,7 +114,7 @@ class ControllerNode(Node):
             self._warn_dropped(f'dropped sample: {reason}')
         elif self._lockstep:
             self._try_tick()
-        elif self.get_clock().now().nanoseconds - self._last_tick_ns >= 0.9 * self._period_ns:
+        elif self.get_clock().now().nanoseconds - self._last_tick_ns >= 0.9 * self.runtime.period_ns:
             self._on_timer()
 
     def _on_origin(self, msg: TimeReference) -> None:
@@ -179,7 +178,7 @@ class ControllerNode(Node):
     # -- wall clock ---------------------------------------------------------------------
     def _on_timer(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        if now_ns - self._last_tick_ns < 0.5 * self._period_ns:
+        if now_ns - self._last_tick_ns < 0.5 * self.runtime.period_ns:
             return  # a sample took this tick already
         self._last_tick_ns = now_ns
         t_ns = self.runtime.wall_tick_ns(now_ns)

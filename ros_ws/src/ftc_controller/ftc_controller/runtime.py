@@ -261,9 +261,7 @@ class ControllerRuntime:
                 f_hat = np.zeros_like(self.f_hat)
         f_time = None  # the time f_hat refers to: the sample's (delayed frame), or its stamp
         if not self.delayed_frame and f_rate is not None:
-            f_time = ((self.f_stamp_ns - self.origin_ns) * 1e-9
-                      if now_ns is not None and self.origin_ns is not None
-                      else self.f_stamp_ns * 1e-9 - origin)
+            f_time = self._plant_time(self.f_stamp_ns * 1e-9, self.f_stamp_ns)
         try:
             tick = self.loop.command(t, t_s, x_s, u_s, f_hat, f_rate, f_time)
         except HorizonError as exc:
