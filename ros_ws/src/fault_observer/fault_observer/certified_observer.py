@@ -10,8 +10,9 @@ fault_observer.certified (one Lyapunov matrix for every q2, decay rate alpha, th
 substep included).
 
 Timing is FaultObserver's (fault_observer.observer): between two samples forward Euler in
-substeps of at most `max_substep`, q and dq interpolated linearly, u the earlier sample's
-effort for `input_step` and then the later sample's. The estimate at a sample refers to that
+substeps of at most `max_substep`, q and dq following the input's shape, u the earlier
+sample's effort for `input_step` and then the later sample's; the equations and the
+integration are fault_observer.certified_step's, compiled. The estimate at a sample refers to that
 sample's time (the delayed frame). A gap (dt <= 0 or > max_step) is not integrated across:
 the state estimate is re-anchored to the measured state, f_hat kept. A non-finite state
 resets the observer (f_hat = 0) and counts it. f_hat is projected onto ||f_hat|| <= fmax.
@@ -23,12 +24,12 @@ instead of at [0; delta].
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
+from manip_model.kernels import arm_params
 
+from . import certified_step
 from .certified import Certificate, CertifiedGains
 from .observer import Detection
 
@@ -42,6 +43,7 @@ class CertifiedFaultObserver:
                  input_step: float = 1e-3) -> None:
         self.arm = arm or TwoLinkArm()
         self.N = np.ones((2, 1)) if N is None else np.asarray(N, float).reshape(2, -1)
+        self.N = np.ascontiguousarray(self.N)
         if not isinstance(gains, CertifiedGains):
             raise ParameterError('gains must be CertifiedGains (fault_observer.certified)')
         self.gains = gains
@@ -66,7 +68,8 @@ class CertifiedFaultObserver:
         self.resets = 0
         self.gaps = 0
         self.jumps = 0
-        self._L_bar = gains.L_bar
+        self._L_bar = np.ascontiguousarray(gains.L_bar, dtype=float)
+        self._p = arm_params(self.arm)
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, x, u)
 
     def reset(self, q, dq=None) -> None:
@@ -85,63 +88,13 @@ class CertifiedFaultObserver:
         self.jumps += 1
 
     def _project(self, f: np.ndarray) -> np.ndarray:
-        norm = float(np.linalg.norm(f))
-        self.saturated = norm > self.fmax
-        return f * (self.fmax / norm) if self.saturated else f
-
-    def _derivatives(self, x_hat, f_hat, x, u):
-        arm = self.arm
-        q, dq = x[:2], x[2:]
-        rhs = u - arm.coriolis_matrix(q, dq) @ dq - arm.gravity(q) + self.N @ f_hat
-        qdd = np.linalg.solve(arm.mass_matrix(q), rhs)
-        inj = self._L_bar @ (x - x_hat)
-        x_dot = np.concatenate([x_hat[2:], qdd]) + inj[:4]
-        return x_dot, inj[4:]
-
-    def _measured_between(self, dt: float, x0, u0, x1, u1):
-        """The measured state at a in [0, dt) between two samples, as the input shapes it:
-        the velocity piecewise linear with its kink where the input switches (after
-        input_step the acceleration jumps by M(q0)^-1 (u1 - u0)), the position its integral,
-        both meeting the two samples. (A linear interpolation of the velocity across a
-        torque step puts a velocity error of up to M^-1 du input_step into the innovation:
-        0.5-0.85 N m of f_hat at the 13.5 N m step of the compensation's onset.)"""
-        s = min(self.input_step, dt)
-        q0, v0, v1 = x0[:2], x0[2:], x1[2:]
-        jump = np.zeros(2)
-        if s < dt and np.all(np.isfinite(x0)):
-            with np.errstate(over='ignore', invalid='ignore'):
-                jump = np.linalg.solve(self.arm.mass_matrix_from_cos(math.cos(q0[1])),
-                                       u1 - u0)
-            if not np.all(np.isfinite(jump)):
-                jump = np.zeros(2)  # an absurd input: the integration resets on it anyway
-        a0 = (v1 - v0 - jump * (dt - s)) / dt
-        a1 = a0 + jump
-        vs, qs = v0 + a0 * s, q0 + v0 * s + 0.5 * a0 * s * s
-        q_end = qs + vs * (dt - s) + 0.5 * a1 * (dt - s) ** 2
-        drift = (x1[:2] - q_end) / dt  # what the model of the interval leaves: spread evenly
-
-        def at(a: float) -> np.ndarray:
-            if a <= s:
-                q, v = q0 + v0 * a + 0.5 * a0 * a * a, v0 + a0 * a
-            else:
-                b = a - s
-                q, v = qs + vs * b + 0.5 * a1 * b * b, vs + a1 * b
-            return np.concatenate([q + drift * a, v])
-        return at
+        f, self.saturated = certified_step.project(f, self.fmax)
+        return f
 
     def _integrate(self, dt: float, x0, u0, x1, u1) -> None:
-        n = max(1, math.ceil(dt / self.max_substep - 1e-9))
-        h = dt / n
-        xh, f = self.x_hat, self.f_hat
-        measured = self._measured_between(dt, x0, u0, x1, u1)
-        with np.errstate(over='ignore', invalid='ignore'):  # caught below: reset
-            for i in range(n):
-                a = i * h
-                x = measured(a)
-                u = u0 if a < self.input_step - 1e-12 else u1
-                x_dot, f_dot = self._derivatives(xh, f, x, u)
-                xh = xh + h * x_dot
-                f = self._project(f + h * f_dot)
+        xh, f, self.saturated = certified_step.interval_jit(
+            self._p, self._L_bar, self.N, self.fmax, self.max_substep, self.input_step,
+            self.x_hat, self.f_hat, dt, x0, u0, x1, u1)
         if np.all(np.isfinite(xh)) and np.all(np.isfinite(f)):
             self.x_hat, self.f_hat = xh, f
         else:

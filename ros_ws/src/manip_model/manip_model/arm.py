@@ -5,9 +5,10 @@ masses m1, m2 [kg] sit at the ends of links of lengths l1, l2 [m]; gravity g [m/
 -y. Torques are in N*m. Joint velocity is dq [rad/s], acceleration ddq [rad/s^2].
 
 Eq. (1), M(q) ddq + C(q, dq) dq + g(q) = tau, is written once, in the plain scalar functions
-`mass_terms`, `coriolis_coefficient`, `gravity_terms` and `forward_dynamics_scalar` (floats in,
-floats out, params p = (l1, l2, m1, m2, g)). TwoLinkArm's methods call them, and the compiled
-kernels (manip_model.kernels) are compiled from them: change the equations here only.
+`mass_terms`, `coriolis_coefficient`, `gravity_terms`, `mass_solve_scalar` and
+`forward_dynamics_scalar` (floats in, floats out, params p = (l1, l2, m1, m2, g)).
+TwoLinkArm's methods call them, and the compiled kernels (manip_model.kernels, and the
+observers' in fault_observer) are compiled from them: change the equations here only.
 
 The paper prints the second row of C(q, dq) dq as m2 l1 l2 sin(q2) dq2^2; the physically
 correct term (and the one for which Mdot - 2C is skew-symmetric) is m2 l1 l2 sin(q2) dq1^2,
@@ -66,16 +67,21 @@ def gravity_terms(p, q1, q2):
     return g1, g2
 
 
+def mass_solve_scalar(p, cos_q2, r1, r2):
+    """M(q)^-1 r [rad/s^2 per N m of r]: the 2x2 solve of eq. (1) (M from cos(q2))."""
+    m11, m12, m22 = mass_terms(p, cos_q2)
+    det = m11 * m22 - m12 * m12
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
 def forward_dynamics_scalar(p, q1, q2, dq1, dq2, tau1, tau2):
     """(ddq1, ddq2) [rad/s^2] solving eq. (1), M(q) ddq + C(q, dq) dq + g(q) = tau."""
-    m11, m12, m22 = mass_terms(p, math.cos(q2))
     h = coriolis_coefficient(p, math.sin(q2))
     g1, g2 = gravity_terms(p, q1, q2)
     # rhs = tau - C dq - g
     r1 = tau1 + h * (2.0 * dq1 * dq2 + dq2 * dq2) - g1
     r2 = tau2 - h * dq1 * dq1 - g2
-    det = m11 * m22 - m12 * m12
-    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+    return mass_solve_scalar(p, math.cos(q2), r1, r2)
 
 
 @dataclass(frozen=True)

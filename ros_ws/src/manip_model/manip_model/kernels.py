@@ -27,7 +27,7 @@ from .integrators import rk4_arm_step_scalar
 
 #: the plain functions the kernels are compiled from, callees first
 SOURCE_FUNCTIONS = (_arm.mass_terms, _arm.coriolis_coefficient, _arm.gravity_terms,
-                    forward_dynamics_scalar, rk4_arm_step_scalar)
+                    _arm.mass_solve_scalar, forward_dynamics_scalar, rk4_arm_step_scalar)
 for _f in SOURCE_FUNCTIONS:
     register_jitable(_f)
 
