@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 import ftc_analysis.sim as sim
+import ftc_controller.runtime as controller_runtime
 from ftc_analysis.scenario import from_dict
 from ftc_controller.predictor import ExactPredictor, IncrementalPredictor
 
@@ -39,7 +40,7 @@ def run(cls, seconds: float):
     def make(kind, arm, N, h, horizon, fault_history):
         made.append(timed(cls)(arm, N, h, horizon, fault_history=fault_history))
         return made[-1]
-    sim.make_predictor = make
+    controller_runtime.make_predictor = make  # what ControllerRuntime builds its predictor with
     scn = from_dict({'duration': seconds, 'network': {'delay': 0.5},
                      'plant': {'fault_case': 3, 'fault_time_shift': -18.0}})
     sim.simulate(from_dict({'duration': 0.6}))  # compile the kernels first

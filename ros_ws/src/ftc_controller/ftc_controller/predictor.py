@@ -31,8 +31,12 @@ import math
 
 import numpy as np
 
+from numba import njit
+from numba.extending import register_jitable
+
 from manip_model import NonFiniteError, ParameterError, TwoLinkArm
-from manip_model.kernels import arm_params, rk4_hold_jit
+from manip_model.integrators import rk4_arm_hold_scalar
+from manip_model.kernels import SOURCE_KEY, arm_params
 
 PREDICTORS = ('exact', 'incremental')
 FAULT_HISTORIES = ('recorded', 'latest')
@@ -40,48 +44,114 @@ FAULT_HISTORIES = ('recorded', 'latest')
 
 class CommandHistory:
     """(t_i, tau_i): the model torque tau_i = u_i + N f_hat_i acts from t_i until t_{i+1}.
-    Times strictly increasing."""
+    Times strictly increasing; held in arrays (`t`, `u`: views) for the compiled walk."""
 
-    def __init__(self, horizon: float) -> None:
+    def __init__(self, horizon: float, capacity: int = 1024) -> None:
         self.horizon = horizon
-        self.t: list[float] = []
-        self.u: list[np.ndarray] = []
+        self._t = np.empty(capacity)
+        self._u = np.empty((capacity, 2))
+        self._start = self._n = 0
+
+    @property
+    def t(self) -> np.ndarray:
+        return self._t[self._start:self._start + self._n]
+
+    @property
+    def u(self) -> np.ndarray:
+        return self._u[self._start:self._start + self._n]
 
     def record(self, t: float, tau) -> None:
-        if self.t and t <= self.t[-1]:
-            # a re-issued command for the same instant replaces the old one
-            while self.t and t <= self.t[-1]:
-                self.t.pop()
-                self.u.pop()
-        self.t.append(float(t))
-        self.u.append(np.asarray(tau, dtype=float))
+        t = float(t)
+        if self._n and t <= self._t[self._start + self._n - 1]:
+            # a re-issued command for the same instant replaces the old one (and any later)
+            self._n = int(np.searchsorted(self.t, t, side='left'))
+        if self._start + self._n == len(self._t):
+            keep_t, keep_u = self.t.copy(), self.u.copy()
+            if self._n > len(self._t) // 2:
+                self._t, self._u = np.empty(2 * len(self._t)), np.empty((2 * len(self._t), 2))
+            self._t[:self._n], self._u[:self._n] = keep_t, keep_u
+            self._start = 0
+        end = self._start + self._n
+        self._t[end], self._u[end] = t, tau
+        self._n += 1
         # keep the horizon plus the command active at its start
-        cut = bisect.bisect_left(self.t, t - self.horizon) - 1
+        cut = int(np.searchsorted(self.t, t - self.horizon, side='left')) - 1
         if cut > 64:
-            del self.t[:cut]
-            del self.u[:cut]
+            self._start += cut
+            self._n -= cut
 
     def segments(self, t0: float, t1: float, u_before: np.ndarray):
         """Yield (a, b, u) covering [t0, t1) with the command held on each piece."""
-        i = bisect.bisect_right(self.t, t0) - 1
-        a = t0
-        u = self.u[i] if i >= 0 else u_before
-        j = i + 1
-        while a < t1:
-            b = min(self.t[j], t1) if j < len(self.t) else t1
-            if b > a:
-                yield a, b, u
-            a = b
-            if j < len(self.t):
-                u = self.u[j]
-            j += 1
+        a, b, u = pieces_jit(self.t, self.u, t0, t1, np.asarray(u_before, float))
+        for k in range(len(a)):
+            yield float(a[k]), float(b[k]), u[k]
 
 
-def _integrate(params: np.ndarray, x: np.ndarray, a: float, b: float, tau: np.ndarray,
-               h: float) -> np.ndarray:
-    """RK4 from a to b under constant tau, in ceil((b - a) / h) equal steps (compiled)."""
-    n = max(1, math.ceil((b - a) / h - 1e-9))
-    return rk4_hold_jit(params, x, tau, (b - a) / n, n)
+@register_jitable
+def pieces(hist_t, hist_u, t0, t1, u_before):
+    """The pieces (a, b, u) covering [t0, t1) with the command of the history (hist_t
+    strictly increasing, hist_u its torques) held on each; before its first entry
+    u_before. Returns arrays a (k,), b (k,), u (k, 2)."""
+    n = hist_t.shape[0]
+    i = np.searchsorted(hist_t, t0, side='right') - 1
+    out_a, out_b, out_u = np.empty(n + 1), np.empty(n + 1), np.empty((n + 1, 2))
+    k = 0
+    a = t0
+    u = hist_u[i] if i >= 0 else u_before
+    j = i + 1
+    while a < t1:
+        b = min(hist_t[j], t1) if j < n else t1
+        if b > a:
+            out_a[k], out_b[k], out_u[k] = a, b, u
+            k += 1
+        a = b
+        if j < n:
+            u = hist_u[j]
+        j += 1
+    return out_a[:k], out_b[:k], out_u[:k]
+
+
+@register_jitable
+def run_pieces(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset):
+    """The model from x + offset at t0 to t1 over the history's pieces: on a piece [a, b)
+    RK4 in ceil((b - a) / h) equal steps under its torque plus f0 + slope (mid - t_ref) (the
+    fault torque of the call, moved to the piece's midpoint; zeros add nothing). Returns
+    the piece ends b (k,) and the states there less the offset (k, 4)."""
+    a, b, u = pieces(hist_t, hist_u, t0, t1, u_before)
+    xs = np.empty((a.shape[0], 4))
+    q1, q2, dq1, dq2 = x[0] + offset[0], x[1] + offset[1], x[2] + offset[2], x[3] + offset[3]
+    for k in range(a.shape[0]):
+        n = max(1, math.ceil((b[k] - a[k]) / h - 1e-9))
+        mid = 0.5 * (a[k] + b[k]) - t_ref
+        q1, q2, dq1, dq2 = rk4_arm_hold_scalar(p, q1, q2, dq1, dq2,
+                                               u[k, 0] + (f0[0] + slope[0] * mid),
+                                               u[k, 1] + (f0[1] + slope[1] * mid),
+                                               (b[k] - a[k]) / n, n)
+        xs[k, 0], xs[k, 1] = q1 - offset[0], q2 - offset[1]
+        xs[k, 2], xs[k, 3] = dq1 - offset[2], dq2 - offset[3]
+    return b, xs
+
+
+def _build(source_key: int):
+    """The cached kernels; `source_key` only enters numba's cache key (a closure constant)."""
+
+    @njit(cache=True, fastmath=False)
+    def pieces_jit(hist_t, hist_u, t0, t1, u_before):
+        """`pieces`, compiled."""
+        source_key  # noqa: B018  (keys the cache on the arm's source)
+        return pieces(hist_t, hist_u, t0, t1, u_before)
+
+    @njit(cache=True, fastmath=False)
+    def run_jit(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset):
+        """`run_pieces`, compiled."""
+        source_key  # noqa: B018
+        return run_pieces(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset)
+
+    return pieces_jit, run_jit
+
+
+pieces_jit, run_jit = _build(SOURCE_KEY)
+_ZERO2, _ZERO4 = np.zeros(2), np.zeros(4)
 
 
 class HorizonError(ValueError):
@@ -110,7 +180,6 @@ class ExactPredictor:
             raise ParameterError(f'prediction step must be > 0, got {h}')
         self.arm = arm
         self._params = arm_params(arm)
-        rk4_hold_jit(self._params, np.zeros(4), np.zeros(2), h, 1)  # compile before the loop
         self.N = np.asarray(N, dtype=float).reshape(2, -1)
         self.h = h
         self.history = CommandHistory(horizon)
@@ -121,17 +190,14 @@ class ExactPredictor:
         self.history.record(t_act, u if self.fault_history == 'latest'
                             else u + self.N @ np.asarray(f_hat, float))
 
-    def _ext(self, t_sample: float, f_hat, f_rate):
-        """Fault torque added to a recorded piece [a, b): with 'latest', N f_hat of the call,
-        moved along f_rate [1/s] (the estimate's slope) to the piece's midpoint; else 0."""
+    def _ext(self, f_hat, f_rate) -> tuple[np.ndarray, np.ndarray]:
+        """(f0, slope) of the fault torque added to a recorded piece [a, b): with 'latest',
+        N f_hat of the call, moved along f_rate [1/s] (the estimate's slope) to the piece's
+        midpoint, f0 + slope (mid - t_sample); else zeros."""
         if self.fault_history != 'latest':
-            zero = np.zeros(2)
-            return lambda a, b: zero
+            return _ZERO2, _ZERO2
         f0 = self.N @ np.asarray(f_hat, float)
-        if f_rate is None:
-            return lambda a, b: f0
-        slope = self.N @ np.asarray(f_rate, float)
-        return lambda a, b: f0 + slope * (0.5 * (a + b) - t_sample)
+        return f0, _ZERO2 if f_rate is None else self.N @ np.asarray(f_rate, float)
 
     def _before(self, u_sample, f_hat) -> np.ndarray:
         """Torque before the first recorded command, less what _ext adds."""
@@ -144,10 +210,11 @@ class ExactPredictor:
         x = np.asarray(x_sample, dtype=float)
         if t_target <= t_sample:
             return x.copy()
-        ext = self._ext(t_sample, f_hat, f_rate)
-        before = self._before(u_sample, f_hat)
-        for a, b, tau in self.history.segments(t_sample, t_target, before):
-            x = _integrate(self._params, x, a, b, tau + ext(a, b), self.h)
+        f0, slope = self._ext(f_hat, f_rate)
+        ends, xs = run_jit(self._params, self.history.t, self.history.u, t_sample, t_target,
+                           self._before(u_sample, f_hat), f0, slope, t_sample, self.h, x,
+                           _ZERO4)
+        x = xs[-1] if len(ends) else x
         if not np.all(np.isfinite(x)):
             raise NonFiniteError(f'prediction went non-finite from the sample at {t_sample:.6g} s')
         return x
@@ -186,12 +253,14 @@ class IncrementalPredictor(ExactPredictor):
 
     def _run(self, ts: list[float], xs: list[np.ndarray], t_end: float, before: np.ndarray,
              ext, offset: np.ndarray | None = None) -> None:
-        """Extend the trajectory (ts, xs) to t_end over the command history."""
-        x = xs[-1] if offset is None else xs[-1] + offset
-        for a, b, tau in self.history.segments(ts[-1], t_end, before):
-            x = _integrate(self._params, x, a, b, tau + ext(a, b), self.h)
-            ts.append(b)
-            xs.append(x if offset is None else x - offset)
+        """Extend the trajectory (ts, xs) to t_end over the command history; ext = (f0,
+        slope, t_sample) of _ext."""
+        f0, slope, t_ref = ext
+        ends, states = run_jit(self._params, self.history.t, self.history.u, ts[-1], t_end,
+                               before, f0, slope, t_ref, self.h, xs[-1],
+                               _ZERO4 if offset is None else offset)
+        ts.extend(ends.tolist())
+        xs.extend(states)
 
     def _model_at(self, ts: list[float], xs: list[np.ndarray], t: float) -> np.ndarray | None:
         """State on (ts, xs) at t by linear interpolation, or None if outside."""
@@ -209,7 +278,7 @@ class IncrementalPredictor(ExactPredictor):
                 f_rate=None) -> np.ndarray:
         check_horizon(t_sample, t_target, self.history.horizon)
         x_sample = np.asarray(x_sample, dtype=float)
-        ext = self._ext(t_sample, f_hat, f_rate)
+        ext = (*self._ext(f_hat, f_rate), t_sample)
         before = self._before(u_sample, f_hat)
         moved = False
         if self.fault_history == 'latest':

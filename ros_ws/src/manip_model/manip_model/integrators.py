@@ -63,6 +63,15 @@ def rk4_arm_step_scalar(p, q1, q2, dq1, dq2, tau0_1, tau0_2, tau_mid_1, tau_mid_
             dq2 + s * (k1a[1] + 2.0 * k2a[1] + 2.0 * k3a[1] + k4a[1]))
 
 
+def rk4_arm_hold_scalar(p, q1, q2, dq1, dq2, tau1, tau2, h, n):
+    """n RK4 steps of size h (rk4_arm_step_scalar) under the constant total torque
+    (tau1, tau2) [N m]; floats in, the new (q1, q2, dq1, dq2) out; no validation."""
+    for _ in range(n):
+        q1, q2, dq1, dq2 = rk4_arm_step_scalar(p, q1, q2, dq1, dq2, tau1, tau2, tau1, tau2,
+                                               tau1, tau2, h)
+    return q1, q2, dq1, dq2
+
+
 def rk4_arm_step(arm: TwoLinkArm, x: np.ndarray, tau0, tau_mid, tau1, h: float) -> np.ndarray:
     """One RK4 step of the arm's state x = [q, dq] (rad, rad/s); returns the new x.
 

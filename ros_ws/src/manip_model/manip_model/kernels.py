@@ -7,7 +7,8 @@ plain functions, made callable from compiled code by numba's register_jitable an
 into the kernels below; params is (l1, l2, m1, m2, g) as a float64 array (`arm_params`).
 
 Compiled on first use and cached on disk (numba cache=True). numba keys a cached kernel on
-the file that defines it only; the kernels here also carry a hash of arm.py and
+the file that defines it only; the kernels here (and the other packages' kernels built on
+these functions) also carry a hash of arm.py and
 integrators.py (a closure constant, part of numba's cache key), so an edit there recompiles
 them instead of loading stale code.
 """
@@ -23,11 +24,12 @@ from numba.extending import register_jitable
 from . import arm as _arm
 from . import integrators as _integrators
 from .arm import forward_dynamics_scalar
-from .integrators import rk4_arm_step_scalar
+from .integrators import rk4_arm_hold_scalar, rk4_arm_step_scalar
 
 #: the plain functions the kernels are compiled from, callees first
 SOURCE_FUNCTIONS = (_arm.mass_terms, _arm.coriolis_coefficient, _arm.gravity_terms,
-                    _arm.mass_solve_scalar, forward_dynamics_scalar, rk4_arm_step_scalar)
+                    _arm.mass_solve_scalar, forward_dynamics_scalar, rk4_arm_step_scalar,
+                    rk4_arm_hold_scalar)
 for _f in SOURCE_FUNCTIONS:
     register_jitable(_f)
 
@@ -62,10 +64,7 @@ def _build(source_key: int):
     def rk4_hold_jit(p, x, tau, h, n):
         """n RK4 steps of size h under the constant torque tau; returns a new (4,) array."""
         source_key  # noqa: B018  (keys the cache on the equations' source)
-        x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
-        for _ in range(n):
-            x0, x1, x2, x3 = rk4_arm_step_scalar(p, x0, x1, x2, x3, tau[0], tau[1],
-                                                 tau[0], tau[1], tau[0], tau[1], h)
+        x0, x1, x2, x3 = rk4_arm_hold_scalar(p, x[0], x[1], x[2], x[3], tau[0], tau[1], h, n)
         out = np.empty(4)
         out[0], out[1], out[2], out[3] = x0, x1, x2, x3
         return out

@@ -14,8 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from manip_model import (TwoLinkArm, forward_dynamics_scalar, kernels, rk4_arm_step,
-                         rk4_arm_step_scalar, rk4_step)
+from manip_model import TwoLinkArm, forward_dynamics_scalar, kernels, rk4_arm_step, rk4_step
 from manip_model import arm as arm_module
 from manip_model import integrators
 
@@ -32,9 +31,11 @@ def test_kernels_are_compiled_from_the_plain_functions():
     assert kernels.accel_jit.py_func is arm_module.forward_dynamics_scalar
     assert kernels.rk4_scalar_jit.py_func is integrators.rk4_arm_step_scalar
     assert integrators.forward_dynamics_scalar is arm_module.forward_dynamics_scalar
-    for kernel in (kernels.rk4_step_jit, kernels.rk4_hold_jit):
-        assert 'rk4_arm_step_scalar' in kernel.py_func.__code__.co_names
-        assert kernel.py_func.__globals__['rk4_arm_step_scalar'] is rk4_arm_step_scalar
+    for kernel, name in ((kernels.rk4_step_jit, 'rk4_arm_step_scalar'),
+                         (kernels.rk4_hold_jit, 'rk4_arm_hold_scalar')):
+        assert name in kernel.py_func.__code__.co_names
+        assert kernel.py_func.__globals__[name] is getattr(integrators, name)
+    assert 'rk4_arm_step_scalar' in integrators.rk4_arm_hold_scalar.__code__.co_names
     # and kernels.py holds no copy of an equation: no trigonometry, no mass matrix
     source = inspect.getsource(kernels)
     assert not re.search(r'\b(sin|cos)\(|m11|det\b', source)
