@@ -38,6 +38,10 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$src_hash" ] || [ ! -f ros_ws/install/set
     colcon --log-base log build --base-paths src --event-handlers console_cohesion- summary+ \
       >build.log 2>&1 || { tail -n 40 build.log; exit 1; }
     rm -f build.log
+    set +u
+    # shellcheck disable=SC1091
+    source install/setup.bash
+    python "$root/scripts/compile_kernels.py"
   )
   echo "$src_hash" > "$stamp"
 else

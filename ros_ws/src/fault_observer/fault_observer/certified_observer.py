@@ -70,6 +70,10 @@ class CertifiedFaultObserver:
         self.jumps = 0
         self._L_bar = np.ascontiguousarray(gains.L_bar, dtype=float)
         self._p = arm_params(self.arm)
+        # compile (or load from numba's cache) now, not at the first sample
+        x, u = np.zeros(4), np.zeros(2)
+        certified_step.interval_jit(self._p, self._L_bar, self.N, fmax, max_substep,
+                                    input_step, x, self.f_hat, max_substep, x, u, x, u)
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, x, u)
 
     def reset(self, q, dq=None) -> None:

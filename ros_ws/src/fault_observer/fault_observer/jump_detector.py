@@ -71,6 +71,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
+from manip_model.arm import coriolis_coefficient, gravity_terms, mass_terms
 
 
 class MomentumInnovation:
@@ -85,6 +86,7 @@ class MomentumInnovation:
         if not (input_step >= 0 and max_step > 0):
             raise ParameterError('need input_step >= 0 and max_step > 0')
         self._pinv = np.linalg.pinv(self.N)
+        self._params = self.arm.params
         self.input_step = input_step
         self.max_step = max_step
         self.consistency = np.zeros(2)
@@ -92,9 +94,16 @@ class MomentumInnovation:
         self._last: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _momentum(self, q, dq):
-        arm = self.arm
-        return (arm.mass_matrix(q) @ dq,
-                arm.coriolis_matrix(q, dq).T @ dq - arm.gravity(q))
+        """(p, beta) = (M(q) dq, C(q, dq)' dq - g(q)) from eq. (1)'s scalar terms (q, dq
+        checked by update)."""
+        P = self._params
+        q1, q2, dq1, dq2 = float(q[0]), float(q[1]), float(dq[0]), float(dq[1])
+        m11, m12, m22 = mass_terms(P, math.cos(q2))
+        h = coriolis_coefficient(P, math.sin(q2))
+        g1, g2 = gravity_terms(P, q1, q2)
+        # C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]] (manip_model.arm)
+        return (np.array([m11 * dq1 + m12 * dq2, m12 * dq1 + m22 * dq2]),
+                np.array([-h * dq2 * dq1 + h * dq1 * dq2 - g1, -h * (dq1 + dq2) * dq1 - g2]))
 
     def update(self, t: float, q, dq, u) -> np.ndarray | None:
         """f_bar over (t_prev, t]; None at the first sample and after a gap."""

@@ -11,7 +11,10 @@ from fault_observer.certified_observer import make_certified_observer
 from fault_observer.jump_detector import JumpDetector, MomentumInnovation
 from fault_observer.observer import FaultObserver
 from fault_observer.openloop import run_open_loop, settle_time
-from manip_model import ParameterError
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from manip_model import ParameterError, TwoLinkArm
 from manip_plant.faults import ConstantFault, fault_case
 
 T = 0.005  # 200 Hz
@@ -20,6 +23,19 @@ T = 0.005  # 200 Hz
 def _feed(det, values, t0=0.0):
     return [(k, ev) for k, v in enumerate(values)
             if (ev := det.update(t0 + k * T, [v])) is not None]
+
+
+@settings(max_examples=80, deadline=None)
+@given(q=st.tuples(st.floats(-4, 4), st.floats(-4, 4)), dq=st.tuples(st.floats(-8, 8),
+                                                                        st.floats(-8, 8)))
+def test_momentum_terms_are_the_arms_matrices(q, dq):
+    # p = M(q) dq and beta = C(q, dq)' dq - g(q), with M, C and g as TwoLinkArm builds them
+    arm = TwoLinkArm(l1=0.9, l2=0.6, m1=1.3, m2=0.7)
+    p, beta = MomentumInnovation(arm)._momentum(np.array(q), np.array(dq))
+    dq = np.array(dq)
+    np.testing.assert_allclose(p, arm.mass_matrix(q) @ dq, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(beta, arm.coriolis_matrix(q, dq).T @ dq - arm.gravity(q),
+                               rtol=1e-13, atol=1e-11)
 
 
 def test_momentum_residual_measures_the_fault():

@@ -180,6 +180,9 @@ class ExactPredictor:
             raise ParameterError(f'prediction step must be > 0, got {h}')
         self.arm = arm
         self._params = arm_params(arm)
+        # compile (or load from numba's cache) before the loop, not at its first tick
+        run_jit(self._params, np.zeros(1), np.zeros((1, 2)), 0.0, h, _ZERO2, _ZERO2, _ZERO2,
+                0.0, h, _ZERO4, _ZERO4)
         self.N = np.asarray(N, dtype=float).reshape(2, -1)
         self.h = h
         self.history = CommandHistory(horizon)

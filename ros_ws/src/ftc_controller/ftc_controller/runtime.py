@@ -76,6 +76,7 @@ class ControllerRuntime:
         try:
             arm = TwoLinkArm()
             self.N = np.reshape(p['fault_distribution'], (2, -1))
+            self._N_pinv = np.linalg.pinv(self.N)  # the minimum-norm least-squares solve
             self.law = make_law(p['controller'], arm, self.N, law_gains(p), p['feedforward'],
                                 p['fault_compensation'])
             trajectory = SinusoidalTrajectory(tuple(p['trajectory_amplitude']),
@@ -182,7 +183,7 @@ class ControllerRuntime:
                 or (now is not None and t - now > self.max_future_stamp):
             self.counters.estimates_dropped += 1
             return False
-        f = np.linalg.lstsq(self.N, np.asarray(effort), rcond=None)[0]
+        f = self._N_pinv @ np.asarray(effort, float)  # N f = effort, least squares
         if self.fault_source == 'delayed_oracle':
             self._truth.append((stamp_ns, f))
             if self.last_stamp_ns >= stamp_ns:
