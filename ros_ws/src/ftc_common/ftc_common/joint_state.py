@@ -1,6 +1,8 @@
 """Reading sensor_msgs/JointState samples into (t, x, u) arrays, with the reason if not."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from sensor_msgs.msg import JointState
 
@@ -18,14 +20,15 @@ def parse_joint_state(msg: JointState, names: list[str]):
     if len(msg.position) < 2 or len(msg.velocity) < 2 or max(idx) >= min(
             len(msg.position), len(msg.velocity)):
         return 'position or velocity missing'
-    x = np.array([msg.position[idx[0]], msg.position[idx[1]],
-                  msg.velocity[idx[0]], msg.velocity[idx[1]]], dtype=float)
     if len(msg.effort) <= max(idx):
         # the applied torque is part of the sample (DESIGN.md section 1): never assume zero
         return 'effort missing'
-    u = np.array([msg.effort[idx[0]], msg.effort[idx[1]]], dtype=float)
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+    i, j = idx
+    # six floats: checked as floats (numpy's reductions cost more than the message here)
+    values = (float(msg.position[i]), float(msg.position[j]), float(msg.velocity[i]),
+              float(msg.velocity[j]), float(msg.effort[i]), float(msg.effort[j]))
+    if not all(math.isfinite(v) for v in values):
         return 'non-finite value'
-    if not (np.all(np.abs(x) <= PLAUSIBLE) and np.all(np.abs(u) <= PLAUSIBLE)):
+    if not all(abs(v) <= PLAUSIBLE for v in values):
         return f'implausible value (beyond {PLAUSIBLE:g})'
-    return stamp_to_ns(msg.header.stamp) * 1e-9, x, u
+    return stamp_to_ns(msg.header.stamp) * 1e-9, np.array(values[:4]), np.array(values[4:])
