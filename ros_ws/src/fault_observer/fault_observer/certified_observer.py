@@ -12,8 +12,8 @@ substep included).
 Timing is FaultObserver's (fault_observer.observer): between two samples forward Euler in
 substeps of at most `max_substep`, q and dq following the input's shape, u the earlier
 sample's effort for `input_step` and then the later sample's; the equations and the
-integration are fault_observer.certified_step's, compiled. The estimate at a sample refers to that
-sample's time (the delayed frame). A gap (dt <= 0 or > max_step) is not integrated across:
+integration are fault_observer.certified_step's, compiled. The estimate at a sample refers
+to that sample's time (the delayed frame). A gap (dt <= 0 or > max_step) is not integrated across:
 the state estimate is re-anchored to the measured state, f_hat kept. A non-finite state
 resets the observer (f_hat = 0) and counts it. f_hat is projected onto ||f_hat|| <= fmax.
 Detection (threshold, hold time) is FaultObserver's.

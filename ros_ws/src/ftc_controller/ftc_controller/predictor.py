@@ -23,6 +23,10 @@ the recorded ones over the whole horizon instead: right for an estimate in the d
 (the observer's), whose newest value is the best guess for everything after its sample,
 while the recorded values are older still. Given the estimate's slope too (`f_rate`), each
 piece gets the estimate extrapolated to it: a ramp fault then costs no lag at all.
+
+The walk over the history's pieces and the RK4 on each (`pieces`, `run_pieces`: plain
+functions on arrays, compiled by numba and cached like manip_model.kernels) is the one path
+both predictors integrate with.
 """
 from __future__ import annotations
 
@@ -30,7 +34,6 @@ import bisect
 import math
 
 import numpy as np
-
 from numba import njit
 from numba.extending import register_jitable
 

@@ -8,9 +8,8 @@ into the kernels below; params is (l1, l2, m1, m2, g) as a float64 array (`arm_p
 
 Compiled on first use and cached on disk (numba cache=True). numba keys a cached kernel on
 the file that defines it only; the kernels here (and the other packages' kernels built on
-these functions) also carry a hash of arm.py and
-integrators.py (a closure constant, part of numba's cache key), so an edit there recompiles
-them instead of loading stale code.
+these functions) also carry a hash of arm.py and integrators.py (a closure constant, part of
+numba's cache key), so an edit there recompiles them instead of loading stale code.
 """
 from __future__ import annotations
 
