@@ -12,16 +12,41 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from manip_model import ParameterError
+
+
+@njit(cache=True, fastmath=False)
+def line_fit(ts, fs):
+    """The least-squares line through the points (ts[i], fs[i]) (ts (n,), n >= 2 distinct
+    times; fs (n, m)): returns (slope (m,), the line's value at ts[-1] (m,)). Compiled (numba,
+    cached): a plain loop over the window instead of a dozen numpy calls per estimate."""
+    n, m = fs.shape
+    t_mean = 0.0
+    f_mean = np.zeros(m)
+    for i in range(n):
+        t_mean += ts[i]
+        for j in range(m):
+            f_mean[j] += fs[i, j]
+    t_mean /= n
+    f_mean /= n
+    stt = 0.0
+    stf = np.zeros(m)
+    for i in range(n):
+        dt = ts[i] - t_mean
+        stt += dt * dt
+        for j in range(m):
+            stf[j] += dt * (fs[i, j] - f_mean[j])
+    slope = stf / stt
+    return slope, f_mean + slope * (ts[n - 1] - t_mean)
 
 
 class _Window:
     """The (t, f) points of the slope window in time order, kept in one array each so that a
     fit reads a contiguous slice instead of building arrays from a deque per call: every
-    point is written twice, at i and i + capacity, so the live points are always one slice.
-    A copy of it holds the same values in the same layout as np.array(list) would: the fit's
-    arithmetic, and hence its result, is the same to the bit."""
+    point is written twice, at i and i + capacity, so the live points are always one slice
+    (`live`), which the compiled fit reads in place."""
 
     def __init__(self, dim: int, capacity: int = 256) -> None:
         self._t = np.empty(2 * capacity)
@@ -55,11 +80,15 @@ class _Window:
         i = self._start + self._n - 1
         return float(self._t[i]), self._f[i]
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(t, f) of the live points, oldest first, as fresh arrays (a fresh allocation is
-        aligned as np.array's is, and the reductions' SIMD paths may depend on that)."""
+    def live(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t, f) of the live points, oldest first: views, valid until the next change."""
         a, b = self._start, self._start + self._n
-        return self._t[a:b].copy(), self._f[a:b].copy()
+        return self._t[a:b], self._f[a:b]
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t, f) of the live points, oldest first, as fresh arrays."""
+        t, f = self.live()
+        return t.copy(), f.copy()
 
     def _grow(self) -> None:
         t, f = self.arrays()
@@ -89,6 +118,7 @@ class FaultRateEstimator:
         self._line = None  # (t0, f0, slope) of the last fit, to extrapolate
         self._points = _Window(dim)
         self._rate = np.zeros(dim)
+        line_fit(np.arange(2.0), np.zeros((2, dim)))  # compile (or load the cache) now
 
     @property
     def rate(self) -> np.ndarray:
@@ -112,11 +142,9 @@ class FaultRateEstimator:
         while points.first_t() < t - self.window:
             points.popleft()
         if len(points) >= 3 and float(t) - points.first_t() >= 0.5 * self.window:
-            ts, fs = points.arrays()
-            ts -= ts.mean()
-            slope = ts @ (fs - fs.mean(axis=0)) / (ts @ ts)
+            slope, value = line_fit(*points.live())
             self._rate = np.clip(slope, -self.max_rate, self.max_rate)
-            self._line = (t, fs.mean(axis=0) + slope * ts[-1], self._rate)
+            self._line = (t, value, self._rate)
         return self._rate
 
     def reset(self) -> None:
