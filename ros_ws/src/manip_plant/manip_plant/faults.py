@@ -1,19 +1,42 @@
 """Actuator fault profiles f(t) of section 5.1 and bounded disturbances d(t). Pure, seconds in.
 
 Each profile is a callable t -> ndarray of shape (p,) (fault, N*m through N) or (n,)
-(disturbance, N*m through D). Defaults are the paper's numbers.
+(disturbance, N*m through D). Defaults are the paper's numbers. The fault profiles are also
+data, (`kind`, `constants`), for `profile_value`, the one formula of each that both their
+calls and the plant's compiled step evaluate.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
+from numba.extending import register_jitable
 
 from manip_model import ParameterError
 
 CASE3_FORMS = ('printed', 'triangle')
+
+# the fault profiles of section 5.1 as data for profile_value: (kind, constants)
+ZERO, CONSTANT, SINE, RAMP = 0, 1, 2, 3
+
+
+@register_jitable
+def profile_value(kind, c, t):
+    """f(t) of the section 5.1 profile `kind` with its constants c (`constants` of the
+    classes below), t [s]: the one implementation, called by the classes and compiled into the
+    plant's step (manip_plant.plant)."""
+    if kind == CONSTANT:  # c = (magnitude, t_on, t_off)
+        return c[0] if c[1] <= t <= c[2] else 0.0
+    if kind == SINE:  # c = (amplitude, omega, t_on, t_off)
+        return c[0] * math.sin(c[1] * t) if c[2] <= t <= c[3] else 0.0
+    if kind == RAMP:  # c = (slope, t_on, t_peak, t_off, level at t_on on the falling side)
+        if c[1] <= t < c[2]:
+            return c[0] * (t - c[1])
+        if c[2] <= t <= c[3]:
+            return c[4] - c[0] * (t - c[1])
+    return 0.0
 
 
 class Profile(Protocol):
@@ -29,6 +52,11 @@ class ZeroFault:
     """No fault: f(t) = 0."""
 
     dim: int = 1
+    kind: ClassVar[int] = ZERO
+
+    @property
+    def constants(self) -> tuple[float, ...]:
+        return (0.0,)
 
     def __call__(self, t: float) -> np.ndarray:
         return np.zeros(self.dim)
@@ -42,9 +70,14 @@ class ConstantFault:
     t_on: float = 30.0
     t_off: float = 60.0
     dim: int = 1
+    kind: ClassVar[int] = CONSTANT
+
+    @property
+    def constants(self) -> tuple[float, ...]:
+        return (self.magnitude, self.t_on, self.t_off)
 
     def __call__(self, t: float) -> np.ndarray:
-        return np.full(self.dim, self.magnitude if self.t_on <= t <= self.t_off else 0.0)
+        return np.full(self.dim, profile_value(self.kind, self.constants, t))
 
 
 @dataclass(frozen=True)
@@ -56,10 +89,14 @@ class SineFault:
     t_on: float = 25.0
     t_off: float = 75.0
     dim: int = 1
+    kind: ClassVar[int] = SINE
+
+    @property
+    def constants(self) -> tuple[float, ...]:
+        return (self.amplitude, self.omega, self.t_on, self.t_off)
 
     def __call__(self, t: float) -> np.ndarray:
-        on = self.t_on <= t <= self.t_off
-        return np.full(self.dim, self.amplitude * math.sin(self.omega * t) if on else 0.0)
+        return np.full(self.dim, profile_value(self.kind, self.constants, t))
 
 
 @dataclass(frozen=True)
@@ -79,6 +116,7 @@ class RampFault:
     form: str = 'printed'
     printed_offset: float = 24.0
     dim: int = 1
+    kind: ClassVar[int] = RAMP
 
     def __post_init__(self) -> None:
         if self.form not in CASE3_FORMS:
@@ -86,16 +124,14 @@ class RampFault:
         if not self.t_on <= self.t_peak <= self.t_off:
             raise ParameterError('case 3 needs t_on <= t_peak <= t_off')
 
+    @property
+    def constants(self) -> tuple[float, ...]:
+        top = (self.printed_offset if self.form == 'printed'
+               else 2.0 * self.slope * (self.t_peak - self.t_on))
+        return (self.slope, self.t_on, self.t_peak, self.t_off, top)
+
     def __call__(self, t: float) -> np.ndarray:
-        if self.t_on <= t < self.t_peak:
-            v = self.slope * (t - self.t_on)
-        elif self.t_peak <= t <= self.t_off:
-            top = (self.printed_offset if self.form == 'printed'
-                   else 2.0 * self.slope * (self.t_peak - self.t_on))
-            v = top - self.slope * (t - self.t_on)
-        else:
-            v = 0.0
-        return np.full(self.dim, v)
+        return np.full(self.dim, profile_value(self.kind, self.constants, t))
 
 
 def fault_case(case: int, case3_form: str = 'printed', scale: float = 1.0,

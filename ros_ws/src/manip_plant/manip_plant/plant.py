@@ -7,11 +7,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
-from manip_model.kernels import arm_params, rk4_step_jit
+from manip_model.integrators import rk4_arm_step_scalar
+from manip_model.kernels import SOURCE_KEY, arm_params
 
-from .faults import Profile, ZeroDisturbance, ZeroFault
+from .faults import ZERO, Profile, ZeroDisturbance, ZeroFault, profile_value
 
 TIMEOUT_POLICIES = ('gravity_damping', 'zero_torque', 'hold_position')
 
@@ -56,6 +58,37 @@ class PlantCounters:
     # next command step, one period later than their controller predicted
     commands_late: int = 0
     last_reject_reason: str = ''
+
+
+def _build(source_key: int):
+    """The cached step kernel; `source_key` only enters numba's cache key (a closure
+    constant: manip_model.kernels.SOURCE_KEY)."""
+
+    @njit(cache=True, fastmath=False)
+    def step_jit(p, x, applied, N, kind, c, extra, t, h):
+        """One RK4 step of eq. (1) from t to t + h under the held torque `applied` plus the
+        fault N f(s) of the profile (kind, c) (faults.profile_value) and `extra` (3, 2), the
+        rest of the external torque at the stage times s = t, t + h/2, t + h; a new (4,)."""
+        source_key  # noqa: B018  (keys the cache on the arm's source)
+        tau = np.empty((3, 2))
+        for k in range(3):
+            s = t if k == 0 else (t + 0.5 * h if k == 1 else t + h)
+            f = profile_value(kind, c, s)
+            for i in range(2):
+                nf = 0.0
+                for j in range(N.shape[1]):
+                    nf += N[i, j] * f
+                tau[k, i] = applied[i] + (nf + extra[k, i])
+        r = rk4_arm_step_scalar(p, x[0], x[1], x[2], x[3], tau[0, 0], tau[0, 1], tau[1, 0],
+                                tau[1, 1], tau[2, 0], tau[2, 1], h)
+        out = np.empty(4)
+        out[0], out[1], out[2], out[3] = r
+        return out
+
+    return step_jit
+
+
+step_jit = _build(SOURCE_KEY)
 
 
 @dataclass
@@ -130,8 +163,14 @@ class PlantSimulator:
         self._timed: list[tuple[float, np.ndarray]] = []  # (instant [s], tau), by arrival
         self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
         self._params = arm_params(self.arm)
+        # the fault as data for the compiled step; another profile is evaluated here and
+        # passed with the disturbance as the step's extra torque
+        self._fault_data = ((self.fault.kind, np.array(self.fault.constants, dtype=float))
+                            if hasattr(self.fault, 'constants') else None)
+        self._no_extra = np.zeros((3, 2))
         # compile (or load from numba's cache) now, not in the first paced step
-        rk4_step_jit(self._params, np.zeros(4), np.zeros(2), np.zeros(2), np.zeros(2), self.h)
+        step_jit(self._params, np.zeros(4), np.zeros(2), self.N, ZERO, np.zeros(1),
+                 self._no_extra, 0.0, self.h)
         self.x = as_vector(self.x0, 4, 'x0').copy()
         self.counters = PlantCounters()
         self._command = np.zeros(2)
@@ -254,9 +293,15 @@ class PlantSimulator:
         if not self.in_timeout and np.any(applied != self._command):
             self.counters.saturated_steps += 1
         t, h = self.t, self.h
-        # Fault and disturbance vary within the step: evaluate them at the RK4 stage times.
-        stages = [applied + self.external_torque(s) for s in (t, t + 0.5 * h, t + h)]
-        self.x = rk4_step_jit(self._params, self.x, stages[0], stages[1], stages[2], h)
+        # Fault and disturbance vary within the step: evaluated at the RK4 stage times
+        if self._fault_data is not None:
+            kind, c = self._fault_data
+            extra = (np.array([self.D @ self.disturbance(s) for s in (t, t + 0.5 * h, t + h)])
+                     if self._has_disturbance else self._no_extra)
+        else:
+            kind, c = ZERO, self._no_extra[0]
+            extra = np.array([self.external_torque(s) for s in (t, t + 0.5 * h, t + h)])
+        self.x = step_jit(self._params, self.x, applied, self.N, kind, c, extra, t, h)
         self.applied = applied
         self.counters.steps += 1
         if self._pending is not None and self._on_command_step():
