@@ -1,8 +1,14 @@
 """The plant: eq. (1) with an actuator fault N f(t) and a disturbance D d(t), integrated by RK4
 at a fixed physics step under a zero-order-held command. Pure: seconds, N*m, ndarrays.
+
+A step's stage torques and its RK4 are one compiled kernel (`step_jit`, numba, cached) over
+eq. (1)'s scalar functions and the fault profile as data (faults.profile_value); the
+command, timeout and saturation policies stay in PlantSimulator.
 """
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 from dataclasses import dataclass, field
 
@@ -13,6 +19,7 @@ from manip_model import ParameterError, TwoLinkArm, as_vector
 from manip_model.integrators import rk4_arm_step_scalar
 from manip_model.kernels import SOURCE_KEY, arm_params
 
+from . import faults
 from .faults import ZERO, Profile, ZeroDisturbance, ZeroFault, profile_value
 
 TIMEOUT_POLICIES = ('gravity_damping', 'zero_torque', 'hold_position')
@@ -60,16 +67,23 @@ class PlantCounters:
     last_reject_reason: str = ''
 
 
+def _source_key() -> int:
+    """manip_model.kernels.SOURCE_KEY (the arm's equations) combined with a hash of faults.py
+    (profile_value), 63 bits: numba keys a cached kernel on its own file only."""
+    digest = hashlib.sha256(inspect.getsource(faults).encode()).digest()
+    return SOURCE_KEY ^ (int.from_bytes(digest[:8], 'little') >> 1)
+
+
 def _build(source_key: int):
     """The cached step kernel; `source_key` only enters numba's cache key (a closure
-    constant: manip_model.kernels.SOURCE_KEY)."""
+    constant: _source_key())."""
 
     @njit(cache=True, fastmath=False)
     def step_jit(p, x, applied, N, kind, c, extra, t, h):
         """One RK4 step of eq. (1) from t to t + h under the held torque `applied` plus the
         fault N f(s) of the profile (kind, c) (faults.profile_value) and `extra` (3, 2), the
         rest of the external torque at the stage times s = t, t + h/2, t + h; a new (4,)."""
-        source_key  # noqa: B018  (keys the cache on the arm's source)
+        source_key  # noqa: B018  (keys the cache on the arm's and the faults' source)
         tau = np.empty((3, 2))
         for k in range(3):
             s = t if k == 0 else (t + 0.5 * h if k == 1 else t + h)
@@ -88,7 +102,7 @@ def _build(source_key: int):
     return step_jit
 
 
-step_jit = _build(SOURCE_KEY)
+step_jit = _build(_source_key())
 
 
 @dataclass
@@ -147,7 +161,7 @@ class PlantSimulator:
             raise ParameterError('timeout_damping must be >= 0')
         if not (math.isfinite(self.timeout_stiffness) and self.timeout_stiffness >= 0.0):
             raise ParameterError('timeout_stiffness must be >= 0')
-        self.N = np.asarray(self.N, dtype=float).reshape(2, -1)
+        self.N = np.ascontiguousarray(np.asarray(self.N, dtype=float).reshape(2, -1))
         self.D = np.asarray(self.D, dtype=float).reshape(2, -1)
         if self.N.shape[1] != self.fault.dim:
             raise ParameterError(f'N is 2x{self.N.shape[1]} but the fault has {self.fault.dim} '
