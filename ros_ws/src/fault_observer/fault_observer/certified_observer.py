@@ -42,8 +42,8 @@ class CertifiedFaultObserver:
                  max_step: float = 0.05, max_substep: float = 1e-3,
                  input_step: float = 1e-3) -> None:
         self.arm = arm or TwoLinkArm()
-        self.N = np.ones((2, 1)) if N is None else np.asarray(N, float).reshape(2, -1)
-        self.N = np.ascontiguousarray(self.N)
+        self.N = np.ascontiguousarray(np.ones((2, 1)) if N is None
+                                      else np.asarray(N, float).reshape(2, -1))
         if not isinstance(gains, CertifiedGains):
             raise ParameterError('gains must be CertifiedGains (fault_observer.certified)')
         self.gains = gains

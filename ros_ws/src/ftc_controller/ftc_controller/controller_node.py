@@ -104,18 +104,19 @@ class ControllerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_sample(self, msg: JointState) -> None:
+        now_ns = self.get_clock().now().nanoseconds  # read once: the bound and the tick
         parsed = parse_joint_state(msg, self._names)
         reason = (parsed if isinstance(parsed, str) else
                   self.runtime.on_sample(stamp_to_ns(msg.header.stamp), parsed[1], parsed[2],
-                                         self._now()))
+                                         now_ns * 1e-9))
         if isinstance(parsed, str):
             self.runtime.drop(parsed)
         if reason:
             self._warn_dropped(f'dropped sample: {reason}')
         elif self._lockstep:
             self._try_tick()
-        elif self.get_clock().now().nanoseconds - self._last_tick_ns >= 0.9 * self.runtime.period_ns:
-            self._on_timer()
+        elif now_ns - self._last_tick_ns >= 0.9 * self.runtime.period_ns:
+            self._on_timer(now_ns)
 
     def _on_origin(self, msg: TimeReference) -> None:
         t_ns = stamp_to_ns(msg.time_ref)
@@ -176,8 +177,9 @@ class ControllerNode(Node):
         self._command(t_ns, t_ns * 1e-9, t_ns * 1e-9)
 
     # -- wall clock ---------------------------------------------------------------------
-    def _on_timer(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+    def _on_timer(self, now_ns: int | None = None) -> None:
+        if now_ns is None:
+            now_ns = self.get_clock().now().nanoseconds
         if now_ns - self._last_tick_ns < 0.5 * self.runtime.period_ns:
             return  # a sample took this tick already
         self._last_tick_ns = now_ns

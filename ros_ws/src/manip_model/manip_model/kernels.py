@@ -1,5 +1,9 @@
-"""Compiled (numba) inner loops of the arm model, for the paths that run hundreds of model
-steps per control cycle (the delay predictor, the reference simulation, the plant).
+"""The arm model made callable from compiled (numba) code, for the kernels of the paths that
+run model steps per sample: the plant's step (manip_plant.plant), the predictor's walk
+(ftc_controller.predictor) and the certified observer (fault_observer.certified_step) are
+compiled from the functions registered here, and key their caches on SOURCE_KEY.
+rk4_step_jit and rk4_hold_jit are the arm's step alone, compiled: the tests' handle on the
+compiled arithmetic, and for scripts.
 
 Nothing here is a copy of an equation: eq. (1) (manip_model.arm.forward_dynamics_scalar and
 the terms it calls) and the RK4 step (manip_model.integrators.rk4_arm_step_scalar) are the

@@ -182,8 +182,9 @@ class PlantSimulator:
         self._fault_data = ((self.fault.kind, np.array(self.fault.constants, dtype=float))
                             if hasattr(self.fault, 'constants') else None)
         self._no_extra = np.zeros((3, 2))
+        self._zero_constants = np.zeros(1)  # ZERO's (it reads none)
         # compile (or load from numba's cache) now, not in the first paced step
-        step_jit(self._params, np.zeros(4), np.zeros(2), self.N, ZERO, np.zeros(1),
+        step_jit(self._params, np.zeros(4), np.zeros(2), self.N, ZERO, self._zero_constants,
                  self._no_extra, 0.0, self.h)
         self.x = as_vector(self.x0, 4, 'x0').copy()
         self.counters = PlantCounters()
@@ -313,7 +314,7 @@ class PlantSimulator:
             extra = (np.array([self.D @ self.disturbance(s) for s in (t, t + 0.5 * h, t + h)])
                      if self._has_disturbance else self._no_extra)
         else:
-            kind, c = ZERO, self._no_extra[0]
+            kind, c = ZERO, self._zero_constants
             extra = np.array([self.external_torque(s) for s in (t, t + 0.5 * h, t + h)])
         self.x = step_jit(self._params, self.x, applied, self.N, kind, c, extra, t, h)
         self.applied = applied
