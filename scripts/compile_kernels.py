@@ -1,8 +1,8 @@
 """Compile the numba kernels the nodes run into their on-disk caches, so that no node and no
 test compiles one at its start (a few seconds each): the plant's step (manip_plant.plant),
 the predictor's walk over its command history (ftc_controller.predictor), the certified
-observer's interval (fault_observer.certified_step) and the controller's slope fit
-(ftc_controller.fault_rate). scripts/setup.sh runs it after each build, with the install
+observer's interval (fault_observer.certified_step), the controller's laws and slope fit
+(ftc_controller.laws, ftc_controller.fault_rate) and the trajectory (manip_model.trajectory). scripts/setup.sh runs it after each build, with the install
 space on the path; numba then loads them from the cache in every process."""
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ import numpy as np
 from fault_observer.certified import CertifiedGains
 from fault_observer.certified_observer import CertifiedFaultObserver
 from ftc_controller.fault_rate import FaultRateEstimator
+from ftc_controller.laws import make_law
 from ftc_controller.predictor import IncrementalPredictor
-from manip_model import TwoLinkArm
+from manip_model import SinusoidalTrajectory, TwoLinkArm
 from manip_plant.plant import PlantSimulator
 
 
@@ -25,6 +26,10 @@ def main() -> None:
     PlantSimulator()
     IncrementalPredictor(TwoLinkArm(), np.ones((2, 1)))
     FaultRateEstimator(1)
+    make_law('pdsmc')
+    trajectory = SinusoidalTrajectory()
+    trajectory.sample(0.0)
+    trajectory.sample_many(np.zeros(1))
     CertifiedFaultObserver(CertifiedGains(np.zeros((4, 4)), np.zeros((1, 4))))
     print(f'[setup] numba kernels compiled and cached ({time.perf_counter() - t0:.1f} s)')
 

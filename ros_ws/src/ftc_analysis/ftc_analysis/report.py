@@ -71,8 +71,7 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
                            'rates': scn['rates'], 'duration': scn['duration']}
     js = data.get('/joint_states')
     if js is not None and len(js.stamp) > 1:
-        traj = SinusoidalTrajectory()
-        q_des = np.array([traj.sample(t)[0] for t in js.stamp])
+        q_des = SinusoidalTrajectory().sample_many(js.stamp)[0]
         e = np.abs(q_des - js.position[:, :2])
         threshold = scn['divergence']['tracking_error'] if scn is not None else 10.0
         bad = np.nonzero(~(np.max(e, axis=1) <= threshold))[0]
@@ -149,8 +148,7 @@ def tracking_figure(data: RunData, joint: int, title: str, path: Path) -> bool:
     js = data.get('/joint_states')
     if js is None or len(js.stamp) < 2:
         return False
-    traj = SinusoidalTrajectory()
-    qd = np.array([traj.sample(t)[0][joint] for t in js.stamp])
+    qd = SinusoidalTrajectory().sample_many(js.stamp)[0][:, joint]
     plt = _plt()
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True)
     a.plot(js.stamp, qd, 'k-', lw=1.2, label=f'desired qd{joint + 1}')

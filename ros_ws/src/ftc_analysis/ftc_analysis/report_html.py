@@ -65,7 +65,7 @@ def _series(data: RunData) -> dict[str, list[tuple[str, np.ndarray, np.ndarray, 
     colours = ('#1f77b4', '#ff7f0e')
     js = data.get('/joint_states')
     if js is not None and js.position is not None and len(js.stamp) > 1:
-        q_des = SinusoidalTrajectory().sample(js.stamp[:, None])[0]
+        q_des = SinusoidalTrajectory().sample_many(js.stamp)[0]
         for j in range(min(2, js.position.shape[1])):
             c = colours[j]
             rows['q'].append((f'q_des{j + 1}', js.stamp, q_des[:, j],

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from manip_model import ParameterError
 
@@ -42,59 +43,74 @@ def line_fit(ts, fs):
     return slope, f_mean + slope * (ts[n - 1] - t_mean)
 
 
-class _Window:
-    """The (t, f) points of the slope window in time order, kept in one array each so that a
-    fit reads a contiguous slice instead of building arrays from a deque per call: every
-    point is written twice, at i and i + capacity, so the live points are always one slice
-    (`live`), which the compiled fit reads in place."""
+# The estimator's state, for the compiled update (one implementation, run by
+# FaultRateEstimator and by compiled loops alike):
+#   T (2 cap,), F (2 cap, m): the window's points, each written at i and i + cap so that the
+#       live points are always the one slice [start, start + n) (line_fit reads it in place);
+#   I int64 (4,): start, n, has_line, jumps;
+#   line (1 + 2 m,): t0, f0 (m), slope (m) of the last fit, to extrapolate;
+#   rate (m,): the clipped slope, updated in place.
+START, COUNT, HAS_LINE, JUMPS = 0, 1, 2, 3
 
-    def __init__(self, dim: int, capacity: int = 256) -> None:
-        self._t = np.empty(2 * capacity)
-        self._f = np.empty((2 * capacity, dim))
-        self._cap = capacity
-        self._start = 0
-        self._n = 0
 
-    def __len__(self) -> int:
-        return self._n
+@register_jitable
+def rate_reset(I, rate):
+    I[START] = 0
+    I[COUNT] = 0
+    I[HAS_LINE] = 0
+    rate[:] = 0.0
 
-    def clear(self) -> None:
-        self._start = self._n = 0
 
-    def append(self, t: float, f: np.ndarray) -> None:
-        if self._n == self._cap:
-            self._grow()
-        i = (self._start + self._n) % self._cap
-        self._t[i] = self._t[i + self._cap] = t
-        self._f[i] = self._f[i + self._cap] = f
-        self._n += 1
+@register_jitable
+def rate_update(window, max_rate, jump_threshold, T, F, I, line, rate, t, f):
+    """One estimate f (m,) at t [s] (FaultRateEstimator.update); the window must have room
+    for one more point (I[COUNT] < cap)."""
+    cap, m = T.shape[0] // 2, F.shape[1]
+    n = I[COUNT]
+    t_last = T[I[START] + n - 1] if n else -math.inf
+    if t <= t_last:
+        if t < t_last:
+            rate_reset(I, rate)
+        else:
+            return
+    n = I[COUNT]
+    if I[HAS_LINE] or n:
+        if I[HAS_LINE]:
+            t0 = line[0]
+        else:
+            t0 = T[I[START] + n - 1]
+        worst = 0.0
+        for j in range(m):
+            if I[HAS_LINE]:
+                ref = line[1 + j] + line[1 + m + j] * (t - t0)
+            else:
+                ref = F[I[START] + n - 1, j] + 0.0 * (t - t0)
+            worst = max(worst, abs(f[j] - ref))
+        if worst > jump_threshold:
+            I[JUMPS] += 1
+            rate_reset(I, rate)
+    i = (I[START] + I[COUNT]) % cap
+    T[i] = T[i + cap] = t
+    for j in range(m):
+        F[i, j] = F[i + cap, j] = f[j]
+    I[COUNT] += 1
+    while T[I[START]] < t - window:
+        I[START] = (I[START] + 1) % cap
+        I[COUNT] -= 1
+    a, b = I[START], I[START] + I[COUNT]
+    if I[COUNT] >= 3 and t - T[a] >= 0.5 * window:
+        slope, value = line_fit(T[a:b], F[a:b])
+        line[0] = t
+        for j in range(m):
+            rate[j] = min(max(slope[j], -max_rate), max_rate)
+            line[1 + j] = value[j]
+            line[1 + m + j] = rate[j]
+        I[HAS_LINE] = 1
 
-    def popleft(self) -> None:
-        self._start = (self._start + 1) % self._cap
-        self._n -= 1
 
-    def first_t(self) -> float:
-        return float(self._t[self._start])
-
-    def last(self) -> tuple[float, np.ndarray]:
-        i = self._start + self._n - 1
-        return float(self._t[i]), self._f[i]
-
-    def live(self) -> tuple[np.ndarray, np.ndarray]:
-        """(t, f) of the live points, oldest first: views, valid until the next change."""
-        a, b = self._start, self._start + self._n
-        return self._t[a:b], self._f[a:b]
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(t, f) of the live points, oldest first, as fresh arrays."""
-        t, f = self.live()
-        return t.copy(), f.copy()
-
-    def _grow(self) -> None:
-        t, f = self.arrays()
-        self.__init__(self._f.shape[1], 2 * self._cap)
-        for ti, fi in zip(t, f):
-            self.append(ti, fi)
+@njit(cache=True, fastmath=False)
+def rate_update_jit(window, max_rate, jump_threshold, T, F, I, line, rate, t, f):
+    rate_update(window, max_rate, jump_threshold, T, F, I, line, rate, t, f)
 
 
 class FaultRateEstimator:
@@ -104,50 +120,49 @@ class FaultRateEstimator:
     A jump is not a ramp: an estimate further than `jump_threshold` from the line through the
     window (extrapolated to its time) restarts the window at it, so a step in f yields slope
     0 until the new level has history, instead of a clipped slope for a whole window
-    (`jumps` counts them). jump_threshold = inf keeps every point."""
+    (`jumps` counts them). jump_threshold = inf keeps every point. The update is the compiled
+    rate_update on the state arrays above."""
 
     def __init__(self, dim: int, window: float = 0.5, max_rate: float = 5.0,
-                 jump_threshold: float = math.inf) -> None:
+                 jump_threshold: float = math.inf, capacity: int = 256) -> None:
         if not window > 0.0 or not max_rate >= 0.0 or not jump_threshold > 0.0:
             raise ParameterError(f'need window > 0, max_rate >= 0 and jump_threshold > 0, '
                                  f'got {window}, {max_rate}, {jump_threshold}')
         self.window = window
         self.max_rate = max_rate
         self.jump_threshold = jump_threshold
-        self.jumps = 0
-        self._line = None  # (t0, f0, slope) of the last fit, to extrapolate
-        self._points = _Window(dim)
+        self.T, self.F = np.empty(2 * capacity), np.empty((2 * capacity, dim))
+        self.I = np.zeros(4, np.int64)
+        self.line = np.zeros(1 + 2 * dim)
         self._rate = np.zeros(dim)
-        line_fit(np.arange(2.0), np.zeros((2, dim)))  # compile (or load the cache) now
+        # compile (or load the cache) now, on a scratch state
+        rate_update_jit(window, max_rate, jump_threshold, np.empty(8), np.empty((8, dim)),
+                        np.zeros(4, np.int64), np.zeros(1 + 2 * dim), np.zeros(dim), 0.0,
+                        np.zeros(dim))
 
     @property
     def rate(self) -> np.ndarray:
-        return self._rate
+        return self._rate.copy()
+
+    @property
+    def jumps(self) -> int:
+        return int(self.I[JUMPS])
 
     def update(self, t: float, f_hat) -> np.ndarray:
-        points = self._points
-        t_last = points.last()[0] if points else -math.inf
-        if t <= t_last:
-            if t < t_last:
-                self.reset()
-            else:
-                return self._rate
-        f = np.asarray(f_hat, float)
-        if self._line is not None or points:
-            t0, f0, slope = self._line if self._line is not None else (*points.last(), 0.0)
-            if np.max(np.abs(f - (f0 + slope * (t - t0)))) > self.jump_threshold:
-                self.jumps += 1
-                self.reset()
-        points.append(float(t), f)
-        while points.first_t() < t - self.window:
-            points.popleft()
-        if len(points) >= 3 and float(t) - points.first_t() >= 0.5 * self.window:
-            slope, value = line_fit(*points.live())
-            self._rate = np.clip(slope, -self.max_rate, self.max_rate)
-            self._line = (t, value, self._rate)
-        return self._rate
+        if self.I[COUNT] == self.T.shape[0] // 2:
+            self._grow()
+        rate_update_jit(self.window, self.max_rate, self.jump_threshold, self.T, self.F,
+                        self.I, self.line, self._rate, float(t),
+                        np.ascontiguousarray(f_hat, dtype=float))
+        return self.rate
 
     def reset(self) -> None:
-        self._points.clear()
-        self._rate = np.zeros_like(self._rate)
-        self._line = None
+        rate_reset(self.I, self._rate)
+
+    def _grow(self) -> None:
+        """Twice the room, the live points kept in order."""
+        cap, (a, n) = self.T.shape[0] // 2, self.I[:2]
+        T, F = np.empty(4 * cap), np.empty((4 * cap, self.F.shape[1]))
+        for dst in (0, 2 * cap):
+            T[dst:dst + n], F[dst:dst + n] = self.T[a:a + n], self.F[a:a + n]
+        self.T, self.F, self.I[START] = T, F, 0

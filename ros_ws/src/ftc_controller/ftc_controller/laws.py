@@ -19,14 +19,86 @@ with g evaluated at the position (eq. (31) prints g(q_dot), DESIGN.md section 3)
 """
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
+from numba.extending import register_jitable
 
 from manip_model import ParameterError, ShapeError, TwoLinkArm, as_vector
+from manip_model.arm import coriolis_coefficient, gravity_terms, mass_terms
+from manip_model.kernels import arm_params, source_key
 
 FEEDFORWARDS = ('corrected', 'printed')
 CONTROLLERS = ('pd_comp', 'pdsmc')
+#: the laws' codes in the compiled kernel (law_torque's `kind`)
+PD_COMP, PDSMC_LAW = 0, 1
+
+
+# -- the laws on floats: the one implementation, compiled into torque_jit ----------------------
+# p = (l1, l2, m1, m2, g) (manip_model.kernels.arm_params); G the law's (5, 2, 2) gain stack
+# (FaultCompensation.gain_stack); vectors are (2,) float64 arrays; nf = N f_hat [N m], zero
+# when the law does not compensate.
+
+@register_jitable
+def _mv(A, x0, x1):
+    """A (2, 2) times (x0, x1)."""
+    return A[0, 0] * x0 + A[0, 1] * x1, A[1, 0] * x0 + A[1, 1] * x1
+
+
+@register_jitable
+def law_torque(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+    """(u1, u2) [N m] of eq. (22) (kind PD_COMP; G = KP, KD, Kk; `corrected`: a_ff =
+    ddq_des, else dq_des) or eqs. (27)-(32) (kind PDSMC_LAW; G = KP, KD, c, Ks,
+    (KD + I)^-1)."""
+    th0, th1 = q_des[0] - q[0], q_des[1] - q[1]
+    td0, td1 = dq_des[0] - dq[0], dq_des[1] - dq[1]
+    m11, m12, m22 = mass_terms(p, math.cos(q[1]))
+    h = coriolis_coefficient(p, math.sin(q[1]))
+    kp0, kp1 = _mv(G[0], th0, th1)
+    kd0, kd1 = _mv(G[1], td0, td1)
+    if kind == PD_COMP:
+        a0, a1 = (ddq_des[0], ddq_des[1]) if corrected else (dq_des[0], dq_des[1])
+        g0, g1 = gravity_terms(p, q_des[0], q_des[1])
+        kk0, kk1 = _mv(G[2], math.tanh(td0), math.tanh(td1))
+        # M a_ff + C(q, dq) dq_des, C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]]
+        u0 = (m11 * a0 + m12 * a1) + (-h * dq[1] * dq_des[0] - h * (dq[0] + dq[1]) * dq_des[1])
+        u1 = (m12 * a0 + m22 * a1) + h * dq[0] * dq_des[0]
+        return (u0 + kp0 + kd0 - D_dbar[0] + g0 - nf[0] + kk0,
+                u1 + kp1 + kd1 - D_dbar[1] + g1 - nf[1] + kk1)
+    c0, c1 = _mv(G[2], th0, th1)
+    s0, s1 = kp0 + kd0 + td0 + c0, kp1 + kd1 + td1 + c1
+    r0, r1 = _mv(G[0], td0, td1)
+    e0, e1 = _mv(G[2], td0, td1)
+    k0, k1 = _mv(G[3], s0, s1)
+    v0, v1 = _mv(G[4], r0 + e0 + k0, r1 + e1 + k1)
+    v0, v1 = v0 + ddq_des[0], v1 + ddq_des[1]
+    g0, g1 = gravity_terms(p, q[0], q[1])
+    # M v - D dbar + C(q, dq) dq + g(q) - N f_hat
+    cq0 = -h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1]
+    cq1 = h * dq[0] * dq[0]
+    return ((m11 * v0 + m12 * v1) - D_dbar[0] + cq0 + g0 - nf[0],
+            (m12 * v0 + m22 * v1) - D_dbar[1] + cq1 + g1 - nf[1])
+
+
+def _build(key: int):
+    """The cached kernel; `key` only enters numba's cache key (a closure constant)."""
+
+    @njit(cache=True, fastmath=False)
+    def torque_jit(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+        """law_torque as a new (2,) array."""
+        key  # noqa: B018  (keys the cache on the arm's and the laws' source)
+        u = np.empty(2)
+        u[0], u[1] = law_torque(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des,
+                                ddq_des, nf)
+        return u
+
+    return torque_jit
+
+
+torque_jit = _build(source_key(sys.modules[__name__]))
 
 
 def gain_matrix(value, name: str, n: int = 2) -> np.ndarray:
@@ -83,11 +155,23 @@ class FaultCompensation:
     def fault_term(self, f_hat: np.ndarray) -> np.ndarray:
         return self.N @ f_hat if self.compensate_fault else np.zeros(2)
 
-    def _model_terms(self, q, dq):
-        """M(q), C(q, dq) of eq. (1), without re-validating q and dq."""
-        arm = self.arm
-        return (arm.mass_matrix_from_cos(np.cos(q[1])),
-                arm.coriolis_matrix_from_sin(np.sin(q[1]), dq))
+    def _kernel(self, kind: int, gains) -> None:
+        """The compiled law's arguments, fixed at construction; compiled (or loaded from
+        numba's cache) now, not at the first tick."""
+        self.kind = kind
+        self.gain_stack = np.zeros((5, 2, 2))
+        self.gain_stack[:len(gains)] = gains
+        self._p = arm_params(self.arm)
+        self.torque_unchecked(np.zeros(2), np.zeros(2), (np.zeros(2),) * 3,
+                              np.zeros(self.N.shape[1]))
+
+    def torque_unchecked(self, q, dq, desired, f_hat) -> np.ndarray:
+        """torque() for inputs already known to be finite (2,) arrays: the hot path (the
+        compiled law_torque)."""
+        q_des, dq_des, ddq_des = desired
+        return torque_jit(self.kind, self._p, self.gain_stack,
+                          getattr(self, 'feedforward', '') == 'corrected', self.D_dbar, q, dq,
+                          q_des, dq_des, ddq_des, self.fault_term(f_hat))
 
 
 # The diagonal gains of section 5.2, per law: the one home of these defaults (the controller's
@@ -118,17 +202,7 @@ class PDCompensation(FaultCompensation):
         if self.feedforward not in FEEDFORWARDS:
             raise ParameterError(f'feedforward must be one of {FEEDFORWARDS}, '
                                  f'got {self.feedforward!r}')
-
-    def torque_unchecked(self, q, dq, desired, f_hat) -> np.ndarray:
-        """torque() for inputs already known to be finite (2,) arrays: the hot path."""
-        arm = self.arm
-        q_des, dq_des, ddq_des = desired
-        th, th_dot = q_des - q, dq_des - dq
-        a_ff = ddq_des if self.feedforward == 'corrected' else dq_des
-        M, C = self._model_terms(q, dq)
-        return (M @ a_ff + C @ dq_des
-                + self.KP @ th + self.KD @ th_dot - self.D_dbar + arm.gravity(q_des)
-                - self.fault_term(f_hat) + self.Kk @ np.tanh(th_dot))
+        self._kernel(PD_COMP, (self.KP, self.KD, self.Kk))
 
 
 @dataclass
@@ -147,7 +221,8 @@ class PDSMC(FaultCompensation):
         self.KD = gain_matrix(self.KD, 'KD')
         self.c = gain_matrix(self.c, 'c')
         self.Ks = gain_matrix(self.Ks, 'Ks')
-        self._KDI_inv = np.linalg.inv(self.KD + np.eye(2))
+        self._kernel(PDSMC_LAW, (self.KP, self.KD, self.c, self.Ks,
+                                 np.linalg.inv(self.KD + np.eye(2))))
 
     def sliding_surface(self, q, dq, desired) -> np.ndarray:
         """s of eq. (28): KP z1 + KD z1_dot + z2 with z1 = th, z2 = th_dot + c th."""
@@ -156,17 +231,6 @@ class PDSMC(FaultCompensation):
         th_dot = dq_des - as_vector(dq, 2, 'dq')
         z2 = th_dot + self.c @ th
         return self.KP @ th + self.KD @ th_dot + z2
-
-    def torque_unchecked(self, q, dq, desired, f_hat) -> np.ndarray:
-        """torque() for inputs already known to be finite (2,) arrays: the hot path."""
-        arm = self.arm
-        q_des, dq_des, ddq_des = desired
-        th, th_dot = q_des - q, dq_des - dq
-        s = self.KP @ th + self.KD @ th_dot + th_dot + self.c @ th
-        v = self._KDI_inv @ ((self.KP + self.c) @ th_dot + self.Ks @ s) + ddq_des
-        M, C = self._model_terms(q, dq)
-        return (M @ v - self.D_dbar + C @ dq
-                + arm.gravity(q) - self.fault_term(f_hat))
 
 
 def make_law(kind: str, arm: TwoLinkArm | None = None, N=None, gains: dict | None = None,

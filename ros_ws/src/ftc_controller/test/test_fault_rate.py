@@ -66,29 +66,50 @@ def test_law_compensates_the_estimate_carried_to_when_the_command_acts():
     assert np.allclose(tick.u, expected, atol=1e-12)
 
 
-@settings(max_examples=50, deadline=None)
-@given(st.lists(st.tuples(st.booleans(), st.floats(-1e3, 1e3, allow_nan=False)),
-                max_size=400))
-def test_the_window_keeps_the_points_of_a_deque_in_order(ops):
+def _reference_rates(window, max_rate, jump_threshold, points):
+    """The documented behaviour on a deque and numpy's polyfit: the slope after each point."""
     from collections import deque
+    win, line, rate, jumps, out = deque(), None, np.zeros(2), 0, []
+    for t, f in points:
+        if win and t <= win[-1][0]:
+            if t == win[-1][0]:
+                out.append((rate.copy(), jumps))
+                continue
+            win, line, rate = deque(), None, np.zeros(2)
+        if line is not None or win:
+            t0, f0, slope = line if line is not None else (*win[-1], 0.0)
+            if np.max(np.abs(f - (f0 + slope * (t - t0)))) > jump_threshold:
+                jumps += 1
+                win, line, rate = deque(), None, np.zeros(2)
+        win.append((t, f))
+        while win[0][0] < t - window:
+            win.popleft()
+        if len(win) >= 3 and t - win[0][0] >= 0.5 * window:
+            ts, fs = np.array([p[0] for p in win]), np.array([p[1] for p in win])
+            rate = np.clip(np.polyfit(ts, fs, 1)[0], -max_rate, max_rate)
+            line = (t, np.polyval(np.polyfit(ts, fs, 1), t), rate)
+        out.append((rate.copy(), jumps))
+    return out
 
-    from ftc_controller.fault_rate import _Window
-    w, ref, t = _Window(2, capacity=4), deque(), 0.0
-    for pop, v in ops:
-        if pop and ref:
-            ref.popleft()
-            w.popleft()
-        else:
-            t += 1.0
-            ref.append((t, np.array([v, -v])))
-            w.append(t, np.array([v, -v]))
-        assert len(w) == len(ref)
-        if ref:
-            ts, fs = w.arrays()
-            assert ts.tolist() == [p[0] for p in ref]
-            assert np.array_equal(fs, np.array([p[1] for p in ref]))
-            assert fs.flags['C_CONTIGUOUS'] and w.first_t() == ref[0][0]
-            assert w.last()[0] == ref[-1][0]
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([0.0, 0.001, 0.004, 0.01, -0.3]),
+                          st.floats(-20, 20, allow_nan=False), st.booleans()),
+                min_size=1, max_size=600))
+def test_the_compiled_window_is_the_documented_estimator(steps):
+    """Random estimates (ramps, jumps, repeated and backward times, more points than the
+    initial room of 4): the compiled update gives the slope and jump count of the documented
+    behaviour, computed on a deque with numpy's least squares."""
+    est = FaultRateEstimator(2, window=0.05, max_rate=50.0, jump_threshold=5.0, capacity=4)
+    t, level, points = 1.0, 0.0, []
+    for dt, v, jump in steps:
+        t = max(t + dt, 0.0)
+        level = v if jump else level
+        points.append((t, np.array([level + 3.0 * t, -2.0 * t + 0.01 * v])))
+    for (t, f), (rate, jumps) in zip(points, _reference_rates(0.05, 50.0, 5.0, points)):
+        got = est.update(t, f)
+        assert np.allclose(got, rate, rtol=1e-7, atol=1e-7)
+        assert est.jumps == jumps
 
 
 @pytest.mark.parametrize('age_ms', [0, 3, 7])

@@ -140,3 +140,36 @@ def test_on_the_desired_trajectory_both_laws_are_the_arms_inverse_dynamics(kind)
         q, dq, ddq = rng.uniform(-3.0, 3.0, (3, 2))
         u = law.torque(q, dq, (q, dq, ddq), np.zeros(1))
         assert np.allclose(u, arm.inverse_dynamics(q, dq, ddq), rtol=1e-12, atol=1e-12)
+
+
+def _spd(rng):
+    a = rng.normal(size=(2, 2))
+    return a @ a.T + 0.5 * np.eye(2)
+
+
+@pytest.mark.parametrize('seed', range(20))
+def test_the_compiled_laws_are_the_printed_equations(seed):
+    """Random full SPD gains, states, desired samples and estimates: the compiled law equals
+    eqs. (22) and (27)-(32) written with TwoLinkArm's matrices (M, C, g of eq. (1))."""
+    rng = np.random.default_rng(seed)
+    arm, N = TwoLinkArm(l1=1.3, m2=0.7), np.array([[1.0, 0.5], [0.2, 1.0]])
+    q, dq = rng.normal(size=2) * 2, rng.normal(size=2) * 3
+    qd, dqd, ddqd = (rng.normal(size=2) for _ in range(3))
+    f, D_dbar = rng.normal(size=2) * 5, rng.normal(size=2)
+    M, C = arm.mass_matrix(q), arm.coriolis_matrix(q, dq)
+    th, th_dot = qd - q, dqd - dq
+    KP, KD, Kk, c, Ks = (_spd(rng) for _ in range(5))
+    for ff in ('corrected', 'printed'):
+        law = make_law('pd_comp', arm, N, {'KP': KP, 'KD': KD, 'Kk': Kk}, ff, D_dbar=D_dbar)
+        a_ff = ddqd if ff == 'corrected' else dqd
+        expected = (M @ a_ff + C @ dqd + KP @ th + KD @ th_dot - D_dbar + arm.gravity(qd)
+                    - N @ f + Kk @ np.tanh(th_dot))
+        assert np.allclose(law.torque(q, dq, (qd, dqd, ddqd), f), expected, rtol=1e-12,
+                           atol=1e-10)
+    law = make_law('pdsmc', arm, N, {'KP': KP, 'KD': KD, 'c': c, 'Ks': Ks}, D_dbar=D_dbar,
+                   compensate_fault=False)
+    s = KP @ th + KD @ th_dot + th_dot + c @ th
+    v = np.linalg.solve(KD + np.eye(2), (KP + c) @ th_dot + Ks @ s) + ddqd
+    expected = M @ v - D_dbar + C @ dq + arm.gravity(q)
+    assert np.allclose(law.torque(q, dq, (qd, dqd, ddqd), f), expected, rtol=1e-12,
+                       atol=1e-10)

@@ -37,12 +37,23 @@ for _f in SOURCE_FUNCTIONS:
     register_jitable(_f)
 
 
-def _source_key() -> int:
-    """A hash of the modules that define SOURCE_FUNCTIONS (63 bits, a numba int64 constant)."""
+def module_key(*modules) -> int:
+    """A hash of the modules' source (63 bits, a numba int64 constant)."""
     digest = hashlib.sha256()
-    for module in (_arm, _integrators):
+    for module in modules:
         digest.update(inspect.getsource(module).encode())
     return int.from_bytes(digest.digest()[:8], 'little') >> 1
+
+
+def source_key(*modules) -> int:
+    """SOURCE_KEY combined with a hash of `modules`: the key of a kernel that also compiles
+    registered functions of those modules (numba keys a cached kernel on its own file only)."""
+    return SOURCE_KEY ^ module_key(*modules) if modules else SOURCE_KEY
+
+
+def _source_key() -> int:
+    """A hash of the modules that define SOURCE_FUNCTIONS."""
+    return module_key(_arm, _integrators)
 
 
 #: eq. (1) and the RK4 step compiled as they are (not cached: the tests' handle on them)

@@ -1,11 +1,45 @@
 """Desired joint trajectory of section 5.2: q_des(t) = [5.4 sin 0.3t, 3.6 sin 0.2t] rad."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+from numba.extending import register_jitable
 
 from .errors import ParameterError
+
+
+@register_jitable
+def sinusoid_sample(A, t, out):
+    """The sinusoid's (q_des, dq_des, ddq_des) at t [s] into the rows of out (3, 2); A (3, 2)
+    holds the rows amplitude [rad], omega [rad/s], phase [rad]. The one implementation,
+    compiled into sample_jit."""
+    for j in range(2):
+        a, w = A[0, j], A[1, j]
+        arg = w * t + A[2, j]
+        s = math.sin(arg)
+        out[0, j] = a * s
+        out[1, j] = a * w * math.cos(arg)
+        out[2, j] = -a * w * w * s
+
+
+@njit(cache=True, fastmath=False)
+def sample_jit(A, t):
+    """sinusoid_sample into a new (3, 2) array."""
+    out = np.empty((3, 2))
+    sinusoid_sample(A, t, out)
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def sample_many_jit(A, ts):
+    """sinusoid_sample at each of ts (n,): a new (n, 3, 2) array."""
+    out = np.empty((ts.shape[0], 3, 2))
+    for i in range(ts.shape[0]):
+        sinusoid_sample(A, ts[i], out[i])
+    return out
 
 
 @dataclass(frozen=True)
@@ -22,14 +56,17 @@ class SinusoidalTrajectory:
             if v.shape != (2,) or not np.all(np.isfinite(v)):
                 raise ParameterError(f'{name} must be 2 finite numbers, got {getattr(self, name)}')
             object.__setattr__(self, name, tuple(float(e) for e in v))
+        object.__setattr__(self, 'rows', np.array([self.amplitude, self.omega, self.phase]))
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_des, dq_des, ddq_des) at time t [s]: rad, rad/s, rad/s^2."""
-        a = np.asarray(self.amplitude)
-        w = np.asarray(self.omega)
-        arg = w * t + np.asarray(self.phase)
-        s = np.sin(arg)
-        return a * s, a * w * np.cos(arg), -a * w * w * s
+        out = sample_jit(self.rows, float(t))
+        return out[0], out[1], out[2]
+
+    def sample_many(self, ts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """sample() at each time of ts (n,) [s]: three (n, 2) arrays."""
+        out = sample_many_jit(self.rows, np.ascontiguousarray(ts, dtype=float).reshape(-1))
+        return out[:, 0], out[:, 1], out[:, 2]
 
 
 @dataclass(frozen=True)

@@ -27,3 +27,18 @@ def test_rejoined_trajectory_starts_at_the_offset_and_fades_into_the_base():
     # continuous where the offset ends
     assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(r.sample(t0 + T - 1e-7),
                                                            base.sample(t0 + T - 1e-7)))
+
+
+def test_the_compiled_sinusoid_is_the_formula_and_many_samples_are_single_ones():
+    from manip_model import SinusoidalTrajectory
+    traj = SinusoidalTrajectory((1.5, -0.7), (0.9, 2.3), (0.1, -1.0))
+    ts = np.linspace(-3.0, 40.0, 257)
+    a, w, ph = (np.array(v) for v in ((1.5, -0.7), (0.9, 2.3), (0.1, -1.0)))
+    many = traj.sample_many(ts)
+    for i, t in enumerate(ts):
+        one = traj.sample(t)
+        arg = w * t + ph
+        expected = (a * np.sin(arg), a * w * np.cos(arg), -a * w * w * np.sin(arg))
+        for k in range(3):
+            assert np.array_equal(many[k][i], one[k])
+            assert np.allclose(one[k], expected[k], rtol=1e-13, atol=1e-13)

@@ -7,8 +7,6 @@ command, timeout and saturation policies stay in PlantSimulator.
 """
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 from dataclasses import dataclass, field
 
@@ -17,7 +15,7 @@ from numba import njit
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
 from manip_model.integrators import rk4_arm_step_scalar
-from manip_model.kernels import SOURCE_KEY, arm_params
+from manip_model.kernels import arm_params, source_key
 
 from . import faults
 from .faults import ZERO, Profile, ZeroDisturbance, ZeroFault, profile_value
@@ -67,16 +65,9 @@ class PlantCounters:
     last_reject_reason: str = ''
 
 
-def _source_key() -> int:
-    """manip_model.kernels.SOURCE_KEY (the arm's equations) combined with a hash of faults.py
-    (profile_value), 63 bits: numba keys a cached kernel on its own file only."""
-    digest = hashlib.sha256(inspect.getsource(faults).encode()).digest()
-    return SOURCE_KEY ^ (int.from_bytes(digest[:8], 'little') >> 1)
-
-
 def _build(source_key: int):
     """The cached step kernel; `source_key` only enters numba's cache key (a closure
-    constant: _source_key())."""
+    constant: source_key(faults))."""
 
     @njit(cache=True, fastmath=False)
     def step_jit(p, x, applied, N, kind, c, extra, t, h):
@@ -102,7 +93,7 @@ def _build(source_key: int):
     return step_jit
 
 
-step_jit = _build(_source_key())
+step_jit = _build(source_key(faults))  # the arm's equations and faults.profile_value
 
 
 @dataclass
