@@ -2,7 +2,8 @@
 test compiles one at its start (a few seconds each): the plant's step (manip_plant.plant),
 the predictor's walk over its command history (ftc_controller.predictor), the certified
 observer's interval (fault_observer.certified_step), the controller's laws and slope fit
-(ftc_controller.laws, ftc_controller.fault_rate) and the trajectory (manip_model.trajectory). scripts/setup.sh runs it after each build, with the install
+(ftc_controller.laws, ftc_controller.fault_rate), the trajectory (manip_model.trajectory) and
+the jump detector (fault_observer.jump_detector). scripts/setup.sh runs it after each build, with the install
 space on the path; numba then loads them from the cache in every process."""
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import numpy as np
 
 from fault_observer.certified import CertifiedGains
 from fault_observer.certified_observer import CertifiedFaultObserver
+from fault_observer.jump_detector import JumpDetector, MomentumInnovation
 from ftc_controller.fault_rate import FaultRateEstimator
 from ftc_controller.laws import make_law
 from ftc_controller.predictor import IncrementalPredictor
@@ -31,6 +33,8 @@ def main() -> None:
     trajectory.sample(0.0)
     trajectory.sample_many(np.zeros(1))
     CertifiedFaultObserver(CertifiedGains(np.zeros((4, 4)), np.zeros((1, 4))))
+    MomentumInnovation()
+    JumpDetector()
     print(f'[setup] numba kernels compiled and cached ({time.perf_counter() - t0:.1f} s)')
 
 

@@ -66,62 +66,186 @@ ms. Between alarms the observer runs unchanged; after an alarm the sums restart 
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+from numba.extending import register_jitable
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
 from manip_model.arm import coriolis_coefficient, gravity_terms, mass_terms
+from manip_model.kernels import arm_params, source_key
+
+# -- on floats and small arrays: the one implementation, compiled into the kernels below ----
+# p = (l1, l2, m1, m2, g) (manip_model.kernels.arm_params).
+#
+# MomentumInnovation's state S (11,): has_last, t, p (2), beta (2), u (2) of the last sample,
+# then consistency (2) and the gap count.
+# JumpDetector's state: sums (2, m) (rows S+, S-), prev (m,) the last f_bar, run (1 + m,) the
+# alarm run's first sample time and its reference, flags int64 (4,): armed, has_prev, run
+# length, alarms.
+INN_HAS_LAST, INN_T, INN_P, INN_BETA, INN_U, INN_CONSISTENCY, INN_GAPS = 0, 1, 2, 4, 6, 8, 10
+ARMED, HAS_PREV, RUN_N, ALARMS = 0, 1, 2, 3
+
+
+@register_jitable
+def momentum_terms(p, q1, q2, dq1, dq2):
+    """(p1, p2, beta1, beta2): p = M(q) dq, beta = C(q, dq)' dq - g(q) from eq. (1)'s scalar
+    terms; C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]] (manip_model.arm)."""
+    m11, m12, m22 = mass_terms(p, math.cos(q2))
+    h = coriolis_coefficient(p, math.sin(q2))
+    g1, g2 = gravity_terms(p, q1, q2)
+    return (m11 * dq1 + m12 * dq2, m12 * dq1 + m22 * dq2,
+            -h * dq2 * dq1 + h * dq1 * dq2 - g1, -h * (dq1 + dq2) * dq1 - g2)
+
+
+@register_jitable
+def innovation_update(p, N, pinv, input_step, max_step, S, t, q, dq, u, f_bar):
+    """(GM) over (t_prev, t] into f_bar (m,); False at the first sample and after a gap."""
+    p1, p2, b1, b2 = momentum_terms(p, q[0], q[1], dq[0], dq[1])
+    out = False
+    if S[INN_HAS_LAST] != 0.0:
+        T = t - S[INN_T]
+        if 0.0 < T <= max_step:
+            a = min(input_step, T)
+            w0 = (p1 - S[INN_P] - (a * S[INN_U] + (T - a) * u[0])
+                  - 0.5 * T * (S[INN_BETA] + b1)) / T
+            w1 = (p2 - S[INN_P + 1] - (a * S[INN_U + 1] + (T - a) * u[1])
+                  - 0.5 * T * (S[INN_BETA + 1] + b2)) / T
+            for j in range(pinv.shape[0]):
+                f_bar[j] = pinv[j, 0] * w0 + pinv[j, 1] * w1
+            n0, n1 = 0.0, 0.0
+            for j in range(N.shape[1]):
+                n0 += N[0, j] * f_bar[j]
+                n1 += N[1, j] * f_bar[j]
+            S[INN_CONSISTENCY], S[INN_CONSISTENCY + 1] = w0 - n0, w1 - n1
+            out = True
+        else:
+            S[INN_GAPS] += 1.0
+    S[INN_HAS_LAST], S[INN_T] = 1.0, t
+    S[INN_P], S[INN_P + 1], S[INN_BETA], S[INN_BETA + 1] = p1, p2, b1, b2
+    S[INN_U], S[INN_U + 1] = u[0], u[1]
+    return out
+
+
+@register_jitable
+def jump_restart(sums, flags):
+    sums[:] = 0.0
+    flags[ARMED] = 0
+    flags[RUN_N] = 0
+
+
+@register_jitable
+def jump_update(kappa, threshold, use_estimate, sums, prev, run, flags, t, f_bar, f_hat_prior,
+                delta):
+    """One sample of the CUSUM (JumpDetector.update; `use_estimate`: reference='estimate',
+    against f_hat_prior). Returns (samples, onset): the alarm run's length (0: no event) and
+    its first sample time [s]; with an event, delta (m,) = f_bar - the run's first reference
+    (the new level is f_bar itself)."""
+    m = f_bar.shape[0]
+    ref = np.empty(m)
+    if use_estimate:
+        ref[:] = f_hat_prior
+    else:
+        had = flags[HAS_PREV]
+        ref[:] = prev
+        prev[:] = f_bar
+        flags[HAS_PREV] = 1
+        if not had:
+            return 0, 0.0
+    quiet = True
+    top = 0.0
+    for j in range(m):
+        r = f_bar[j] - ref[j]
+        sums[0, j] = max(0.0, sums[0, j] + r - kappa)
+        sums[1, j] = max(0.0, sums[1, j] - r - kappa)
+        quiet = quiet and sums[0, j] == 0.0 and sums[1, j] == 0.0
+        top = max(top, sums[0, j], sums[1, j])
+    if not flags[ARMED] and quiet:
+        flags[RUN_N] = 0
+        return 0, 0.0
+    if flags[RUN_N] == 0:
+        run[0] = t
+        run[1:] = ref
+    flags[RUN_N] += 1
+    if top > threshold:
+        flags[ARMED] = 1
+    if not flags[ARMED] or flags[RUN_N] < 2:
+        return 0, 0.0
+    samples, onset = flags[RUN_N], run[0]
+    for j in range(m):
+        delta[j] = f_bar[j] - run[1 + j]
+    flags[ALARMS] += 1
+    jump_restart(sums, flags)
+    return samples, onset
+
+
+def _build(key: int):
+    """The cached kernels; `key` only enters numba's cache key (a closure constant)."""
+
+    @njit(cache=True, fastmath=False)
+    def innovation_jit(p, N, pinv, input_step, max_step, S, t, q, dq, u, f_bar):
+        key  # noqa: B018  (keys the cache on the arm's and this module's source)
+        return innovation_update(p, N, pinv, input_step, max_step, S, t, q, dq, u, f_bar)
+
+    @njit(cache=True, fastmath=False)
+    def jump_jit(kappa, threshold, use_estimate, sums, prev, run, flags, t, f_bar,
+                 f_hat_prior, delta):
+        key  # noqa: B018
+        return jump_update(kappa, threshold, use_estimate, sums, prev, run, flags, t, f_bar,
+                           f_hat_prior, delta)
+
+    return innovation_jit, jump_jit
+
+
+innovation_jit, jump_jit = _build(source_key(sys.modules[__name__]))
 
 
 class MomentumInnovation:
-    """f_bar over each sample interval from the momentum balance (GM)."""
+    """f_bar over each sample interval from the momentum balance (GM): the compiled
+    innovation_update on the state S."""
 
     def __init__(self, arm: TwoLinkArm | None = None, N=None, input_step: float = 1e-3,
                  max_step: float = 0.05) -> None:
         self.arm = arm or TwoLinkArm()
-        self.N = np.ones((2, 1)) if N is None else np.asarray(N, float).reshape(2, -1)
+        self.N = np.ascontiguousarray(np.ones((2, 1)) if N is None
+                                      else np.asarray(N, float).reshape(2, -1))
         if np.linalg.matrix_rank(self.N) < self.N.shape[1]:
             raise ParameterError('N must have full column rank')
         if not (input_step >= 0 and max_step > 0):
             raise ParameterError('need input_step >= 0 and max_step > 0')
-        self._pinv = np.linalg.pinv(self.N)
-        self._params = self.arm.params
+        self._pinv = np.ascontiguousarray(np.linalg.pinv(self.N))
+        self._p = arm_params(self.arm)
         self.input_step = input_step
         self.max_step = max_step
-        self.consistency = np.zeros(2)
-        self.gaps = 0
-        self._last: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.S = np.zeros(11)
+        # compile (or load from numba's cache) now, on a scratch state
+        z = np.zeros(2)
+        innovation_jit(self._p, self.N, self._pinv, input_step, max_step, np.zeros(11), 0.0,
+                       z, z, z, np.zeros(self.N.shape[1]))
+
+    @property
+    def consistency(self) -> np.ndarray:
+        return self.S[INN_CONSISTENCY:INN_CONSISTENCY + 2].copy()
+
+    @property
+    def gaps(self) -> int:
+        return int(self.S[INN_GAPS])
 
     def _momentum(self, q, dq):
-        """(p, beta) = (M(q) dq, C(q, dq)' dq - g(q)) from eq. (1)'s scalar terms (q, dq
-        checked by update)."""
-        P = self._params
-        q1, q2, dq1, dq2 = float(q[0]), float(q[1]), float(dq[0]), float(dq[1])
-        m11, m12, m22 = mass_terms(P, math.cos(q2))
-        h = coriolis_coefficient(P, math.sin(q2))
-        g1, g2 = gravity_terms(P, q1, q2)
-        # C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]] (manip_model.arm)
-        return (np.array([m11 * dq1 + m12 * dq2, m12 * dq1 + m22 * dq2]),
-                np.array([-h * dq2 * dq1 + h * dq1 * dq2 - g1, -h * (dq1 + dq2) * dq1 - g2]))
+        """(p, beta) = (M(q) dq, C(q, dq)' dq - g(q)) (momentum_terms)."""
+        p1, p2, b1, b2 = momentum_terms(self._p, float(q[0]), float(q[1]), float(dq[0]),
+                                        float(dq[1]))
+        return np.array([p1, p2]), np.array([b1, b2])
 
     def update(self, t: float, q, dq, u) -> np.ndarray | None:
         """f_bar over (t_prev, t]; None at the first sample and after a gap."""
         q, dq, u = as_vector(q, 2, 'q'), as_vector(dq, 2, 'dq'), as_vector(u, 2, 'u')
-        p, beta = self._momentum(q, dq)
-        out = None
-        if self._last is not None:
-            t0, p0, beta0, u0 = self._last
-            T = t - t0
-            if 0.0 < T <= self.max_step:
-                a = min(self.input_step, T)
-                w = (p - p0 - (a * u0 + (T - a) * u) - 0.5 * T * (beta0 + beta)) / T
-                out = self._pinv @ w
-                self.consistency = w - self.N @ out
-            else:
-                self.gaps += 1
-        self._last = (t, p, beta, u)
-        return out
+        f_bar = np.empty(self.N.shape[1])
+        return f_bar if innovation_jit(self._p, self.N, self._pinv, self.input_step,
+                                       self.max_step, self.S, float(t), q, dq, u,
+                                       f_bar) else None
 
 
 @dataclass
@@ -137,7 +261,8 @@ REFERENCES = ('measurement', 'estimate')
 
 
 class JumpDetector:
-    """Two-sided CUSUM on r = f_bar - reference (see the module docstring)."""
+    """Two-sided CUSUM on r = f_bar - reference (see the module docstring): the compiled
+    jump_update on the state arrays."""
 
     def __init__(self, p: int = 1, jump_min: float = 6.0, threshold: float | None = None,
                  reference: str = 'measurement') -> None:
@@ -151,42 +276,42 @@ class JumpDetector:
         self.threshold = 0.5 * jump_min if threshold is None else threshold
         if not (math.isfinite(self.threshold) and self.threshold > 0):
             raise ParameterError(f'threshold must be > 0, got {threshold}')
-        self.alarms = 0
         self.events: list[JumpEvent] = []
-        self._prev: np.ndarray | None = None
-        self._restart()
+        self.sums, self.prev = np.zeros((2, p)), np.zeros(p)
+        self.run, self.flags = np.zeros(1 + p), np.zeros(4, np.int64)
+        z = np.zeros(p)
+        # compile (or load from numba's cache) now, on a scratch state
+        jump_jit(self.kappa, self.threshold, False, np.zeros((2, p)), z.copy(),
+                 np.zeros(1 + p), np.zeros(4, np.int64), 0.0, z, z, z.copy())
 
-    def _restart(self) -> None:
-        self.s_pos = np.zeros(self.p)
-        self.s_neg = np.zeros(self.p)
-        self._armed = False
-        self._run: list[tuple[float, np.ndarray, np.ndarray]] = []  # since the sums left 0
+    @property
+    def s_pos(self) -> np.ndarray:
+        return self.sums[0].copy()
+
+    @property
+    def s_neg(self) -> np.ndarray:
+        return self.sums[1].copy()
+
+    @property
+    def alarms(self) -> int:
+        return int(self.flags[ALARMS])
 
     def update(self, t: float, f_bar, f_hat_prior=None) -> JumpEvent | None:
         """One sample of the measured fault f_bar (and, for reference='estimate', the
         observer's estimate before this sample); returns the event, else None."""
         f_bar = as_vector(f_bar, self.p, 'f_bar')
-        if self.reference == 'estimate':
+        estimate = self.reference == 'estimate'
+        if estimate:
             if f_hat_prior is None:
                 raise ParameterError("reference='estimate' needs f_hat_prior")
-            ref = as_vector(f_hat_prior, self.p, 'f_hat_prior')
+            prior = as_vector(f_hat_prior, self.p, 'f_hat_prior')
         else:
-            ref, self._prev = self._prev, f_bar
-            if ref is None:
-                return None
-        r = f_bar - ref
-        self.s_pos = np.maximum(0.0, self.s_pos + r - self.kappa)
-        self.s_neg = np.maximum(0.0, self.s_neg - r - self.kappa)
-        if not self._armed and np.all(self.s_pos == 0.0) and np.all(self.s_neg == 0.0):
-            self._run = []
+            prior = f_bar
+        delta = np.empty(self.p)
+        samples, onset = jump_jit(self.kappa, self.threshold, estimate, self.sums, self.prev,
+                                  self.run, self.flags, float(t), f_bar, prior, delta)
+        if not samples:
             return None
-        self._run.append((t, f_bar, ref))
-        self._armed = self._armed or max(self.s_pos.max(), self.s_neg.max()) > self.threshold
-        if not self._armed or len(self._run) < 2:
-            return None
-        ev = JumpEvent(t=t, onset=self._run[0][0], level=f_bar.copy(),
-                       delta=f_bar - self._run[0][2], samples=len(self._run))
-        self.alarms += 1
+        ev = JumpEvent(t=t, onset=onset, level=f_bar.copy(), delta=delta, samples=int(samples))
         self.events.append(ev)
-        self._restart()
         return ev
