@@ -3,8 +3,8 @@ test compiles one at its start (a few seconds each): the plant's step (manip_pla
 the predictor's walk over its command history (ftc_controller.predictor), the certified
 observer's interval (fault_observer.certified_step), the controller's laws and slope fit
 (ftc_controller.laws, ftc_controller.fault_rate), the trajectory (manip_model.trajectory) and
-the jump detector (fault_observer.jump_detector). scripts/setup.sh runs it after each build, with the install
-space on the path; numba then loads them from the cache in every process."""
+the jump detector (fault_observer.jump_detector). scripts/setup.sh runs it after each build,
+with the install space on the path; numba then loads them from the cache in every process."""
 from __future__ import annotations
 
 import time

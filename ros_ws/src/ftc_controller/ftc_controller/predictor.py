@@ -30,8 +30,8 @@ both predictors integrate with.
 """
 from __future__ import annotations
 
-import bisect
 import math
+import sys
 
 import numpy as np
 from numba import njit
@@ -39,7 +39,7 @@ from numba.extending import register_jitable
 
 from manip_model import NonFiniteError, ParameterError, TwoLinkArm
 from manip_model.integrators import rk4_arm_hold_scalar
-from manip_model.kernels import SOURCE_KEY, arm_params
+from manip_model.kernels import arm_params, source_key
 
 PREDICTORS = ('exact', 'incremental')
 FAULT_HISTORIES = ('recorded', 'latest')
@@ -135,6 +135,131 @@ def run_pieces(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offs
     return b, xs
 
 
+# -- the incremental predictor's call, on state arrays (IncrementalPredictor's whole logic) ----
+# A trajectory (the running model M, the shadow S) is rows [start, start + n) of T (cap,) and
+# X (cap, 4), its (start, n) in I at `at`. I int64 (8,): M's start and n, S's start and n,
+# has_shadow, reanchors, swaps, has_f_last. offset (4,) the running model's; before0 (2,)
+# the shadow's torque before the history; f_last (m,) the estimate of the last call.
+M_START, M_N, S_START, S_N, HAS_SHADOW, REANCHORS, SWAPS, HAS_F_LAST = range(8)
+#: what incremental_predict returns
+PREDICTED, NON_FINITE, NO_ROOM = 0, 1, 2
+MODEL_EPS = 1e-12  # [s] times this close are the same instant (round-off of sums of h)
+
+
+@register_jitable
+def model_at(T, X, start, n, t, out):
+    """The trajectory's state at t by linear interpolation into out (4,); False outside."""
+    if n == 0 or t < T[start] - MODEL_EPS or t > T[start + n - 1] + MODEL_EPS:
+        return False
+    i = start + np.searchsorted(T[start:start + n], t, side='left')
+    if i == start + n:
+        out[:] = X[start + n - 1]
+    elif abs(T[i] - t) <= MODEL_EPS or i == start:
+        out[:] = X[i]
+    else:
+        w = (t - T[i - 1]) / (T[i] - T[i - 1])
+        for j in range(4):
+            out[j] = (1.0 - w) * X[i - 1, j] + w * X[i, j]
+    return True
+
+
+@register_jitable
+def extend(p, hist_t, hist_u, T, X, I, at, t_end, before, f0, slope, t_ref, h, offset):
+    """Run the trajectory (rows of T, X at I[at], I[at + 1]) on to t_end over the history
+    (run_pieces); False if it has no room for the pieces even after moving it to the front."""
+    start, n = I[at], I[at + 1]
+    t0 = T[start + n - 1]
+    x = X[start + n - 1].copy()
+    ends, states = run_pieces(p, hist_t, hist_u, t0, t_end, before, f0, slope, t_ref, h, x,
+                              offset)
+    k = ends.shape[0]
+    if start + n + k > T.shape[0]:
+        for r in range(n):
+            T[r] = T[start + r]
+            X[r] = X[start + r]
+        start = I[at] = 0
+        if n + k > T.shape[0]:
+            return False
+    T[start + n:start + n + k] = ends
+    X[start + n:start + n + k] = states
+    I[at + 1] = n + k
+    return True
+
+
+@register_jitable
+def incremental_predict(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample, x_sample,
+                        before, f0, slope, f_hat, t_target, MT, MX, ST, SX, I, offset,
+                        before0, f_last, x_out):
+    """IncrementalPredictor.predict on its state: the predicted state at t_target into x_out;
+    returns PREDICTED, NON_FINITE (the running model is then forgotten) or NO_ROOM. before:
+    the torque before the history; (f0, slope): the fault torque added to each piece, moved
+    from t_sample (ExactPredictor._ext)."""
+    zero = np.zeros(4)
+    tmp = np.empty(4)
+    moved = False
+    if latest:
+        if I[HAS_F_LAST]:
+            worst = 0.0
+            for j in range(f_hat.shape[0]):
+                worst = max(worst, abs(f_hat[j] - f_last[j]))
+            moved = worst > refresh
+        f_last[:] = f_hat
+        I[HAS_F_LAST] = 1
+    n = I[M_N]
+    if (moved or n == 0 or t_target < MT[I[M_START] + n - 1]
+            or t_target - MT[I[M_START] + n - 1] > 0.1
+            or not model_at(MT, MX, I[M_START], n, t_sample, tmp)):
+        I[REANCHORS] += 1
+        I[M_START], I[M_N] = 0, 1
+        MT[0] = t_sample
+        MX[0] = x_sample
+        offset[:] = 0.0
+        I[HAS_SHADOW] = 0
+    if t_target > MT[I[M_START] + I[M_N] - 1]:
+        if not extend(p, hist_t, hist_u, MT, MX, I, M_START, t_target, before, f0, slope,
+                      t_sample, h, offset):
+            return NO_ROOM
+    # the shadow: integrated exactly from a recent sample, chunk steps a call
+    if not I[HAS_SHADOW]:
+        I[S_START], I[S_N], I[HAS_SHADOW] = 0, 1, 1
+        ST[0] = t_sample
+        SX[0] = x_sample
+        before0[:] = before
+    s_last = ST[I[S_START] + I[S_N] - 1]
+    if not extend(p, hist_t, hist_u, ST, SX, I, S_START, min(t_target, s_last + chunk * h),
+                  before0, f0, slope, t_sample, h, zero):
+        return NO_ROOM
+    if ST[I[S_START] + I[S_N] - 1] >= t_target - MODEL_EPS:
+        # caught up: the exactly integrated shadow becomes the running model
+        n = I[S_N]
+        MT[:n] = ST[I[S_START]:I[S_START] + n]
+        MX[:n] = SX[I[S_START]:I[S_START] + n]
+        I[M_START], I[M_N] = 0, n
+        offset[:] = 0.0
+        I[HAS_SHADOW] = 0
+        I[SWAPS] += 1
+    model_at(MT, MX, I[M_START], I[M_N], t_sample, tmp)
+    for j in range(4):
+        offset[j] = x_sample[j] - tmp[j]
+    start, n = I[M_START], I[M_N]
+    cut = np.searchsorted(MT[start:start + n], t_sample, side='left') - 1
+    if cut > 256:
+        I[M_START], I[M_N] = start + cut, n - cut
+    last = I[M_START] + I[M_N] - 1
+    finite = True
+    for j in range(4):
+        x_out[j] = MX[last, j] + offset[j]
+        finite = finite and math.isfinite(x_out[j])
+    if not finite:
+        # a sample (or a command) the model cannot carry: forget the running model, so the
+        # next call re-anchors on its own sample instead of staying poisoned
+        I[M_N] = 0
+        I[HAS_SHADOW] = 0
+        offset[:] = 0.0
+        return NON_FINITE
+    return PREDICTED
+
+
 def _build(source_key: int):
     """The cached kernels; `source_key` only enters numba's cache key (a closure constant)."""
 
@@ -150,10 +275,20 @@ def _build(source_key: int):
         source_key  # noqa: B018
         return run_pieces(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset)
 
-    return pieces_jit, run_jit
+    @njit(cache=True, fastmath=False)
+    def incremental_jit(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample, x_sample,
+                        before, f0, slope, f_hat, t_target, MT, MX, ST, SX, I, offset,
+                        before0, f_last, x_out):
+        """`incremental_predict`, compiled."""
+        source_key  # noqa: B018
+        return incremental_predict(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample,
+                                   x_sample, before, f0, slope, f_hat, t_target, MT, MX, ST,
+                                   SX, I, offset, before0, f_last, x_out)
+
+    return pieces_jit, run_jit, incremental_jit
 
 
-pieces_jit, run_jit = _build(SOURCE_KEY)
+pieces_jit, run_jit, incremental_jit = _build(source_key(sys.modules[__name__]))
 _ZERO2, _ZERO4 = np.zeros(2), np.zeros(4)
 
 
@@ -235,12 +370,13 @@ class IncrementalPredictor(ExactPredictor):
     So a shadow model is integrated exactly from a recent sample, `chunk` steps per call, and
     replaces the running model when it has caught up with the present: the running model is
     never more than about horizon / (chunk - 1) calls old. Cost per call: about chunk + 1
-    model steps instead of horizon / h.
+    model steps instead of horizon / h. A call is the compiled incremental_predict on the
+    state arrays it holds.
     """
 
     def __init__(self, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
                  chunk: int = 20, fault_history: str = 'recorded',
-                 refresh: float = 0.05) -> None:
+                 refresh: float = 0.05, capacity: int = 1024) -> None:
         super().__init__(arm, N, h, horizon, fault_history)
         if chunk < 2:
             raise ParameterError(f'chunk must be >= 2, got {chunk}')
@@ -249,80 +385,60 @@ class IncrementalPredictor(ExactPredictor):
         # last call re-integrates the whole horizon with it at once (a jump must not wait
         # for the shadow to catch up)
         self.refresh = refresh
-        self._f_last: np.ndarray | None = None
-        self._t: list[float] = []       # running model times
-        self._x: list[np.ndarray] = []  # running model states minus the offset
-        self._offset = np.zeros(4)
-        self._shadow: tuple[list[float], list[np.ndarray], np.ndarray] | None = None
-        self.reanchors = 0
-        self.swaps = 0
+        m = self.N.shape[1]
+        self.I = np.zeros(8, np.int64)
+        self._offset, self._before0, self._f_last = np.zeros(4), np.zeros(2), np.zeros(m)
+        self._x_out = np.empty(4)
+        self._alloc(capacity)
+        self._call(0.0, _ZERO4, _ZERO2, 0.0, np.zeros(m), None)  # compile (or load) now
+        self.I[:] = 0
 
-    def _run(self, ts: list[float], xs: list[np.ndarray], t_end: float, before: np.ndarray,
-             ext, offset: np.ndarray | None = None) -> None:
-        """Extend the trajectory (ts, xs) to t_end over the command history; ext = (f0,
-        slope, t_sample) of _ext."""
-        f0, slope, t_ref = ext
-        ends, states = run_jit(self._params, self.history.t, self.history.u, ts[-1], t_end,
-                               before, f0, slope, t_ref, self.h, xs[-1],
-                               _ZERO4 if offset is None else offset)
-        ts.extend(ends.tolist())
-        xs.extend(states)
+    def _alloc(self, capacity: int) -> None:
+        """Room for `capacity` rows in each trajectory, the live rows kept."""
+        old = getattr(self, '_MT', None)
+        MT, MX, ST, SX = (np.empty(capacity), np.empty((capacity, 4)), np.empty(capacity),
+                          np.empty((capacity, 4)))
+        if old is not None:
+            for T, X, at, (T0, X0) in ((MT, MX, M_START, (self._MT, self._MX)),
+                                       (ST, SX, S_START, (self._ST, self._SX))):
+                a, n = self.I[at], self.I[at + 1]
+                T[:n], X[:n] = T0[a:a + n], X0[a:a + n]
+                self.I[at] = 0
+        self._MT, self._MX, self._ST, self._SX = MT, MX, ST, SX
 
-    def _model_at(self, ts: list[float], xs: list[np.ndarray], t: float) -> np.ndarray | None:
-        """State on (ts, xs) at t by linear interpolation, or None if outside."""
-        if not ts or t < ts[0] - 1e-12 or t > ts[-1] + 1e-12:
-            return None
-        i = bisect.bisect_left(ts, t)
-        if i == len(ts):
-            return xs[-1]
-        if abs(ts[i] - t) <= 1e-12 or i == 0:
-            return xs[i]
-        w = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
-        return (1.0 - w) * xs[i - 1] + w * xs[i]
+    @property
+    def reanchors(self) -> int:
+        return int(self.I[REANCHORS])
+
+    @property
+    def swaps(self) -> int:
+        return int(self.I[SWAPS])
+
+    def _call(self, t_sample, x_sample, u_sample, t_target, f_hat, f_rate) -> int:
+        hist = self.history
+        # a call adds at most one piece per history entry (and one) to each trajectory
+        need = len(hist.t) + 2 + max(self.I[M_N], self.I[S_N])
+        if need > len(self._MT):
+            self._alloc(2 * need)
+        f0, slope = self._ext(f_hat, f_rate)
+        return incremental_jit(
+            self._params, hist.t, hist.u, self.h, self.chunk, self.refresh,
+            self.fault_history == 'latest', float(t_sample), x_sample,
+            np.ascontiguousarray(self._before(u_sample, f_hat), dtype=float),
+            np.ascontiguousarray(f0, dtype=float), np.ascontiguousarray(slope, dtype=float),
+            np.ascontiguousarray(f_hat, dtype=float), float(t_target), self._MT, self._MX,
+            self._ST, self._SX, self.I, self._offset, self._before0, self._f_last, self._x_out)
 
     def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat,
                 f_rate=None) -> np.ndarray:
         check_horizon(t_sample, t_target, self.history.horizon)
-        x_sample = np.asarray(x_sample, dtype=float)
-        ext = (*self._ext(f_hat, f_rate), t_sample)
-        before = self._before(u_sample, f_hat)
-        moved = False
-        if self.fault_history == 'latest':
-            f = np.asarray(f_hat, float)
-            moved = self._f_last is not None and bool(
-                np.max(np.abs(f - self._f_last)) > self.refresh)
-            self._f_last = f.copy()
-        if (moved or not self._t or t_target < self._t[-1] or t_target - self._t[-1] > 0.1
-                or self._model_at(self._t, self._x, t_sample) is None):
-            self.reanchors += 1
-            self._t, self._x, self._offset = [t_sample], [x_sample.copy()], np.zeros(4)
-            self._shadow = None
-        if t_target > self._t[-1]:
-            self._run(self._t, self._x, t_target, before, ext, self._offset)
-        self._advance_shadow(t_sample, x_sample, before, ext, t_target)
-        self._offset = x_sample - self._model_at(self._t, self._x, t_sample)
-        cut = bisect.bisect_left(self._t, t_sample) - 1
-        if cut > 256:
-            del self._t[:cut]
-            del self._x[:cut]
-        x = self._x[-1] + self._offset
-        if not np.all(np.isfinite(x)):
-            # a sample (or a command) the model cannot carry: forget the running model, so
-            # the next call re-anchors on its own sample instead of staying poisoned
-            self._t, self._x, self._offset, self._shadow = [], [], np.zeros(4), None
+        status = self._call(t_sample, np.ascontiguousarray(x_sample, dtype=float), u_sample,
+                            t_target, f_hat, f_rate)
+        if status == NON_FINITE:
             raise NonFiniteError(f'prediction went non-finite from the sample at {t_sample:.6g} s')
-        return x
-
-    def _advance_shadow(self, t_sample, x_sample, before, ext, t_target) -> None:
-        if self._shadow is None:
-            self._shadow = ([t_sample], [x_sample.copy()], before)
-        ts, xs, before0 = self._shadow
-        self._run(ts, xs, min(t_target, ts[-1] + self.chunk * self.h), before0, ext)
-        if ts[-1] >= t_target - 1e-12:
-            # caught up: the exactly integrated shadow becomes the running model
-            self._t, self._x, self._offset = ts, xs, np.zeros(4)
-            self._shadow = None
-            self.swaps += 1
+        if status != PREDICTED:  # _call made the room: a bug if this happens
+            raise RuntimeError('incremental predictor: no room for the trajectory')
+        return self._x_out.copy()
 
 
 def make_predictor(kind: str, arm: TwoLinkArm, N, h: float = 1e-3, horizon: float = 5.0,
