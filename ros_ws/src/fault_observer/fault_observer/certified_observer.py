@@ -60,71 +60,93 @@ class CertifiedFaultObserver:
         self.input_step = input_step
         self.max_step = max_step
         self.detection = Detection(threshold, hold_time)
-        self.x_hat: np.ndarray | None = None
-        self.f_hat = np.zeros(self.N.shape[1])
-        self.residual = np.zeros(2)           # q - q_hat [rad], as FaultObserver's
-        self.velocity_residual = np.zeros(2)  # dq - dq_hat [rad/s]
-        self.saturated = False
-        self.resets = 0
-        self.gaps = 0
+        m = self.N.shape[1]
+        # the state of certified_step.sample_update
+        self.S, self._x_hat, self._f_hat = np.zeros(12), np.zeros(4), np.zeros(m)
+        self._residual = np.zeros(4)
         self.jumps = 0
         self._L_bar = np.ascontiguousarray(gains.L_bar, dtype=float)
         self._p = arm_params(self.arm)
         # compile (or load from numba's cache) now, not at the first sample
         x, u = np.zeros(4), np.zeros(2)
         certified_step.interval_jit(self._p, self._L_bar, self.N, fmax, max_substep,
-                                    input_step, x, self.f_hat, max_substep, x, u, x, u)
-        self._last: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, x, u)
+                                    input_step, x, self._f_hat, max_substep, x, u, x, u)
+        certified_step.sample_jit(self._p, self._L_bar, self.N, fmax, max_substep, input_step,
+                                  max_step, np.zeros(12), x.copy(), np.zeros(m), x.copy(),
+                                  0.0, x, u)
+
+    # the state, as attributes
+    @property
+    def x_hat(self) -> np.ndarray | None:
+        return self._x_hat.copy() if self.S[certified_step.HAS_X_HAT] else None
+
+    @x_hat.setter
+    def x_hat(self, value) -> None:
+        self._x_hat[:] = value
+        self.S[certified_step.HAS_X_HAT] = 1.0
+
+    @property
+    def f_hat(self) -> np.ndarray:
+        return self._f_hat.copy()
+
+    @f_hat.setter
+    def f_hat(self, value) -> None:
+        self._f_hat[:] = value
+
+    @property
+    def residual(self) -> np.ndarray:
+        """q - q_hat [rad], as FaultObserver's."""
+        return self._residual[:2].copy()
+
+    @property
+    def velocity_residual(self) -> np.ndarray:
+        """dq - dq_hat [rad/s]."""
+        return self._residual[2:].copy()
+
+    @property
+    def resets(self) -> int:
+        return int(self.S[certified_step.RESETS])
+
+    @resets.setter
+    def resets(self, value: int) -> None:
+        self.S[certified_step.RESETS] = value
+
+    @property
+    def gaps(self) -> int:
+        return int(self.S[certified_step.GAPS])
+
+    @property
+    def saturated(self) -> bool:
+        return bool(self.S[certified_step.SATURATED])
 
     def reset(self, q, dq=None) -> None:
         """x_hat = the measured state (dq = 0 if not given), f_hat = 0."""
         dq = np.zeros(2) if dq is None else np.asarray(dq, float)
         self.x_hat = np.concatenate([np.asarray(q, float), dq])
-        self.f_hat = np.zeros(self.N.shape[1])
-        self._last = None
+        self._f_hat[:] = 0.0
+        self.S[certified_step.HAS_LAST] = 0.0
 
     def apply_jump(self, delta) -> None:
         """A detected fault jump: f_hat += delta (projected), x_hat = the last sample."""
         delta = as_vector(delta, self.N.shape[1], 'delta')
-        self.f_hat = self._project(self.f_hat + delta)
-        if self._last is not None:
-            self.x_hat = self._last[1].copy()
+        f, saturated = certified_step.project(self._f_hat + delta, self.fmax)
+        self._f_hat[:] = f
+        self.S[certified_step.SATURATED] = float(saturated)
+        if self.S[certified_step.HAS_LAST]:
+            self.x_hat = self.S[certified_step.X_LAST:certified_step.X_LAST + 4]
         self.jumps += 1
 
-    def _project(self, f: np.ndarray) -> np.ndarray:
-        f, self.saturated = certified_step.project(f, self.fmax)
-        return f
-
-    def _integrate(self, dt: float, x0, u0, x1, u1) -> None:
-        xh, f, self.saturated = certified_step.interval_jit(
-            self._p, self._L_bar, self.N, self.fmax, self.max_substep, self.input_step,
-            self.x_hat, self.f_hat, dt, x0, u0, x1, u1)
-        if np.all(np.isfinite(xh)) and np.all(np.isfinite(f)):
-            self.x_hat, self.f_hat = xh, f
-        else:
-            self.resets += 1
-            self.reset(x1[:2], x1[2:])
-
     def update(self, t: float, q, u, dq) -> np.ndarray:
-        """Integrate from the previous sample to this one; returns f_hat at time t."""
+        """Integrate from the previous sample to this one; returns f_hat at time t
+        (certified_step.sample_update)."""
         q = as_vector(q, 2, 'q')
         dq = as_vector(dq, 2, 'dq')
         u = as_vector(u, 2, 'u')
-        x = np.concatenate([q, dq])
-        if self.x_hat is None:
-            self.reset(q, dq)
-        if self._last is not None:
-            t0, x0, u0 = self._last
-            dt = t - t0
-            if dt <= 0.0 or dt > self.max_step:
-                self.gaps += 1  # do not integrate across a gap: re-anchor to the measurement
-                self.x_hat = x.copy()
-            else:
-                self._integrate(dt, x0, u0, x, u)
-        self.residual = q - self.x_hat[:2]
-        self.velocity_residual = dq - self.x_hat[2:]
-        self._last = (t, x, u)
-        self.detection.update(t, self.f_hat, self.saturated)
+        certified_step.sample_jit(self._p, self._L_bar, self.N, self.fmax, self.max_substep,
+                                  self.input_step, self.max_step, self.S, self._x_hat,
+                                  self._f_hat, self._residual, float(t),
+                                  np.concatenate([q, dq]), u)
+        self.detection.update(t, self._f_hat, self.saturated)
         return self.f_hat
 
 

@@ -126,6 +126,46 @@ def interval(p, L_bar, N, fmax, max_substep, input_step, x_hat, f_hat, dt, x0, u
     return xh, f, saturated
 
 
+# CertifiedFaultObserver's state S (12,): has_x_hat, has_last, the last sample's t, x (4)
+# and u (2), then the reset and gap counts and whether f_hat is saturated; beside it x_hat
+# (4,), f_hat (m,) and residual (4,) = x - x_hat, all updated in place.
+HAS_X_HAT, HAS_LAST, T_LAST, X_LAST, U_LAST, RESETS, GAPS, SATURATED = 0, 1, 2, 3, 7, 9, 10, 11
+
+
+@register_jitable
+def sample_update(p, L_bar, N, fmax, max_substep, input_step, max_step, S, x_hat, f_hat,
+                  residual, t, x, u):
+    """CertifiedFaultObserver.update on its state, for the sample (t, x, u): integrate from
+    the last sample (interval); a gap (dt <= 0 or > max_step) re-anchors x_hat to x, a
+    non-finite integration resets (x_hat = x, f_hat = 0), counted."""
+    if S[HAS_X_HAT] == 0.0:
+        x_hat[:] = x
+        f_hat[:] = 0.0
+        S[HAS_X_HAT], S[HAS_LAST] = 1.0, 0.0
+    if S[HAS_LAST] != 0.0:
+        dt = t - S[T_LAST]
+        if dt <= 0.0 or dt > max_step:
+            S[GAPS] += 1.0  # do not integrate across a gap: re-anchor to the measurement
+            x_hat[:] = x
+        else:
+            xh, f, saturated = interval(p, L_bar, N, fmax, max_substep, input_step, x_hat,
+                                        f_hat, dt, S[X_LAST:X_LAST + 4], S[U_LAST:U_LAST + 2],
+                                        x, u)
+            S[SATURATED] = 1.0 if saturated else 0.0
+            if np.all(np.isfinite(xh)) and np.all(np.isfinite(f)):
+                x_hat[:] = xh
+                f_hat[:] = f
+            else:
+                S[RESETS] += 1.0
+                x_hat[:] = x
+                f_hat[:] = 0.0
+    for j in range(4):
+        residual[j] = x[j] - x_hat[j]
+    S[HAS_LAST], S[T_LAST] = 1.0, t
+    S[X_LAST:X_LAST + 4] = x
+    S[U_LAST:U_LAST + 2] = u
+
+
 def _build(source_key: int):
     """The cached kernel; `source_key` only enters numba's cache key (a closure constant)."""
 
@@ -137,7 +177,15 @@ def _build(source_key: int):
         return interval(p, L_bar, N, fmax, max_substep, input_step, x_hat, f_hat, dt, x0,
                         u0, x1, u1)
 
-    return interval_jit
+    @njit(cache=True, fastmath=False, error_model='numpy')
+    def sample_jit(p, L_bar, N, fmax, max_substep, input_step, max_step, S, x_hat, f_hat,
+                   residual, t, x, u):
+        """`sample_update`, compiled (cached on disk)."""
+        source_key  # noqa: B018
+        sample_update(p, L_bar, N, fmax, max_substep, input_step, max_step, S, x_hat, f_hat,
+                      residual, t, x, u)
+
+    return interval_jit, sample_jit
 
 
-interval_jit = _build(SOURCE_KEY)
+interval_jit, sample_jit = _build(SOURCE_KEY)
