@@ -70,20 +70,40 @@ class DelayLine:
         """Release time [s] of the next message due, or None when empty."""
         return self._heap[0][0] if self._heap else None
 
+    def draw_releases(self, arrivals) -> np.ndarray:
+        """The release times [s] of messages arriving at `arrivals` [s] (in arrival order),
+        NaN for those the model drops: the model's draws in the order push makes them (the
+        loss, then the jitter of a kept message) and the order preservation; counted as
+        received and dropped. push() is this for one message; a caller that knows its
+        arrival times ahead (the compiled reference loop) draws them all at once."""
+        release = np.asarray(arrivals, dtype=float).reshape(-1) + self.delay
+        n = release.shape[0]
+        self.counters.received += n
+        if self.drop_probability > 0.0:
+            for i in range(n):
+                if self._rng.random() < self.drop_probability:
+                    release[i] = math.nan
+                    self.counters.dropped_by_model += 1
+                elif self.jitter > 0.0:
+                    release[i] += self._rng.uniform(-self.jitter, self.jitter)
+        elif self.jitter > 0.0:
+            release += self._rng.uniform(-self.jitter, self.jitter, n)
+        if self.preserve_order:
+            kept = ~np.isnan(release)
+            ordered = np.maximum.accumulate(np.concatenate(([self._last_release],
+                                                            release[kept])))[1:]
+            release[kept] = ordered
+            if ordered.size:
+                self._last_release = float(ordered[-1])
+        return release
+
     def push(self, item: Any, arrival_time: float) -> float | None:
         """Queue `item` that arrived at `arrival_time` [s]; returns its release time, or None
         if the model dropped it."""
         self._check_time(arrival_time)
-        self.counters.received += 1
-        if self.drop_probability > 0.0 and self._rng.random() < self.drop_probability:
-            self.counters.dropped_by_model += 1
+        release = float(self.draw_releases((arrival_time,))[0])
+        if math.isnan(release):
             return None
-        release = arrival_time + self.delay
-        if self.jitter > 0.0:
-            release += self._rng.uniform(-self.jitter, self.jitter)
-        if self.preserve_order:
-            release = max(release, self._last_release)
-            self._last_release = release
         heapq.heappush(self._heap, (release, self._seq, item))
         self._seq += 1
         while len(self._heap) > self.max_queue:

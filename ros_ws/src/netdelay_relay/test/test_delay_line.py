@@ -92,3 +92,22 @@ def test_time_going_backwards_clears_the_queue():
 def test_invalid_models_rejected(kw):
     with pytest.raises(DelayLineError):
         DelayLine(**kw)
+
+
+@pytest.mark.parametrize('jitter, drop', [(0.0, 0.0), (0.02, 0.0), (0.02, 0.3), (0.0, 0.3)])
+def test_releases_drawn_at_once_are_those_of_the_pushes(jitter, drop):
+    """The compiled reference loop draws every release ahead; one push at a time gives the
+    same times (and drops) from the same seed."""
+    arrivals = np.arange(500) * 0.001
+    one = DelayLine(delay=0.05, jitter=jitter, drop_probability=drop, seed=11, max_queue=10**6)
+    batch = DelayLine(delay=0.05, jitter=jitter, drop_probability=drop, seed=11)
+    pushed = np.array([np.nan if (r := one.push(k, t)) is None else r
+                       for k, t in enumerate(arrivals)])
+    drawn = batch.draw_releases(arrivals)
+    assert np.array_equal(np.isnan(pushed), np.isnan(drawn))
+    assert np.array_equal(pushed[~np.isnan(pushed)], drawn[~np.isnan(drawn)])
+    assert np.all(np.diff(drawn[~np.isnan(drawn)]) >= 0.0)
+    assert one.counters.dropped_by_model == batch.counters.dropped_by_model == \
+        int(np.isnan(drawn).sum())
+    if drop:
+        assert 0 < np.isnan(drawn).sum() < 500
