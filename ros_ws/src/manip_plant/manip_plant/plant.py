@@ -12,15 +12,32 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
+from manip_model.arm import gravity_terms
 from manip_model.integrators import rk4_arm_step_scalar
 from manip_model.kernels import arm_params, source_key
 
 from . import faults
 from .faults import ZERO, Profile, ZeroDisturbance, ZeroFault, profile_value
 
-TIMEOUT_POLICIES = ('gravity_damping', 'zero_torque', 'hold_position')
+TIMEOUT_POLICIES = ('gravity_damping', 'zero_torque', 'hold_position')  # codes: the indices
+
+
+@register_jitable
+def timeout_torque(p, policy, x, q_hold, damping, stiffness):
+    """(tau1, tau2) [N m] of the timeout policy TIMEOUT_POLICIES[policy] at the state x,
+    unsaturated: gravity_damping g(q) - damping dq; zero_torque; hold_position g(q) +
+    stiffness (q_hold - q) - damping dq. Plain Python for PlantSimulator, compiled for the
+    reference loop (ftc_analysis.fastloop)."""
+    if policy == 1:
+        return 0.0, 0.0
+    g1, g2 = gravity_terms(p, x[0], x[1])
+    if policy == 2:
+        return (g1 + stiffness * (q_hold[0] - x[0]) - damping * x[2],
+                g2 + stiffness * (q_hold[1] - x[1]) - damping * x[3])
+    return g1 - damping * x[2], g2 - damping * x[3]
 
 
 def command_error(data, n: int = 2, limit: float = math.inf) -> str | None:
@@ -276,13 +293,10 @@ class PlantSimulator:
         saturated. (What the plant reports as the effort of the sample at self.t.)"""
         if not self._is_stale():
             tau = self._command
-        elif self.timeout_policy == 'zero_torque':
-            tau = np.zeros(2)
-        elif self.timeout_policy == 'hold_position':
-            tau = (self.arm.gravity(self.x[:2]) + self.timeout_stiffness * (self.q_hold - self.x[:2])
-                   - self.timeout_damping * self.x[2:])
         else:
-            tau = self.arm.gravity(self.x[:2]) - self.timeout_damping * self.x[2:]
+            policy = TIMEOUT_POLICIES.index(self.timeout_policy)
+            tau = np.array(timeout_torque(self._params, policy, self.x, self.q_hold,
+                                          self.timeout_damping, self.timeout_stiffness))
         return np.clip(tau, -self.effort_limit, self.effort_limit)
 
     def step(self) -> np.ndarray:
