@@ -45,43 +45,65 @@ PREDICTORS = ('exact', 'incremental')
 FAULT_HISTORIES = ('recorded', 'latest')
 
 
+@register_jitable
+def history_record(T, U, I, horizon, t, tau):
+    """CommandHistory.record on its arrays T (cap,), U (cap, 2) and I = (start, n): a
+    re-issued instant replaces the old command (and any later), the live entries move to
+    the front when the end is reached, and entries older than the horizon (but the one
+    active at its start) are dropped. False if there is no room even at the front."""
+    start, n = I[0], I[1]
+    if n and t <= T[start + n - 1]:
+        n = np.searchsorted(T[start:start + n], t, side='left')
+    if start + n == T.shape[0]:
+        for r in range(n):
+            T[r] = T[start + r]
+            U[r] = U[start + r]
+        start = 0
+        if n == T.shape[0]:
+            I[0], I[1] = start, n
+            return False
+    T[start + n] = t
+    U[start + n, 0], U[start + n, 1] = tau[0], tau[1]
+    n += 1
+    # keep the horizon plus the command active at its start
+    cut = np.searchsorted(T[start:start + n], t - horizon, side='left') - 1
+    if cut > 64:
+        start += cut
+        n -= cut
+    I[0], I[1] = start, n
+    return True
+
+
 class CommandHistory:
     """(t_i, tau_i): the model torque tau_i = u_i + N f_hat_i acts from t_i until t_{i+1}.
-    Times strictly increasing; held in arrays (`t`, `u`: views) for the compiled walk."""
+    Times strictly increasing; held in arrays (`t`, `u`: views) for the compiled walk, and
+    recorded by the compiled history_record."""
 
     def __init__(self, horizon: float, capacity: int = 1024) -> None:
         self.horizon = horizon
         self._t = np.empty(capacity)
         self._u = np.empty((capacity, 2))
-        self._start = self._n = 0
+        self.I = np.zeros(2, np.int64)
+        record_jit(np.empty(2), np.empty((2, 2)), np.zeros(2, np.int64), 1.0, 0.0,
+                   np.zeros(2))  # compile (or load from numba's cache) now
 
     @property
     def t(self) -> np.ndarray:
-        return self._t[self._start:self._start + self._n]
+        return self._t[self.I[0]:self.I[0] + self.I[1]]
 
     @property
     def u(self) -> np.ndarray:
-        return self._u[self._start:self._start + self._n]
+        return self._u[self.I[0]:self.I[0] + self.I[1]]
 
     def record(self, t: float, tau) -> None:
-        t = float(t)
-        if self._n and t <= self._t[self._start + self._n - 1]:
-            # a re-issued command for the same instant replaces the old one (and any later)
-            self._n = int(np.searchsorted(self.t, t, side='left'))
-        if self._start + self._n == len(self._t):
-            keep_t, keep_u = self.t.copy(), self.u.copy()
-            if self._n > len(self._t) // 2:
-                self._t, self._u = np.empty(2 * len(self._t)), np.empty((2 * len(self._t), 2))
-            self._t[:self._n], self._u[:self._n] = keep_t, keep_u
-            self._start = 0
-        end = self._start + self._n
-        self._t[end], self._u[end] = t, tau
-        self._n += 1
-        # keep the horizon plus the command active at its start
-        cut = int(np.searchsorted(self.t, t - self.horizon, side='left')) - 1
-        if cut > 64:
-            self._start += cut
-            self._n -= cut
+        start, n = self.I
+        if start + n == len(self._t) and n > len(self._t) // 2:
+            keep_t, keep_u = self.t.copy(), self.u.copy()  # more room (and at the front)
+            self._t, self._u = np.empty(2 * len(self._t)), np.empty((2 * len(self._t), 2))
+            self._t[:n], self._u[:n] = keep_t, keep_u
+            self.I[0] = 0
+        record_jit(self._t, self._u, self.I, self.horizon, float(t),
+                   np.ascontiguousarray(tau, dtype=float))
 
     def segments(self, t0: float, t1: float, u_before: np.ndarray):
         """Yield (a, b, u) covering [t0, t1) with the command held on each piece."""
@@ -285,10 +307,16 @@ def _build(source_key: int):
                                    x_sample, before, f0, slope, f_hat, t_target, MT, MX, ST,
                                    SX, I, offset, before0, f_last, x_out)
 
-    return pieces_jit, run_jit, incremental_jit
+    @njit(cache=True, fastmath=False)
+    def record_jit(T, U, I, horizon, t, tau):
+        """`history_record`, compiled."""
+        source_key  # noqa: B018
+        return history_record(T, U, I, horizon, t, tau)
+
+    return pieces_jit, run_jit, incremental_jit, record_jit
 
 
-pieces_jit, run_jit, incremental_jit = _build(source_key(sys.modules[__name__]))
+pieces_jit, run_jit, incremental_jit, record_jit = _build(source_key(sys.modules[__name__]))
 _ZERO2, _ZERO4 = np.zeros(2), np.zeros(4)
 
 

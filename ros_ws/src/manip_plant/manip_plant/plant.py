@@ -82,29 +82,34 @@ class PlantCounters:
     last_reject_reason: str = ''
 
 
+@register_jitable
+def physics_step(p, x, applied, N, kind, c, extra, t, h):
+    """One RK4 step of eq. (1) from t to t + h under the held torque `applied` plus the fault
+    N f(s) of the profile (kind, c) (faults.profile_value) and `extra` (3, 2), the rest of
+    the external torque at the stage times s = t, t + h/2, t + h: the new (q1, q2, dq1, dq2)."""
+    tau = np.empty((3, 2))
+    for k in range(3):
+        s = t if k == 0 else (t + 0.5 * h if k == 1 else t + h)
+        f = profile_value(kind, c, s)
+        for i in range(2):
+            nf = 0.0
+            for j in range(N.shape[1]):
+                nf += N[i, j] * f
+            tau[k, i] = applied[i] + (nf + extra[k, i])
+    return rk4_arm_step_scalar(p, x[0], x[1], x[2], x[3], tau[0, 0], tau[0, 1], tau[1, 0],
+                               tau[1, 1], tau[2, 0], tau[2, 1], h)
+
+
 def _build(source_key: int):
     """The cached step kernel; `source_key` only enters numba's cache key (a closure
     constant: source_key(faults))."""
 
     @njit(cache=True, fastmath=False)
     def step_jit(p, x, applied, N, kind, c, extra, t, h):
-        """One RK4 step of eq. (1) from t to t + h under the held torque `applied` plus the
-        fault N f(s) of the profile (kind, c) (faults.profile_value) and `extra` (3, 2), the
-        rest of the external torque at the stage times s = t, t + h/2, t + h; a new (4,)."""
+        """physics_step as a new (4,) array."""
         source_key  # noqa: B018  (keys the cache on the arm's and the faults' source)
-        tau = np.empty((3, 2))
-        for k in range(3):
-            s = t if k == 0 else (t + 0.5 * h if k == 1 else t + h)
-            f = profile_value(kind, c, s)
-            for i in range(2):
-                nf = 0.0
-                for j in range(N.shape[1]):
-                    nf += N[i, j] * f
-                tau[k, i] = applied[i] + (nf + extra[k, i])
-        r = rk4_arm_step_scalar(p, x[0], x[1], x[2], x[3], tau[0, 0], tau[0, 1], tau[1, 0],
-                                tau[1, 1], tau[2, 0], tau[2, 1], h)
         out = np.empty(4)
-        out[0], out[1], out[2], out[3] = r
+        out[0], out[1], out[2], out[3] = physics_step(p, x, applied, N, kind, c, extra, t, h)
         return out
 
     return step_jit
