@@ -11,6 +11,7 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from numba.extending import register_jitable
 
 from manip_model import (PLAUSIBLE, ModelError, RejoinedTrajectory, SinusoidalTrajectory,
                          TwoLinkArm)
@@ -20,6 +21,16 @@ from .laws import make_law
 from .loop import ControlTick, DelayCompensatedLaw
 from .params import DELAYED_FRAME_SOURCES, SPEC, law_gains
 from .predictor import HorizonError, make_predictor
+
+
+@register_jitable
+def fault_from_torque(N_pinv, effort, f):
+    """f (m,) = the least-squares solution of N f = effort (N_pinv = pinv(N), (m, 2)): the
+    controller's reading of a fault torque per joint, plain Python here and compiled in the
+    reference loop (ftc_analysis.fastloop)."""
+    for j in range(N_pinv.shape[0]):
+        f[j] = N_pinv[j, 0] * effort[0] + N_pinv[j, 1] * effort[1]
+    return f
 
 
 @dataclass
@@ -183,7 +194,7 @@ class ControllerRuntime:
                 or (now is not None and t - now > self.max_future_stamp):
             self.counters.estimates_dropped += 1
             return False
-        f = self._N_pinv @ np.asarray(effort, float)  # N f = effort, least squares
+        f = fault_from_torque(self._N_pinv, effort, np.empty(self.N.shape[1]))
         if self.fault_source == 'delayed_oracle':
             self._truth.append((stamp_ns, f))
             if self.last_stamp_ns >= stamp_ns:
