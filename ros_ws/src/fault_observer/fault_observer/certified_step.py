@@ -59,9 +59,9 @@ def measured_profile(p, input_step, dt, x0, u0, x1, u1):
 
 
 @register_jitable
-def measured_at(a, x0, profile, s):
-    """The measured state (4,) at a in [0, dt) after the earlier sample x0 (measured_profile)."""
-    x = np.empty(4)
+def measured_at_into(a, x0, profile, s, x):
+    """The measured state at a in [0, dt) after the earlier sample x0 (measured_profile),
+    into x (4,)."""
     for j in range(2):
         if a <= s:
             q = x0[j] + x0[2 + j] * a + 0.5 * profile[0, j] * a * a
@@ -71,16 +71,53 @@ def measured_at(a, x0, profile, s):
             q = profile[2, j] + profile[3, j] * b + 0.5 * profile[1, j] * b * b
             v = profile[3, j] + profile[1, j] * b
         x[j], x[2 + j] = q + profile[4, j] * a, v
+
+
+@register_jitable
+def measured_at(a, x0, profile, s):
+    """The measured state (4,) at a in [0, dt) after the earlier sample x0 (measured_profile)."""
+    x = np.empty(4)
+    measured_at_into(a, x0, profile, s, x)
     return x
+
+
+@register_jitable
+def project_into(f, fmax):
+    """f_hat projected onto ||f_hat|| <= fmax in place; returns whether it was."""
+    total = 0.0
+    for j in range(f.shape[0]):
+        total += f[j] * f[j]
+    norm = math.sqrt(total)
+    if norm > fmax:
+        scale = fmax / norm
+        for j in range(f.shape[0]):
+            f[j] = f[j] * scale
+        return True
+    return False
 
 
 @register_jitable
 def project(f, fmax):
     """f_hat projected onto ||f_hat|| <= fmax; returns (f, saturated)."""
-    norm = math.sqrt(np.sum(f * f))
-    if norm > fmax:
-        return f * (fmax / norm), True
-    return f, False
+    out = f.copy()
+    return out, project_into(out, fmax)
+
+
+@register_jitable
+def derivatives_into(p, L_bar, N, x_hat, f_hat, x, u, x_dot, inj):
+    """derivatives into x_dot (4,) and inj (4 + m,), whose rows 4: are f_hat'."""
+    m = f_hat.shape[0]
+    tau1, tau2 = u[0], u[1]
+    for i in range(m):
+        tau1 += N[0, i] * f_hat[i]
+        tau2 += N[1, i] * f_hat[i]
+    qdd1, qdd2 = forward_dynamics_scalar(p, x[0], x[1], x[2], x[3], tau1, tau2)
+    for r in range(L_bar.shape[0]):
+        inj[r] = 0.0
+        for c in range(4):
+            inj[r] += L_bar[r, c] * (x[c] - x_hat[c])
+    x_dot[0], x_dot[1] = x_hat[2] + inj[0], x_hat[3] + inj[1]
+    x_dot[2], x_dot[3] = qdd1 + inj[2], qdd2 + inj[3]
 
 
 @register_jitable
@@ -88,19 +125,8 @@ def derivatives(p, L_bar, N, x_hat, f_hat, x, u):
     """(x_hat', f_hat') of (5') and (10') with the model terms at the measured state x:
     x_hat' = [dq_hat; M(q)^-1 (u - C(q, dq) dq - g(q) + N f_hat)] + L (x - x_hat),
     f_hat' = Gamma_a Ra (x - x_hat), the two gains being L_bar's rows."""
-    m = f_hat.shape[0]
-    tau1, tau2 = u[0], u[1]
-    for i in range(m):
-        tau1 += N[0, i] * f_hat[i]
-        tau2 += N[1, i] * f_hat[i]
-    qdd1, qdd2 = forward_dynamics_scalar(p, x[0], x[1], x[2], x[3], tau1, tau2)
-    inj = np.zeros(L_bar.shape[0])
-    for r in range(L_bar.shape[0]):
-        for c in range(4):
-            inj[r] += L_bar[r, c] * (x[c] - x_hat[c])
-    x_dot = np.empty(4)
-    x_dot[0], x_dot[1] = x_hat[2] + inj[0], x_hat[3] + inj[1]
-    x_dot[2], x_dot[3] = qdd1 + inj[2], qdd2 + inj[3]
+    x_dot, inj = np.empty(4), np.empty(L_bar.shape[0])
+    derivatives_into(p, L_bar, N, x_hat, f_hat, x, u, x_dot, inj)
     return x_dot, inj[4:]
 
 
@@ -115,14 +141,18 @@ def interval(p, L_bar, N, fmax, max_substep, input_step, x_hat, f_hat, dt, x0, u
     h = dt / n
     profile, s = measured_profile(p, input_step, dt, x0, u0, x1, u1)
     xh, f = x_hat.copy(), f_hat.copy()
+    x, x_dot, inj = np.empty(4), np.empty(4), np.empty(L_bar.shape[0])
     saturated = False
     for i in range(n):
         a = i * h
-        x = measured_at(a, x0, profile, s)
+        measured_at_into(a, x0, profile, s, x)
         u = u0 if a < input_step - SWITCH_TOLERANCE else u1
-        x_dot, f_dot = derivatives(p, L_bar, N, xh, f, x, u)
-        xh = xh + h * x_dot
-        f, saturated = project(f + h * f_dot, fmax)
+        derivatives_into(p, L_bar, N, xh, f, x, u, x_dot, inj)
+        for j in range(4):
+            xh[j] = xh[j] + h * x_dot[j]
+        for j in range(f.shape[0]):
+            f[j] = f[j] + h * inj[4 + j]
+        saturated = project_into(f, fmax)
     return xh, f, saturated
 
 

@@ -60,7 +60,6 @@ from netdelay_relay import delay_line
 from netdelay_relay.delay_line import TIME_EPS
 from netdelay_relay.runtime import RelayRuntime
 
-from .components import component_parameters
 from .scenario import Scenario
 
 register_jitable(act_instant)
@@ -457,17 +456,14 @@ class FastLoop:
     """One scenario's runtimes (built as sim.simulate builds them) and the kernel's state
     arrays. `reason` is why the kernel cannot run it (None: it can)."""
 
-    def __init__(self, scn: Scenario, record_predictions: bool = False) -> None:
-        self.scn = scn
-        params = component_parameters(scn)
-        self.plant = PlantRuntime(params['plant'])
-        self.relay = RelayRuntime({**params['relay'], 'reference_time': 'arrival',
-                                   'lockstep': False})
+    def __init__(self, scn: Scenario, params: dict, plant: PlantRuntime, relay: RelayRuntime,
+                 observer: ObserverRuntime | None, ctl: ControllerRuntime,
+                 record_predictions: bool = False) -> None:
+        """The runtimes and parameters sim.simulate built for `scn` (fresh: the run
+        changes their state)."""
+        self.scn, self.params = scn, params
+        self.plant, self.relay, self.observer, self.ctl = plant, relay, observer, ctl
         self.source = scn['fault_estimate']
-        self.observer = (ObserverRuntime(params['fault_observer'])
-                         if self.source == 'observer' else None)
-        self.ctl = ControllerRuntime(params['ftc_controller'])
-        self.params = params
         self.record_predictions = record_predictions
         self.reason = self._unsupported()
 

@@ -57,7 +57,7 @@ class SimResult:
 
 
 def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
-             command_lateness=None) -> SimResult:
+             command_lateness=None, fast: bool | None = None) -> SimResult:
     """Run the scenario; `progress(fraction)` is called about every 5 % of plant time.
 
     The run ends at the scenario's duration or at the plant's safety stop; `diverged_at` is
@@ -70,6 +70,9 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
     the wall clock (not a scenario key: the graph has the real thing): a callable
     `(tick index) -> physics steps` by which that tick's command reaches the plant after the
     step it would reach it on the grid; commands keep their order.
+    fast: run the compiled loop (ftc_analysis.fastloop), which computes the same numbers to
+    the bit, some 20x faster; None (the default) = when it runs the scenario, True = or say
+    why not (ValueError), False = this interpreted loop.
     """
     params = component_parameters(scn)
     plant = PlantRuntime(params['plant'])
@@ -78,6 +81,15 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
     source = scn['fault_estimate']
     observer = ObserverRuntime(params['fault_observer']) if source == 'observer' else None
     ctl = ControllerRuntime(params['ftc_controller'])
+    if fast is not False:
+        from .fastloop import FastLoop
+        loop = FastLoop(scn, params, plant, relay, observer, ctl, record_predictions)
+        if command_lateness is not None and loop.reason is None:
+            loop.reason = 'the compiled loop does not model late commands'
+        if loop.reason is None:
+            return loop.run(progress)
+        if fast:
+            raise ValueError(loop.reason)
     sim, N = plant.sim, plant.sim.N
     ctl_every = int(round(scn['rates']['physics'] / scn['rates']['control']))
     steps = int(round(scn['duration'] * scn['rates']['physics']))

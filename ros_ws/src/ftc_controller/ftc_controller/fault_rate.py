@@ -24,23 +24,24 @@ def line_fit(ts, fs):
     times; fs (n, m)): returns (slope (m,), the line's value at ts[-1] (m,)). Compiled (numba,
     cached): a plain loop over the window instead of a dozen numpy calls per estimate."""
     n, m = fs.shape
-    t_mean = 0.0
-    f_mean = np.zeros(m)
-    for i in range(n):
-        t_mean += ts[i]
-        for j in range(m):
-            f_mean[j] += fs[i, j]
-    t_mean /= n
-    f_mean /= n
-    stt = 0.0
-    stf = np.zeros(m)
-    for i in range(n):
-        dt = ts[i] - t_mean
-        stt += dt * dt
-        for j in range(m):
-            stf[j] += dt * (fs[i, j] - f_mean[j])
-    slope = stf / stt
-    return slope, f_mean + slope * (ts[n - 1] - t_mean)
+    slope, value = np.empty(m), np.empty(m)
+    for j in range(m):
+        # per component, two passes of two independent scalar sums each (the time sums are
+        # the same for every component): each sum in index order
+        t_mean = f_mean = 0.0
+        for i in range(n):
+            t_mean += ts[i]
+            f_mean += fs[i, j]
+        t_mean /= n
+        f_mean /= n
+        stt = stf = 0.0
+        for i in range(n):
+            dt = ts[i] - t_mean
+            stt += dt * dt
+            stf += dt * (fs[i, j] - f_mean)
+        slope[j] = stf / stt
+        value[j] = f_mean + slope[j] * (ts[n - 1] - t_mean)
+    return slope, value
 
 
 # The estimator's state, for the compiled update (one implementation, run by

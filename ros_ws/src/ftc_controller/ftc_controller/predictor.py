@@ -137,24 +137,48 @@ def pieces(hist_t, hist_u, t0, t1, u_before):
 
 
 @register_jitable
+def run_pieces_into(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset,
+                    out_b, out_x):
+    """run_pieces writing the piece ends and states into out_b, out_x (room for
+    len(hist_t) + 1 rows; x is read before any is written); returns the number of pieces.
+    The walk is `pieces`'."""
+    n = hist_t.shape[0]
+    i = np.searchsorted(hist_t, t0, side='right') - 1
+    u0, u1 = (hist_u[i, 0], hist_u[i, 1]) if i >= 0 else (u_before[0], u_before[1])
+    q1, q2, dq1, dq2 = x[0] + offset[0], x[1] + offset[1], x[2] + offset[2], x[3] + offset[3]
+    k = 0
+    a = t0
+    j = i + 1
+    while a < t1:
+        b = min(hist_t[j], t1) if j < n else t1
+        if b > a:
+            steps = max(1, math.ceil((b - a) / h - 1e-9))
+            mid = 0.5 * (a + b) - t_ref
+            q1, q2, dq1, dq2 = rk4_arm_hold_scalar(p, q1, q2, dq1, dq2,
+                                                   u0 + (f0[0] + slope[0] * mid),
+                                                   u1 + (f0[1] + slope[1] * mid),
+                                                   (b - a) / steps, steps)
+            out_b[k] = b
+            out_x[k, 0], out_x[k, 1] = q1 - offset[0], q2 - offset[1]
+            out_x[k, 2], out_x[k, 3] = dq1 - offset[2], dq2 - offset[3]
+            k += 1
+        a = b
+        if j < n:
+            u0, u1 = hist_u[j, 0], hist_u[j, 1]
+        j += 1
+    return k
+
+
+@register_jitable
 def run_pieces(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset):
     """The model from x + offset at t0 to t1 over the history's pieces: on a piece [a, b)
     RK4 in ceil((b - a) / h) equal steps under its torque plus f0 + slope (mid - t_ref) (the
     fault torque of the call, moved to the piece's midpoint; zeros add nothing). Returns
     the piece ends b (k,) and the states there less the offset (k, 4)."""
-    a, b, u = pieces(hist_t, hist_u, t0, t1, u_before)
-    xs = np.empty((a.shape[0], 4))
-    q1, q2, dq1, dq2 = x[0] + offset[0], x[1] + offset[1], x[2] + offset[2], x[3] + offset[3]
-    for k in range(a.shape[0]):
-        n = max(1, math.ceil((b[k] - a[k]) / h - 1e-9))
-        mid = 0.5 * (a[k] + b[k]) - t_ref
-        q1, q2, dq1, dq2 = rk4_arm_hold_scalar(p, q1, q2, dq1, dq2,
-                                               u[k, 0] + (f0[0] + slope[0] * mid),
-                                               u[k, 1] + (f0[1] + slope[1] * mid),
-                                               (b[k] - a[k]) / n, n)
-        xs[k, 0], xs[k, 1] = q1 - offset[0], q2 - offset[1]
-        xs[k, 2], xs[k, 3] = dq1 - offset[2], dq2 - offset[3]
-    return b, xs
+    out_b, out_x = np.empty(hist_t.shape[0] + 1), np.empty((hist_t.shape[0] + 1, 4))
+    k = run_pieces_into(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset,
+                        out_b, out_x)
+    return out_b[:k], out_x[:k]
 
 
 # -- the incremental predictor's call, on state arrays (IncrementalPredictor's whole logic) ----
@@ -188,22 +212,20 @@ def model_at(T, X, start, n, t, out):
 @register_jitable
 def extend(p, hist_t, hist_u, T, X, I, at, t_end, before, f0, slope, t_ref, h, offset):
     """Run the trajectory (rows of T, X at I[at], I[at + 1]) on to t_end over the history
-    (run_pieces); False if it has no room for the pieces even after moving it to the front."""
+    (run_pieces_into, at most one piece per history entry and one); False if it has no room
+    for them even after moving it to the front."""
     start, n = I[at], I[at + 1]
-    t0 = T[start + n - 1]
-    x = X[start + n - 1].copy()
-    ends, states = run_pieces(p, hist_t, hist_u, t0, t_end, before, f0, slope, t_ref, h, x,
-                              offset)
-    k = ends.shape[0]
-    if start + n + k > T.shape[0]:
+    room = hist_t.shape[0] + 1
+    if start + n + room > T.shape[0]:
         for r in range(n):
             T[r] = T[start + r]
             X[r] = X[start + r]
         start = I[at] = 0
-        if n + k > T.shape[0]:
+        if n + room > T.shape[0]:
             return False
-    T[start + n:start + n + k] = ends
-    X[start + n:start + n + k] = states
+    last = start + n - 1
+    k = run_pieces_into(p, hist_t, hist_u, T[last], t_end, before, f0, slope, t_ref, h,
+                        X[last], offset, T[last + 1:], X[last + 1:])
     I[at + 1] = n + k
     return True
 
