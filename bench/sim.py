@@ -1,15 +1,17 @@
 """The reference simulation's speed, and where its time goes (issue 15's fast loop, measured).
 
-    python bench/sim.py [--duration 100] [--rate 1000] [--profile]
+    python bench/sim.py [--duration 100] [--rate 1000] [--repeat 3] [--profile]
 
 Runs ftc-sim's loop (ftc_analysis.sim.simulate) on fault case 3 (printed), PDSMC with the
 predictor at td = 0.5 s, compensating the certified observer's estimate with jump detection,
-samples and control at --rate (issue 15 asks for a real-time factor of at least 100 at 1 kHz),
-and prints its real-time factor beside the same loop with the true fault (no observer) in the
-same invocation. --profile adds a cProfile breakdown of the observer run: the share of its
-time in each package, counting a function's own time where it is defined (so numpy's time is
-numpy's, not its caller's), and the calls per simulated physics step, which bound what a
-compiled loop must remove.
+samples and control at --rate (issue 15 asks for a real-time factor of at least 100 at 1 kHz,
+goal 300), and the same with the true fault (no observer): each in the compiled loop
+(ftc_analysis.fastloop, what simulate() runs) --repeat times, and once in the interpreted loop
+(simulate(fast=False)), in the same invocation; prints the real-time factors, their ratio and
+the largest difference between the two loops' states and commands (they compute the same
+numbers). --profile adds a cProfile breakdown of the interpreted observer run: the share of
+its time in each package, counting a function's own time where it is defined, and the calls
+per simulated physics step.
 """
 from __future__ import annotations
 
@@ -17,6 +19,8 @@ import argparse
 import cProfile
 import pstats
 from collections import defaultdict
+
+import numpy as np
 
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
@@ -47,21 +51,29 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument('--duration', type=float, default=100.0, help='plant time [s]')
     ap.add_argument('--rate', type=float, default=1000.0, help='sample and control rate [Hz]')
+    ap.add_argument('--repeat', type=int, default=3, help='compiled runs per source')
     ap.add_argument('--profile', action='store_true')
     args = ap.parse_args()
     simulate(from_dict(scenario(1.0, args.rate, 'observer')))  # compile (numba) and warm up
     print(f'bench/sim.py: fault case 3, PDSMC + predictor, td = 0.5 s, {args.rate:g} Hz, '
           f'{args.duration:g} s of plant time')
-    results = {}
     for source in ('observer', 'oracle'):
-        r = simulate(from_dict(scenario(args.duration, args.rate, source)))
-        results[source] = r
-        print(f'  f_hat {source:8s}: {r.wall_time:7.2f} s wall, real-time factor '
-              f'{r.real_time_factor:6.2f} (issue 15: >= 100; a 100 s run in <= 1 s)')
+        scn = from_dict(scenario(args.duration, args.rate, source))
+        fast = [simulate(scn) for _ in range(args.repeat)]
+        ref = simulate(scn, fast=False)
+        walls = sorted(r.wall_time for r in fast)
+        diff = max(float(np.max(np.abs(fast[0].q - ref.q))),
+                   float(np.max(np.abs(fast[0].u - ref.u))))
+        median = walls[len(walls) // 2]
+        print(f'  f_hat {source:8s}: compiled loop {median:6.3f} s wall (median of '
+              f'{len(walls)}: {", ".join(f"{w:.3f}" for w in walls)}), real-time factor '
+              f'{args.duration / median:6.1f}; interpreted loop {ref.wall_time:6.2f} s, '
+              f'{ref.real_time_factor:5.2f}; ratio {ref.wall_time / median:5.1f}x; largest '
+              f'difference in q, u {diff:.1e} (issue 15: >= 100, goal 300; equal to 1e-9)')
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
-        r = simulate(from_dict(scenario(args.duration, args.rate, 'observer')))
+        simulate(from_dict(scenario(args.duration, args.rate, 'observer')), fast=False)
         prof.disable()
         stats = pstats.Stats(prof)
         own, calls = defaultdict(float), defaultdict(int)
