@@ -3,7 +3,8 @@ test compiles one at its start (a few seconds each): the plant's step (manip_pla
 the predictor's walk over its command history (ftc_controller.predictor), the certified
 observer's interval (fault_observer.certified_step), the controller's laws and slope fit
 (ftc_controller.laws, ftc_controller.fault_rate), the trajectory (manip_model.trajectory) and
-the jump detector (fault_observer.jump_detector). scripts/setup.sh runs it after each build,
+the jump detector (fault_observer.jump_detector), and the reference loop's kernel
+(ftc_analysis.fastloop, about 20 s). scripts/setup.sh runs it after each build,
 with the install space on the path; numba then loads them from the cache in every process."""
 from __future__ import annotations
 
@@ -35,6 +36,10 @@ def main() -> None:
     CertifiedFaultObserver(CertifiedGains(np.zeros((4, 4)), np.zeros((1, 4))))
     MomentumInnovation()
     JumpDetector()
+    # the compiled reference loop: its arrays have the same types for every scenario it runs
+    from ftc_analysis.scenario import from_dict
+    from ftc_analysis.sim import simulate
+    simulate(from_dict({'duration': 0.01, 'fault_estimate': 'oracle'}), fast=True)
     print(f'[setup] numba kernels compiled and cached ({time.perf_counter() - t0:.1f} s)')
 
 

@@ -37,6 +37,30 @@ def test_points_are_the_grid_times_seeded_draws():
     assert len({point_id(v) for v in p}) == len(p)
 
 
+def test_a_grid_value_that_is_a_mapping_sets_its_keys_together():
+    """Three controllers as bundles of keys, times two sources: six combinations, each
+    point carrying its bundle's keys (and not the axis name), the random keys apart."""
+    from ftc_analysis.campaign import figures
+    from ftc_analysis.scenario import ScenarioError
+    campaign = {'grid': {'controller': [
+        {'controller.type': 'pdsmc', 'controller.delay_compensation': 'predictor'},
+        {'controller.type': 'pd_comp', 'controller.delay_compensation': 'predictor'},
+        {'controller.type': 'pdsmc', 'controller.delay_compensation': 'none'}],
+        'fault_estimate': ['observer', 'oracle']},
+        'random': {'count': 2, 'seed': 1, 'keys': {'network.delay': {'uniform': [0.1, 1.0]}}}}
+    p = points(campaign)
+    assert len(p) == 3 * 2 * 2 and all('controller' not in v for v in p)
+    assert {(v['controller.type'], v['controller.delay_compensation'], v['fault_estimate'])
+            for v in p} == {(t, c, s) for t, c in (('pdsmc', 'predictor'),
+                                                   ('pd_comp', 'predictor'),
+                                                   ('pdsmc', 'none'))
+                            for s in ('observer', 'oracle')}
+    with pytest.raises(ScenarioError, match='both on the grid and drawn'):
+        points({**campaign, 'random': {'count': 1, 'keys': {
+            'controller.type': {'choice': ['pdsmc']}}}})
+    assert figures([], campaign, Path('.')) == []  # nothing to draw from no rows
+
+
 @pytest.fixture(scope='module')
 def local(tmp_path_factory):
     out = tmp_path_factory.mktemp('campaign') / 'local'

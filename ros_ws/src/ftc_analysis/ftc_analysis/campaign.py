@@ -11,6 +11,8 @@ CAMPAIGN.yaml:
     grid:                             # optional: every combination of these values
       network.delay: [0.0, 0.25, 0.5]
       controller.type: [pdsmc, pd_comp]
+      # a value that is a mapping sets its keys together (the axis name is a label)
+      estimate: [{fault_estimate: oracle}, {fault_estimate: observer, observer.gamma_a: 2.0}]
     random:                           # optional: `count` seeded draws per grid point
       count: 4
       seed: 1
@@ -68,6 +70,19 @@ def _draw(rng: np.random.Generator, key: str, spec) -> object:
     return args[int(rng.integers(len(args)))]
 
 
+def _combo(grid: dict, values) -> dict:
+    """One grid combination as {dotted key: value}; a value that is a mapping is a bundle of
+    keys set together (e.g. one of several controllers: {controller.type: pdsmc,
+    controller.delay_compensation: none}), its axis name only a label."""
+    out = {}
+    for key, value in zip(grid, values):
+        if isinstance(value, dict):
+            out.update(value)
+        else:
+            out[key] = value
+    return out
+
+
 def points(campaign: dict) -> list[dict]:
     """The campaign's points, each {dotted key: value}: every grid combination, times `count`
     seeded draws of the random keys (the same draws on every machine)."""
@@ -75,14 +90,14 @@ def points(campaign: dict) -> list[dict]:
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
             raise ScenarioError(f'grid key {key}: give a non-empty list, got {values!r}')
-    combos = [dict(zip(grid, vs)) for vs in itertools.product(*grid.values())] or [{}]
+    combos = [_combo(grid, vs) for vs in itertools.product(*grid.values())] or [{}]
     random = campaign.get('random')
     if not random:
         return combos
     count, keys = int(random.get('count', 1)), random.get('keys') or {}
     if count < 1 or not keys:
         raise ScenarioError('random: give count >= 1 and keys')
-    overlap = set(keys) & set(grid)
+    overlap = set(keys) & {k for c in combos for k in c}
     if overlap:
         raise ScenarioError(f'keys both on the grid and drawn: {sorted(overlap)}')
     rng = np.random.default_rng(int(random.get('seed', 0)))
@@ -200,26 +215,48 @@ def figures(rows: list[dict], campaign: dict, out: Path) -> list[Path]:
     rms = np.array([math.hypot(float(r['rms_error_1']), float(r['rms_error_2'])) for r in rows])
     axes = campaign.get('map') or {}
     x, y = (_numeric(rows, axes[a]) if a in axes else None for a in ('x', 'y'))
+    # one panel (and one delay-margin curve) per combination of the inputs that are not
+    # numbers: the controller, the estimate source
+    inputs = [k for k in (rows[0] if rows else {}) if k != 'point' and k not in METRICS]
+    labels = [k for k in inputs if _numeric(rows, k) is None]
+
+    def label(r):
+        return ', '.join(r[k] for k in labels if r[k]) or 'base'
+    kinds = sorted({label(r) for r in rows})
     if x is not None and y is not None:
-        fig, ax = plt.subplots(figsize=(6, 4.5))
-        sc = ax.scatter(x[bounded], y[bounded], c=rms[bounded], cmap='viridis',
-                        norm=matplotlib.colors.LogNorm(), s=36, label='bounded')
-        ax.scatter(x[~bounded], y[~bounded], marker='x', color='red', s=36, label='diverged')
-        if bounded.any():
-            fig.colorbar(sc, ax=ax, label='tracking RMS |e| [rad]')
-        ax.set_xlabel(axes['x'])
-        ax.set_ylabel(axes['y'])
-        ax.set_title(f"{campaign.get('name', 'campaign')}: stability map")
-        ax.legend(loc='best')
+        cols = min(3, len(kinds))
+        nrows = math.ceil(len(kinds) / cols)
+        fig, panels = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.4 * nrows),
+                                   sharex=True, sharey=True, squeeze=False)
+        norm = matplotlib.colors.LogNorm(vmin=max(rms[bounded].min(), 1e-6),
+                                         vmax=rms[bounded].max()) if bounded.any() else None
+        sc = None
+        for ax, kind in zip(panels.flat, kinds):
+            sel = np.array([label(r) == kind for r in rows])
+            ok, bad = sel & bounded, sel & ~bounded
+            if ok.any():
+                sc = ax.scatter(x[ok], y[ok], c=rms[ok], cmap='viridis', norm=norm, s=24,
+                                label='bounded')
+            ax.scatter(x[bad], y[bad], marker='x', color='red', s=24, label='diverged')
+            ax.set_title(kind, fontsize='medium')
+        for ax in panels.flat[len(kinds):]:
+            ax.set_visible(False)
+        for ax in panels[-1]:
+            ax.set_xlabel(axes['x'])
+        for ax in panels[:, 0]:
+            ax.set_ylabel(axes['y'])
+        if sc is not None:
+            fig.colorbar(sc, ax=panels, label='tracking RMS |e| [rad]')
+        panels.flat[0].legend(loc='best', fontsize='small')
+        fig.suptitle(f"{campaign.get('name', 'campaign')}: stability map (x: diverged)")
         written.append(out / 'stability_map.png')
-        fig.savefig(written[-1], dpi=120, bbox_inches='tight')
+        fig.savefig(written[-1], dpi=110, bbox_inches='tight')
         plt.close(fig)
     td = _numeric(rows, 'network.delay')
     if td is not None and len(set(td)) > 1:
-        kinds = sorted({r.get('controller.type', 'base') for r in rows})
-        fig, ax = plt.subplots(figsize=(6, 4.5))
+        fig, ax = plt.subplots(figsize=(7, 5))
         for kind in kinds:
-            sel = np.array([r.get('controller.type', 'base') == kind for r in rows])
+            sel = np.array([label(r) == kind for r in rows])
             order = np.argsort(td[sel])
             line, = ax.semilogy(td[sel][order], rms[sel][order], 'o-', ms=4, label=kind)
             bad = sel & ~bounded
@@ -227,7 +264,7 @@ def figures(rows: list[dict], campaign: dict, out: Path) -> list[Path]:
         ax.set_xlabel('network.delay td [s]')
         ax.set_ylabel('tracking RMS |e| [rad] (x: diverged)')
         ax.set_title('delay margin per controller')
-        ax.legend(loc='best')
+        ax.legend(loc='best', fontsize='small')
         written.append(out / 'delay_margin.png')
         fig.savefig(written[-1], dpi=120, bbox_inches='tight')
         plt.close(fig)
