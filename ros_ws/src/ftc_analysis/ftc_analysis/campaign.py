@@ -27,11 +27,15 @@ of its inputs), every input key, and the metrics (bounded, diverged_at, tracking
 joint, mean |e|). A row is appended as soon as its point finishes, and a re-run skips the
 points already in the table, so an interrupted campaign resumes where it stopped; once every
 point is in, the table is rewritten in the campaign's order, so that it is the same file
-whatever cluster ran it and in whatever order the points finished. Without --scheduler, an embedded LocalCluster of --workers processes (default: the
-cores); with it, an existing cluster (`dask scheduler` and `dask worker ADDRESS` started
-elsewhere; the workers need this installation on their path). Figures: DIR/stability_map.png
-(bounded / diverged over the map's axes, colour = tracking RMS) and DIR/delay_margin.png (RMS
-against network.delay per controller, diverged points marked), when the axes vary.
+whatever cluster ran it and in whatever order the points finished. Without --scheduler, an
+embedded LocalCluster of --workers processes (default: the cores); with it, an existing
+cluster (`dask scheduler` and `dask worker ADDRESS` started elsewhere; the workers need this
+installation on their path). Figures: DIR/stability_map.png (bounded / diverged over the
+map's axes, colour = tracking RMS, one panel per combination of the inputs that are not
+numbers, e.g. controller and estimate source) and DIR/delay_margin.png (RMS against
+network.delay, one curve per such combination, diverged points marked), when the axes vary.
+Each point runs the compiled loop (ftc_analysis.fastloop) when it can: a 100 s run at 1 kHz
+takes about a second.
 """
 from __future__ import annotations
 
