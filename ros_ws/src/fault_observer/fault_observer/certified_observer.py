@@ -24,14 +24,88 @@ instead of at [0; delta].
 """
 from __future__ import annotations
 
+import math
+import sys
+
 import numpy as np
+from numba import njit
+from numba.extending import register_jitable
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
-from manip_model.kernels import arm_params
+from manip_model.kernels import arm_params, source_key
 
-from . import certified_step
+from . import certified_step, jump_detector
 from .certified import Certificate, CertifiedGains
+from .certified_step import HAS_LAST, HAS_X_HAT, RESETS, SATURATED, X_LAST, project, sample_update
+from .jump_detector import innovation_update, jump_update
 from .observer import Detection
+
+#: what observe_sample returns first
+INTEGRATED, RESTARTED, JUMPED = 0, 1, 2
+
+
+@register_jitable
+def observe_sample(p, L_bar, N, fmax, max_substep, input_step, max_step, S, x_hat, f_hat,
+                   residual, detect, pinv, inn_input_step, inn_max_step, inn_S, kappa,
+                   threshold, sums, prev, run, flags, t, x, u, f_bar, delta, f_seen):
+    """One delayed sample (t, x (4,), u (2,)) through the certified observer (sample_update)
+    and, with `detect`, the momentum innovation and the CUSUM, a detected jump applied
+    (CertifiedFaultObserver.apply_jump): ObserverRuntime.on_sample after its stamp checks, on
+    the observer's and the detector's state arrays. A non-finite input restarts the observer
+    from it (x_hat = (q, 0), f_hat = 0, counted) and the detection from scratch. Returns
+    (INTEGRATED, RESTARTED or JUMPED, whether f_hat was saturated before a jump); f_seen (m,)
+    gets the estimate before a jump, the one Detection judges."""
+    finite = math.isfinite(u[0]) and math.isfinite(u[1])
+    for i in range(4):
+        finite = finite and math.isfinite(x[i])
+    if not finite:
+        S[RESETS] += 1.0
+        x_hat[0], x_hat[1], x_hat[2], x_hat[3] = x[0], x[1], 0.0, 0.0
+        f_hat[:] = 0.0
+        S[HAS_X_HAT], S[HAS_LAST] = 1.0, 0.0
+        inn_S[:] = 0.0
+        sums[:] = 0.0
+        prev[:] = 0.0
+        run[:] = 0.0
+        flags[:] = 0
+        return RESTARTED, False
+    sample_update(p, L_bar, N, fmax, max_substep, input_step, max_step, S, x_hat, f_hat,
+                  residual, t, x, u)
+    f_seen[:] = f_hat
+    saturated = S[SATURATED] != 0.0
+    if detect and innovation_update(p, N, pinv, inn_input_step, inn_max_step, inn_S, t, x[:2],
+                                    x[2:], u, f_bar):
+        samples, _ = jump_update(kappa, threshold, False, sums, prev, run, flags, t, f_bar,
+                                 f_bar, delta)
+        if samples:
+            # a step is not a ramp: the estimate to the new level (f_bar) now
+            f, sat = project(f_hat + (f_bar - f_hat), fmax)
+            f_hat[:] = f
+            S[SATURATED] = 1.0 if sat else 0.0
+            if S[HAS_LAST] != 0.0:
+                x_hat[:] = S[X_LAST:X_LAST + 4]
+            return JUMPED, saturated
+    return INTEGRATED, saturated
+
+
+def _build(key: int):
+    """The cached kernel; `key` only enters numba's cache key (a closure constant)."""
+
+    @njit(cache=True, fastmath=False, error_model='numpy')
+    def observe_jit(p, L_bar, N, fmax, max_substep, input_step, max_step, S, x_hat, f_hat,
+                    residual, detect, pinv, inn_input_step, inn_max_step, inn_S, kappa,
+                    threshold, sums, prev, run, flags, t, x, u, f_bar, delta, f_seen):
+        """`observe_sample`, compiled."""
+        key  # noqa: B018  (keys the cache on the modules whose functions it compiles)
+        return observe_sample(p, L_bar, N, fmax, max_substep, input_step, max_step, S, x_hat,
+                              f_hat, residual, detect, pinv, inn_input_step, inn_max_step,
+                              inn_S, kappa, threshold, sums, prev, run, flags, t, x, u, f_bar,
+                              delta, f_seen)
+
+    return observe_jit
+
+
+observe_jit = _build(source_key(sys.modules[__name__], certified_step, jump_detector))
 
 
 class CertifiedFaultObserver:

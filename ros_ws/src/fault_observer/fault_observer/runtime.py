@@ -78,6 +78,38 @@ class ObserverRuntime:
                                              input_step=p['input_step'])
         self.detector = JumpDetector(self.N.shape[1], jump_min=p['jump_min'])
 
+    def _detection_arrays(self) -> tuple:
+        """The detection's arguments of certified_observer.observe_sample (inert ones
+        without jump detection)."""
+        m = self.N.shape[1]
+        inn, det = self.innovation, self.detector
+        if det is None:
+            return (False, np.zeros((m, 2)), 0.0, 1.0, np.zeros(11), 1.0, 1.0,
+                    np.zeros((2, m)), np.zeros(m), np.zeros(1 + m), np.zeros(4, np.int64))
+        return (True, inn._pinv, inn.input_step, inn.max_step, inn.S, det.kappa,
+                det.threshold, det.sums, det.prev, det.run, det.flags)
+
+    def _on_certified(self, t: float, x, u) -> str:
+        """The certified observer's sample: certified_observer.observe_sample (the one
+        composition, which the compiled reference loop runs too), then Detection."""
+        from .certified_observer import JUMPED, RESTARTED, observe_jit
+        obs = self.observer
+        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        m = self.N.shape[1]
+        f_bar, delta, f_seen = np.empty(m), np.empty(m), np.empty(m)
+        status, saturated = observe_jit(
+            obs._p, obs._L_bar, obs.N, obs.fmax, obs.max_substep, obs.input_step,
+            obs.max_step, obs.S, obs._x_hat, obs._f_hat, obs._residual,
+            *self._detection_arrays(), float(t), np.ascontiguousarray(x),
+            np.ascontiguousarray(u), f_bar, delta, f_seen)
+        if status != RESTARTED:
+            obs.detection.update(t, f_seen, saturated)
+        if status == JUMPED:
+            obs.jumps += 1
+            self.counters['jumps'] += 1
+        self.counters['samples'] += 1
+        return ''
+
     def drop(self, reason: str) -> str:
         self.counters['dropped'] += 1
         self.counters['last_drop_reason'] = reason
@@ -94,6 +126,8 @@ class ObserverRuntime:
             return self.drop('stamp not after the previous one')
         self._last_stamp = t
         obs = self.observer
+        if self.certified and np.shape(x) == (4,) and np.shape(u) == (2,):
+            return self._on_certified(t, x, u)
         try:
             if self.certified:
                 obs.update(t, x[:2], u, x[2:])

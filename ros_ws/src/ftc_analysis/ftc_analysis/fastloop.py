@@ -6,16 +6,17 @@ same shared functions the runtimes and nodes run (no equation here):
   manip_plant.faults.profile_value) and its timeout policy (manip_plant.plant.timeout_torque);
 - the delay line's draws (netdelay_relay.delay_line.DelayLine.draw_releases, made ahead: the
   arrival times on the grid are known);
-- the certified observer (fault_observer.certified_step.sample_update, project), the
-  momentum innovation and the CUSUM (fault_observer.jump_detector);
+- the certified observer's sample with the momentum innovation, the CUSUM and a detected
+  jump applied (fault_observer.certified_observer.observe_sample, which ObserverRuntime runs);
 - the laws (ftc_controller.laws.law_torque), the trajectory (manip_model.trajectory), the
   estimate's slope (ftc_controller.fault_rate.rate_update), both predictors
   (ftc_controller.predictor.run_pieces, incremental_predict, history_record) and the command
   instant (ftc_common.command_grid.act_instant).
 
 What is written here is the loop's order of events (sim.simulate's) and the controller's tick
-decisions (ControllerRuntime.tick's) for the configurations `unsupported` accepts, where the
-runtimes' input checks cannot fire on one grid (stamps in order and within their bounds).
+decisions (ControllerRuntime.tick's) for the configurations `FastLoop._unsupported` accepts,
+where the runtimes' input checks cannot fire on one grid (stamps in order and within their
+bounds).
 tests/test_fast_loop.py holds it to simulate() to 1e-9 rad on the configurations it runs;
 simulate() takes this path by itself when it can (`fast`).
 
@@ -33,10 +34,9 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from fault_observer import certified_step, jump_detector
-from fault_observer.certified_observer import CertifiedFaultObserver
-from fault_observer.certified_step import project, sample_update
-from fault_observer.jump_detector import innovation_update, jump_update
+from fault_observer import certified_observer, certified_step, jump_detector
+from fault_observer.certified_observer import (JUMPED, RESTARTED, CertifiedFaultObserver,
+                                               observe_sample)
 from fault_observer.observer import Detection
 from fault_observer.runtime import ObserverRuntime
 from ftc_common import command_grid
@@ -296,6 +296,7 @@ def _build(key: int):
         slope = np.zeros(2)
         f_bar = np.empty(m)
         delta = np.empty(m)
+        f_seen = np.empty(m)
         u = np.empty(2)
         applied = np.empty(2)
         no_extra = np.zeros((3, 2))
@@ -356,41 +357,18 @@ def _build(key: int):
                     # ObserverRuntime.on_sample with the certified observer
                     if not ts <= LS[OBS_LAST_STAMP]:
                         LS[OBS_LAST_STAMP] = ts
-                        finite = True
-                        for i in range(4):
-                            finite = finite and math.isfinite(xs[i])
-                        finite = finite and math.isfinite(us[0]) and math.isfinite(us[1])
-                        if not finite:
-                            OS[certified_step.RESETS] += 1.0
-                            x_hat[0], x_hat[1], x_hat[2], x_hat[3] = xs[0], xs[1], 0.0, 0.0
-                            obs_f[:] = 0.0
-                            OS[certified_step.HAS_X_HAT], OS[certified_step.HAS_LAST] = 1.0, 0.0
-                            inn_S[:] = 0.0
-                            sums[:] = 0.0
-                            prev[:] = 0.0
-                            run[:] = 0.0
-                            flags[:] = 0
+                        status, _ = observe_sample(
+                            P, L_bar, N_obs, CF[FMAX], CF[MAX_SUBSTEP], CF[OBS_INPUT_STEP],
+                            CF[OBS_MAX_STEP], OS, x_hat, obs_f, residual, CI[DETECTION] != 0,
+                            inn_pinv, CF[INN_INPUT_STEP], CF[INN_MAX_STEP], inn_S, CF[KAPPA],
+                            CF[JUMP_THRESHOLD], sums, prev, run, flags, ts, xs, us, f_bar,
+                            delta, f_seen)
+                        if status == RESTARTED:
                             det_f[LI[N_EST]] = np.nan
                         else:
-                            sample_update(P, L_bar, N_obs, CF[FMAX], CF[MAX_SUBSTEP],
-                                          CF[OBS_INPUT_STEP], CF[OBS_MAX_STEP], OS, x_hat,
-                                          obs_f, residual, ts, xs, us)
-                            det_f[LI[N_EST]] = obs_f  # what Detection sees (before a jump)
-                            if CI[DETECTION] and innovation_update(
-                                    P, N_obs, inn_pinv, CF[INN_INPUT_STEP], CF[INN_MAX_STEP],
-                                    inn_S, ts, xs[:2], xs[2:], us, f_bar):
-                                samples, _ = jump_update(CF[KAPPA], CF[JUMP_THRESHOLD], False,
-                                                         sums, prev, run, flags, ts, f_bar,
-                                                         f_bar, delta)
-                                if samples:
-                                    # a step is not a ramp: the estimate to the new level now
-                                    fj, sat = project(obs_f + (f_bar - obs_f), CF[FMAX])
-                                    obs_f[:] = fj
-                                    OS[certified_step.SATURATED] = 1.0 if sat else 0.0
-                                    if OS[certified_step.HAS_LAST] != 0.0:
-                                        x_hat[:] = OS[certified_step.X_LAST:
-                                                      certified_step.X_LAST + 4]
-                                    LI[OBS_JUMPS] += 1
+                            det_f[LI[N_EST]] = f_seen  # what Detection saw (before a jump)
+                        if status == JUMPED:
+                            LI[OBS_JUMPS] += 1
                     else:
                         LI[OBS_DROPPED] += 1
                         det_f[LI[N_EST]] = np.nan
@@ -448,7 +426,8 @@ def _build(key: int):
 
 #: the modules whose registered functions the kernel compiles: its cache key
 _MODULES = (sys.modules[__name__], plant, faults, delay_line, certified_step, jump_detector,
-            laws, fault_rate, predictor, trajectory, command_grid, controller_runtime)
+            certified_observer, laws, fault_rate, predictor, trajectory, command_grid,
+            controller_runtime)
 run_steps = _build(source_key(*_MODULES))
 
 

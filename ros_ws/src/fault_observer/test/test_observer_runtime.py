@@ -1,0 +1,70 @@
+"""ObserverRuntime with the certified observer: its sample (certified_observer.observe_sample,
+the one composition the compiled reference loop runs too) is the observer, the innovation and
+the CUSUM composed by hand, a jump applied; and a non-finite sample restarts it cleanly."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fault_observer.jump_detector import JumpDetector, MomentumInnovation
+from fault_observer.openloop import run_open_loop
+from fault_observer.params import SPEC
+from fault_observer.runtime import ObserverRuntime, build_observer
+from manip_plant.faults import fault_case
+
+
+@pytest.fixture(scope='module')
+def samples():
+    # an 18 N m step at 1 s (case 1, scaled and moved), sampled at 200 Hz
+    r = run_open_loop(None, fault_case(1, scale=18.0 / 13.5, time_shift=-29.0), duration=2.0)
+    return r.t, r.x, r.u
+
+
+def _params(**overrides):
+    return SPEC.resolve({'design': 'certified', 'jump_detection': True, **overrides})
+
+
+def test_the_runtimes_sample_is_the_observer_innovation_and_cusum_composed(samples):
+    p = _params()
+    rt = ObserverRuntime(p)
+    obs = build_observer(p)
+    inn = MomentumInnovation(obs.arm, obs.N, input_step=p['input_step'])
+    det = JumpDetector(obs.N.shape[1], jump_min=p['jump_min'])
+    jumps = 0
+    for t, x, u in zip(*samples):
+        assert rt.on_sample(float(t), x, u) == ''
+        obs.update(float(t), x[:2], u, x[2:])
+        f_bar = inn.update(float(t), x[:2], x[2:], u)
+        event = det.update(float(t), f_bar) if f_bar is not None else None
+        if event is not None:
+            obs.apply_jump(event.level - obs.f_hat)
+            jumps += 1
+        assert np.array_equal(rt.observer.f_hat, obs.f_hat)
+        assert np.array_equal(rt.observer.x_hat, obs.x_hat)
+    assert jumps == rt.counters['jumps'] == rt.observer.jumps == 1
+    assert rt.observer.detection.first_onset == obs.detection.first_onset is not None
+    assert rt.observer.f_hat[0] == pytest.approx(18.0, abs=0.5)
+
+
+def test_a_non_finite_sample_restarts_the_observer_and_its_detection(samples):
+    rt = ObserverRuntime(_params())
+    t, x, u = samples
+    half = 3 * len(t) // 4  # after the step at 1 s and its jump event
+    for k in range(half):
+        rt.on_sample(float(t[k]), x[k], u[k])
+    assert rt.observer.jumps == 1 and rt.observer.f_hat[0] > 15.0
+    bad = x[half].copy()
+    bad[2] = math.nan
+    assert rt.on_sample(float(t[half]), bad, u[half]) == ''
+    o = rt.observer
+    assert o.resets == 1 and np.all(o.f_hat == 0.0)
+    assert np.array_equal(o.x_hat, [bad[0], bad[1], 0.0, 0.0])
+    # from the next sample on it integrates again, from scratch: the fault is not a new jump
+    # to the detector (its first residual after the restart is a first sample)
+    for k in range(half + 1, len(t)):
+        rt.on_sample(float(t[k]), x[k], u[k])
+    assert rt.counters['samples'] == len(t) and o.resets == 1
+    assert np.all(np.isfinite(o.f_hat)) and np.all(np.isfinite(o.x_hat))
+    assert rt.detector.alarms == 0
