@@ -94,7 +94,11 @@ def loop_figures(run) -> dict:
     if est is not None and truth is not None and truth.stamp.size > 1:
         f = np.interp(est.stamp, truth.stamp, truth.effort[:, 0])
         quiet = (est.stamp > 5.0) & (np.abs(f) == 0.0)
-        out['f_hat_max_without_fault'] = float(np.abs(est.effort[quiet, 0]).max()) \
+        error = np.abs(est.effort[quiet, 0])
+        out['f_hat_max_without_fault'] = float(error.max()) if quiet.any() else float('nan')
+        # a VM stall that delays a few commands shows as a brief excursion: the percentile
+        # says whether the estimate is right the rest of the time
+        out['f_hat_p99_without_fault'] = float(np.percentile(error, 99)) \
             if quiet.any() else float('nan')
     return out
 
@@ -196,7 +200,8 @@ def main() -> int:
     if loop:
         print(f"  loop: tracking RMS {np.round(loop.get('tracking_rms', []), 4).tolist()} rad "
               f"after 5 s; largest |f_hat| while the true fault is 0: "
-              f"{loop.get('f_hat_max_without_fault', float('nan')):.3f} N m")
+              f"{loop.get('f_hat_max_without_fault', float('nan')):.3f} N m (99th percentile "
+              f"{loop.get('f_hat_p99_without_fault', float('nan')):.3f})")
     print(f"  relay queue: max {r['queue_max']}, last {r['relay_queue_last']}, dropped by its "
           f"bound {r['relay_dropped_by_bound']}; middleware sample-lost {r['middleware_lost']}")
     growth_ok = all(v['growth_pct'] < GOAL_RSS_GROWTH for v in r['rss'].values())
