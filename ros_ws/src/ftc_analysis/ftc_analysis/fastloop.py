@@ -44,12 +44,12 @@ from ftc_common.command_grid import act_instant
 from ftc_controller import fault_rate, laws, predictor
 from ftc_controller.fault_rate import rate_update
 from ftc_controller.laws import law_torque
-from ftc_controller.predictor import (NON_FINITE, PREDICTED, ExactPredictor,
+from ftc_controller.predictor import (NON_FINITE, PREDICTED, REANCHORS, ExactPredictor,
                                       IncrementalPredictor, history_record,
                                       incremental_predict, run_pieces)
 from ftc_controller import runtime as controller_runtime
 from ftc_controller.runtime import ControllerRuntime, fault_from_torque
-from manip_model import trajectory
+from manip_model import PLAUSIBLE, trajectory
 from manip_model.kernels import source_key
 from manip_model.trajectory import SinusoidalTrajectory, sinusoid_sample
 from manip_plant import faults, plant
@@ -510,7 +510,6 @@ class FastLoop:
         CF[DIV_THRESHOLD], CF[DIV_GRACE] = ctl.divergence_threshold, cp['divergence_grace']
         CF[ESTIMATE_TIMEOUT], CF[CTL_EFFORT_LIMIT] = ctl.estimate_timeout, loop.effort_limit
         CF[SIM_DIV_THRESHOLD] = scn['divergence']['tracking_error']
-        from manip_model import PLAUSIBLE
         CF[PLAUSIBLE_LIMIT] = PLAUSIBLE
         rate_est = ctl.rate
         if rate_est is not None:
@@ -615,7 +614,7 @@ class FastLoop:
         sl = slice(0, j)
         q, dq, q_des, u, f = (a[sl] for a in out)
         return SimResult(scn, out_t[sl], q, dq, q_des, u, f, out_fhat[sl], diverged_at, wall,
-                         extras={'reanchors': int(PI[5]) if CI[INCREMENTAL] else 0,
+                         extras={'reanchors': int(PI[REANCHORS]) if CI[INCREMENTAL] else 0,
                                  'estimate_t': est_t[:n_est].copy(),
                                  'estimate_f': est_f[:n_est].copy(),
                                  'fault_onset': onset,
