@@ -68,6 +68,7 @@ class ObserverRuntime:
         self.counters = {'samples': 0, 'dropped': 0, 'last_drop_reason': '', 'jumps': 0}
         self._last_stamp = -math.inf
         self.innovation = self.detector = None
+        self._detection_args = None
         if p['jump_detection']:
             self.__init_detection()
 
@@ -77,31 +78,34 @@ class ObserverRuntime:
         self.innovation = MomentumInnovation(self.observer.arm, self.N,
                                              input_step=p['input_step'])
         self.detector = JumpDetector(self.N.shape[1], jump_min=p['jump_min'])
+        self._detection_args = None  # the detection's objects changed: _detection_arrays
 
     def _detection_arrays(self) -> tuple:
         """The detection's arguments of certified_observer.observe_sample (inert ones
-        without jump detection)."""
-        m = self.N.shape[1]
-        inn, det = self.innovation, self.detector
-        if det is None:
-            return (False, np.zeros((m, 2)), 0.0, 1.0, np.zeros(11), 1.0, 1.0,
-                    np.zeros((2, m)), np.zeros(m), np.zeros(1 + m), np.zeros(4, np.int64))
-        return (True, inn._pinv, inn.input_step, inn.max_step, inn.S, det.kappa,
-                det.threshold, det.sums, det.prev, det.run, det.flags)
+        without jump detection), built once per detection."""
+        if self._detection_args is None:
+            m = self.N.shape[1]
+            inn, det = self.innovation, self.detector
+            self._detection_args = (
+                (False, np.zeros((m, 2)), 0.0, 1.0, np.zeros(11), 1.0, 1.0,
+                 np.zeros((2, m)), np.zeros(m), np.zeros(1 + m), np.zeros(4, np.int64))
+                if det is None else
+                (True, inn._pinv, inn.input_step, inn.max_step, inn.S, det.kappa,
+                 det.threshold, det.sums, det.prev, det.run, det.flags))
+        return self._detection_args
 
     def _on_certified(self, t: float, x, u) -> str:
         """The certified observer's sample: certified_observer.observe_sample (the one
         composition, which the compiled reference loop runs too), then Detection."""
         from .certified_observer import JUMPED, RESTARTED, observe_jit
         obs = self.observer
-        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
         m = self.N.shape[1]
         f_bar, delta, f_seen = np.empty(m), np.empty(m), np.empty(m)
         status, saturated = observe_jit(
             obs._p, obs._L_bar, obs.N, obs.fmax, obs.max_substep, obs.input_step,
             obs.max_step, obs.S, obs._x_hat, obs._f_hat, obs._residual,
-            *self._detection_arrays(), float(t), np.ascontiguousarray(x),
-            np.ascontiguousarray(u), f_bar, delta, f_seen)
+            *self._detection_arrays(), float(t), np.ascontiguousarray(x, dtype=float),
+            np.ascontiguousarray(u, dtype=float), f_bar, delta, f_seen)
         if status != RESTARTED:
             obs.detection.update(t, f_seen, saturated)
         if status == JUMPED:

@@ -10,7 +10,7 @@ same shared functions the runtimes and nodes run (no equation here):
   jump applied (fault_observer.certified_observer.observe_sample, which ObserverRuntime runs);
 - the laws (ftc_controller.laws.law_torque), the trajectory (manip_model.trajectory), the
   estimate's slope (ftc_controller.fault_rate.rate_update), both predictors
-  (ftc_controller.predictor.run_pieces, incremental_predict, history_record) and the command
+  (ftc_controller.predictor.exact_predict, incremental_predict, history_record) and the command
   instant (ftc_common.command_grid.act_instant).
 
 What is written here is the loop's order of events (sim.simulate's) and the controller's tick
@@ -45,8 +45,8 @@ from ftc_controller import fault_rate, laws, predictor
 from ftc_controller.fault_rate import rate_update
 from ftc_controller.laws import law_torque
 from ftc_controller.predictor import (NON_FINITE, PREDICTED, REANCHORS, ExactPredictor,
-                                      IncrementalPredictor, history_record,
-                                      incremental_predict, run_pieces)
+                                      IncrementalPredictor, exact_predict, history_record,
+                                      incremental_predict)
 from ftc_controller import runtime as controller_runtime
 from ftc_controller.runtime import ControllerRuntime, fault_from_torque
 from manip_model import PLAUSIBLE, trajectory
@@ -152,7 +152,7 @@ NO_COMMAND, COMMAND, NO_ROOM_TICK = 0, 1, -1
 @register_jitable
 def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, MT, MX, ST, SX,
           PI, offset, before0, f_last, desired, f_use, f_rate, x_law, before, f0, slope, nf,
-          zero4, u):
+          u):
     """ControllerRuntime.tick at `now` (a tick on the grid, time origin 0, the sample's
     arrival its clock) with DelayCompensatedLaw.command and the predictor's record: the
     command into u, or why none."""
@@ -217,17 +217,10 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
                 return NO_COMMAND
             if status != PREDICTED:
                 return NO_ROOM_TICK
-        else:
-            x_law[:] = x_s
-            if t_act > t_s:
-                ends, states = run_pieces(P, hist_t, hist_u, t_s, t_act, before, f0, slope,
-                                          t_s, CF[PRED_H], x_s, zero4)
-                if ends.shape[0]:
-                    x_law[:] = states[ends.shape[0] - 1]
-            for i in range(4):
-                if not math.isfinite(x_law[i]):
-                    LI[MODEL_ERRORS] += 1
-                    return NO_COMMAND
+        elif not exact_predict(P, hist_t, hist_u, t_s, x_s, before, f0, slope, t_act,
+                               CF[PRED_H], x_law):
+            LI[MODEL_ERRORS] += 1
+            return NO_COMMAND
         sinusoid_sample(traj, t_act, desired)
         if has_rate:
             dt = t_act - f_time if has_f_time else horizon
@@ -282,7 +275,6 @@ def _build(key: int):
         key  # noqa: B018  (keys the cache on every module whose functions it compiles)
         h = CF[H]
         m = N.shape[1]
-        zero4 = np.zeros(4)
         desired = np.empty((3, 2))
         eff = np.empty(2)
         nf = np.empty(2)
@@ -383,7 +375,7 @@ def _build(key: int):
             if k % CI[CTL_EVERY] == 0:
                 outcome = _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT,
                                 HU, HI, MT, MX, ST, SX, PI, offset, before0, f_last, desired,
-                                f_use, f_rate, x_law, before, f0, slope, nf, zero4, u)
+                                f_use, f_rate, x_law, before, f0, slope, nf, u)
                 if outcome == NO_ROOM_TICK:
                     return -1
                 has_command = outcome == COMMAND

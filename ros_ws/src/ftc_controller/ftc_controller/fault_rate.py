@@ -76,16 +76,11 @@ def rate_update(window, max_rate, jump_threshold, T, F, I, line, rate, t, f):
             return
     n = I[COUNT]
     if I[HAS_LINE] or n:
-        if I[HAS_LINE]:
-            t0 = line[0]
-        else:
-            t0 = T[I[START] + n - 1]
+        # the reference: the last fit's line at t, else the last point (a flat line)
         worst = 0.0
         for j in range(m):
-            if I[HAS_LINE]:
-                ref = line[1 + j] + line[1 + m + j] * (t - t0)
-            else:
-                ref = F[I[START] + n - 1, j] + 0.0 * (t - t0)
+            ref = (line[1 + j] + line[1 + m + j] * (t - line[0]) if I[HAS_LINE]
+                   else F[I[START] + n - 1, j])
             worst = max(worst, abs(f[j] - ref))
         if worst > jump_threshold:
             I[JUMPS] += 1

@@ -162,6 +162,7 @@ class FaultCompensation:
         self.gain_stack = np.zeros((5, 2, 2))
         self.gain_stack[:len(gains)] = gains
         self._p = arm_params(self.arm)
+        self._corrected = getattr(self, 'feedforward', '') == 'corrected'
         self.torque_unchecked(np.zeros(2), np.zeros(2), (np.zeros(2),) * 3,
                               np.zeros(self.N.shape[1]))
 
@@ -169,9 +170,8 @@ class FaultCompensation:
         """torque() for inputs already known to be finite (2,) arrays: the hot path (the
         compiled law_torque)."""
         q_des, dq_des, ddq_des = desired
-        return torque_jit(self.kind, self._p, self.gain_stack,
-                          getattr(self, 'feedforward', '') == 'corrected', self.D_dbar, q, dq,
-                          q_des, dq_des, ddq_des, self.fault_term(f_hat))
+        return torque_jit(self.kind, self._p, self.gain_stack, self._corrected, self.D_dbar,
+                          q, dq, q_des, dq_des, ddq_des, self.fault_term(f_hat))
 
 
 # The diagonal gains of section 5.2, per law: the one home of these defaults (the controller's

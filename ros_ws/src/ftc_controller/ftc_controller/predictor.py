@@ -181,6 +181,25 @@ def run_pieces(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offs
     return out_b[:k], out_x[:k]
 
 
+@register_jitable
+def exact_predict(p, hist_t, hist_u, t_sample, x_sample, before, f0, slope, t_target, h,
+                  x_out):
+    """ExactPredictor.predict after its horizon check: the model from the sample to t_target
+    over the history (run_pieces) into x_out; False if that went non-finite. A target at or
+    before the sample gives the sample itself."""
+    x_out[:] = x_sample
+    if t_target <= t_sample:
+        return True
+    ends, states = run_pieces(p, hist_t, hist_u, t_sample, t_target, before, f0, slope,
+                              t_sample, h, x_sample, np.zeros(4))
+    if ends.shape[0]:
+        x_out[:] = states[ends.shape[0] - 1]
+    for j in range(4):
+        if not math.isfinite(x_out[j]):
+            return False
+    return True
+
+
 # -- the incremental predictor's call, on state arrays (IncrementalPredictor's whole logic) ----
 # A trajectory (the running model M, the shadow S) is rows [start, start + n) of T (cap,) and
 # X (cap, 4), its (start, n) in I at `at`. I int64 (8,): M's start and n, S's start and n,
@@ -314,12 +333,6 @@ def _build(source_key: int):
         return pieces(hist_t, hist_u, t0, t1, u_before)
 
     @njit(cache=True, fastmath=False)
-    def run_jit(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset):
-        """`run_pieces`, compiled."""
-        source_key  # noqa: B018
-        return run_pieces(p, hist_t, hist_u, t0, t1, u_before, f0, slope, t_ref, h, x, offset)
-
-    @njit(cache=True, fastmath=False)
     def incremental_jit(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample, x_sample,
                         before, f0, slope, f_hat, t_target, MT, MX, ST, SX, I, offset,
                         before0, f_last, x_out):
@@ -330,15 +343,23 @@ def _build(source_key: int):
                                    SX, I, offset, before0, f_last, x_out)
 
     @njit(cache=True, fastmath=False)
+    def exact_jit(p, hist_t, hist_u, t_sample, x_sample, before, f0, slope, t_target, h,
+                  x_out):
+        """`exact_predict`, compiled."""
+        source_key  # noqa: B018
+        return exact_predict(p, hist_t, hist_u, t_sample, x_sample, before, f0, slope,
+                             t_target, h, x_out)
+
+    @njit(cache=True, fastmath=False)
     def record_jit(T, U, I, horizon, t, tau):
         """`history_record`, compiled."""
         source_key  # noqa: B018
         return history_record(T, U, I, horizon, t, tau)
 
-    return pieces_jit, run_jit, incremental_jit, record_jit
+    return pieces_jit, incremental_jit, exact_jit, record_jit
 
 
-pieces_jit, run_jit, incremental_jit, record_jit = _build(source_key(sys.modules[__name__]))
+pieces_jit, incremental_jit, exact_jit, record_jit = _build(source_key(sys.modules[__name__]))
 _ZERO2, _ZERO4 = np.zeros(2), np.zeros(4)
 
 
@@ -369,8 +390,8 @@ class ExactPredictor:
         self.arm = arm
         self._params = arm_params(arm)
         # compile (or load from numba's cache) before the loop, not at its first tick
-        run_jit(self._params, np.zeros(1), np.zeros((1, 2)), 0.0, h, _ZERO2, _ZERO2, _ZERO2,
-                0.0, h, _ZERO4, _ZERO4)
+        exact_jit(self._params, np.zeros(1), np.zeros((1, 2)), 0.0, _ZERO4, _ZERO2, _ZERO2,
+                  _ZERO2, h, h, np.empty(4))
         self.N = np.asarray(N, dtype=float).reshape(2, -1)
         self.h = h
         self.history = CommandHistory(horizon)
@@ -398,15 +419,12 @@ class ExactPredictor:
     def predict(self, t_sample: float, x_sample, u_sample, t_target: float, f_hat,
                 f_rate=None) -> np.ndarray:
         check_horizon(t_sample, t_target, self.history.horizon)
-        x = np.asarray(x_sample, dtype=float)
-        if t_target <= t_sample:
-            return x.copy()
+        x = np.empty(4)
         f0, slope = self._ext(f_hat, f_rate)
-        ends, xs = run_jit(self._params, self.history.t, self.history.u, t_sample, t_target,
-                           self._before(u_sample, f_hat), f0, slope, t_sample, self.h, x,
-                           _ZERO4)
-        x = xs[-1] if len(ends) else x
-        if not np.all(np.isfinite(x)):
+        if not exact_jit(self._params, self.history.t, self.history.u, float(t_sample),
+                         np.ascontiguousarray(x_sample, dtype=float),
+                         np.ascontiguousarray(self._before(u_sample, f_hat), dtype=float),
+                         f0, slope, float(t_target), self.h, x):
             raise NonFiniteError(f'prediction went non-finite from the sample at {t_sample:.6g} s')
         return x
 
