@@ -43,9 +43,10 @@ def run(cls, seconds: float):
     controller_runtime.make_predictor = make  # what ControllerRuntime builds its predictor with
     scn = from_dict({'duration': seconds, 'network': {'delay': 0.5},
                      'plant': {'fault_case': 3, 'fault_time_shift': -18.0}})
-    sim.simulate(from_dict({'duration': 0.6}))  # compile the kernels first
+    # the interpreted loop: it calls the predictor's Python interface, which this times
+    sim.simulate(from_dict({'duration': 0.6}), fast=False)  # compile the kernels first
     made.clear()
-    r = sim.simulate(scn)
+    r = sim.simulate(scn, fast=False)
     return made[0], r
 
 

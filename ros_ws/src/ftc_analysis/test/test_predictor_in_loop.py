@@ -85,7 +85,7 @@ def test_incremental_stays_close_to_exact_in_the_loop(monkeypatch):
     scn = from_dict({'duration': 30.0, 'network': {'delay': 0.5},
                      'fault_estimate': 'oracle', 'controller': {'type': 'pdsmc'},
                      'plant': {'fault_case': 3, 'fault_time_shift': -15.0}})
-    simulate(scn)
+    simulate(scn, fast=False)  # the interpreted loop: it calls the patched predictor
     # the running model is replaced every horizon / (chunk - 1) calls, so what its additive
     # correction does not propagate through the dynamics stays small (measured 1.2e-4 rad)
     assert checked[0].worst < 1e-3, checked[0].worst
@@ -158,7 +158,7 @@ def test_an_oracle_a_few_samples_old_tracks_as_one_stamped_at_the_tick(monkeypat
                          'plant': {'fault_case': 3, 'fault_time_shift': -18.0},
                          'network': {'delay': 0.5}, 'fault_estimate': 'oracle',
                          'controller': {'fault_extrapolation': extrapolate}})
-        r = simulate(scn)
+        r = simulate(scn, fast=False)  # the interpreted loop: it calls the patched method
         late = r.t > 3.0  # the ramp runs from 2 s
         return np.sqrt(np.mean((r.q_des[late] - r.q[late]) ** 2, axis=0))
     fresh, aged_carried, aged_held = rms(0), rms(3), rms(3, extrapolate=False)
