@@ -1,18 +1,43 @@
 #!/usr/bin/env bash
 # The tests: unit tests of every package (ros_ws/src/*/test) and the system tests (tests/).
-# Runs setup first, so this is the only command needed on a fresh machine. Extra arguments go
-# to pytest (e.g. ./test.sh -k relay).
+# Runs setup first, so this is the only command needed on a fresh machine.
+#   ./test.sh            everything, on two pytest-xdist workers (FTC_TEST_WORKERS), each in a
+#                        ROS domain of its own; the tests marked `wallclock` run with nothing
+#                        beside them (conftest.py); the 15 slowest are printed at the end
+#   ./test.sh --quick    the edit loop: pure modules and single-node tests, no multi-process
+#                        graph (the tests not marked `graph`)
+# Extra arguments go to pytest (e.g. ./test.sh -k relay, ./test.sh --quick -x).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 cd "$root"
+marker=()
+if [ "${1:-}" = "--quick" ]; then
+  shift
+  marker=(-m "not graph")
+fi
 bash scripts/setup.sh
 # shellcheck disable=SC1091
 source scripts/env.sh
-# A domain of our own (1..100) so two runs on one machine never hear each other, loopback
+workers=${FTC_TEST_WORKERS:-2}
+# A domain of our own so two runs on one machine never hear each other: a multiple of 3 in
+# 3..210, the workers taking the next two (conftest.py); Fast DDS allows up to 232. Loopback
 # discovery only, and UDP instead of shared memory (stale SHM segments of a killed process
 # must not break a test run).
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( 1 + $$ % 100 ))}
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( 3 + 3 * ($$ % 70) ))}
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export FASTDDS_BUILTIN_TRANSPORTS=${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}
-echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID transports=$FASTDDS_BUILTIN_TRANSPORTS"
-exec python -m pytest -p no:cacheprovider ros_ws/src/*/test tests "$@"
+FTC_TEST_LOCK_DIR=$(mktemp -d)
+export FTC_TEST_LOCK_DIR
+trap 'rm -rf "$FTC_TEST_LOCK_DIR"' EXIT
+parallel=()
+if [ "$workers" -gt 1 ]; then
+  # one module a worker at a time: a module's shared recorded run is made once
+  parallel=(-n "$workers" --dist loadfile)
+fi
+echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID transports=$FASTDDS_BUILTIN_TRANSPORTS workers=$workers"
+start=$(date +%s)
+status=0
+python -m pytest -p no:cacheprovider "${parallel[@]}" --durations=15 "${marker[@]}" \
+  ros_ws/src/*/test tests "$@" || status=$?
+echo "[test] pytest took $(( $(date +%s) - start )) s"
+exit $status

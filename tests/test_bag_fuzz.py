@@ -14,8 +14,8 @@ replay_messages), `ftc-bag info` and `ftc-bag recover` (their main(), in process
 - what recover writes opens as a verified bag, holds only messages byte-equal to the original
   with the same topic and log time, and at least every message whose chunk was untouched.
 
-A real recorded bag ($FTC_FUZZ_REAL_BAG, default /tmp/rl_run/short_case1/bag, made by
-`ftc-run`; skipped where absent) goes through a few truncations and metadata damage, and the
+A real recorded bag (a short lockstep run of the graph that the module records with `ftc-run`,
+or $FTC_FUZZ_REAL_BAG) goes through a few truncations and metadata damage, and the
 command lines (python -m, as their entry points run) through a few corruptions. FTC_FUZZ=long
 runs ten times as many random examples.
 """
@@ -187,17 +187,35 @@ def small(tmp_path_factory) -> Original:
     return orig
 
 
+# fault case 1 through the whole graph for 1.5 s: every topic a run records
+REAL_SCENARIO = {
+    'name': 'fuzz_real', 'duration': 1.5,
+    'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -29.0},
+    'network': {'delay': 0.2},
+    'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+    'fault_estimate': 'observer',
+}
+
+
 @pytest.fixture(scope='module')
 def real(tmp_path_factory) -> Original:
-    path = Path(os.environ.get('FTC_FUZZ_REAL_BAG', '/tmp/rl_run/short_case1/bag'))
-    if not (path / 'metadata.yaml').exists():
-        pytest.skip(f'no recorded bag at {path} (set FTC_FUZZ_REAL_BAG; ftc-run makes one)')
-    copy = tmp_path_factory.mktemp('real') / 'bag'
+    import yaml
+
+    from ftc_common.processes import node_executable
+    base = tmp_path_factory.mktemp('real')
+    path = os.environ.get('FTC_FUZZ_REAL_BAG')
+    if path is None:
+        scenario = base / 'fuzz_real.yaml'
+        scenario.write_text(yaml.safe_dump(REAL_SCENARIO))
+        r = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                            str(base / 'run'), '--no-report'], capture_output=True, text=True,
+                           env={**os.environ, 'FTC_EXECUTOR': 'events'}, timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+        path = base / 'run' / 'fuzz_real' / 'bag'
+    copy = base / 'bag'
     shutil.copytree(path, copy)
-    try:
-        return _original(copy)
-    except BagReadError as exc:
-        pytest.skip(f'the recorded bag does not read whole: {exc}')
+    return _original(copy)
 
 
 STATS = {'examples': 0, 'tests': Counter()}

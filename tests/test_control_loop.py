@@ -14,6 +14,8 @@ from ftc_common.stamps import stamp_to_ns
 from ftc_common.testing import NodeProcess, ros_context, spin_until
 from manip_model import SinusoidalTrajectory
 
+pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
+
 
 # td = 0: the reference simulation's RMS after 3 s is ~5e-4 rad and the graph stays close.
 # td = 0.5 s, no compensation (the printed scheme): the loop diverges within 2 s, in the
@@ -23,11 +25,17 @@ from manip_model import SinusoidalTrajectory
 # the 0.5 s open-loop prediction amplifies that mismatch: at real-time speed RMS ranged from
 # 0.02 to 1.1 rad over repeated runs; at a quarter of real time (latencies a quarter in sim
 # time) it measured 0.006 / 0.008 rad, max 0.03 rad. Hence real_time_factor 0.25 below.
+END_NS = 6_500_000_000  # [ns of plant time]
+LOST = 5.0  # [rad]
+
+
 @pytest.mark.parametrize('td,compensation,rms_bound,max_bound', [
     (0.0, 'predictor', 0.02, 0.1), (0.5, 'predictor', 0.05, 0.2), (0.5, 'none', None, None)])
 def test_pdsmc_through_the_delay(td, compensation, rms_bound, max_bound):
     # at a quarter of real time the graph's wall-clock latencies are a quarter in sim time
-    plant_params = {'sim_time': True, 'real_time_factor': 0.25, 'fault_case': 3,
+    # (td = 0 predicts nothing ahead, so half of real time serves it as well)
+    plant_params = {'sim_time': True, 'real_time_factor': 0.5 if td == 0.0 else 0.25,
+                    'fault_case': 3,
                     'fault_time_shift': -17.0}  # the ramp starts at t = 3 s
     with ros_context() as (ctx, ex), \
             NodeProcess('manip_plant', 'plant_node', plant_params) as plant, \
@@ -42,20 +50,28 @@ def test_pdsmc_through_the_delay(td, compensation, rms_bound, max_bound):
         states = []
         node.create_subscription(JointState, '/joint_states', states.append, LOSSLESS_QOS)
         ex.add_node(node)
-        done = spin_until(ex, lambda: states and stamp_to_ns(states[-1].header.stamp) > 9e9,
-                          90.0)
+        traj = SinusoidalTrajectory()
+
+        def lost(m) -> bool:
+            return bool(np.max(np.abs(traj.sample(stamp_to_ns(m.header.stamp) * 1e-9)[0]
+                                      - np.asarray(m.position[:2]))) > LOST)
+
+        # 3.5 s of the ramp; the uncompensated loop stops once it has lost the trajectory
+        done = spin_until(ex, lambda: states and (
+            stamp_to_ns(states[-1].header.stamp) > END_NS
+            or (max_bound is None and lost(states[-1]))), 90.0)
         logs = f'{plant.output()}\n{relay.output()}\n{ctl.output()}'
         assert done, logs
         t = np.array([stamp_to_ns(m.header.stamp) * 1e-9 for m in states])
         q = np.array([m.position for m in states])
-        q_des = np.array([SinusoidalTrajectory().sample(ti)[0] for ti in t])
+        q_des = np.array([traj.sample(ti)[0] for ti in t])
+        if max_bound is None:  # it may lose it before the ramp
+            assert np.max(np.abs(q_des - q)) > LOST, 'the uncompensated loop should lose it'
+            return
         late = t > 3.0
         e = q_des[late] - q[late]
         rms = np.sqrt(np.mean(e ** 2, axis=0))
         worst = np.max(np.abs(e))
-        if max_bound is None:
-            assert worst > 5.0, 'the uncompensated loop should lose the trajectory'
-            return
         assert worst < max_bound, (worst, logs)
         if rms_bound is not None:
             assert np.all(rms < rms_bound), (rms, logs)

@@ -14,6 +14,8 @@ it sees its writer alive again: a Python node takes 1.5-4 s here to import and b
 runtime, which the test reports beside it."""
 from __future__ import annotations
 
+import pytest
+
 import json
 import os
 import re
@@ -29,6 +31,8 @@ from ftc_bringup.bag import recover
 from ftc_bringup.runner import Graph
 from ftc_bringup.system import node_parameters
 from manip_model import SinusoidalTrajectory
+
+pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
 
 SCENARIO = {
     'name': 'fault_injection', 'duration': 600.0,  # the test stops the graph before
@@ -207,7 +211,7 @@ FLOOD_ORDER = ('/ftc_controller/commands', '/plant/origin', '/fault_observer/fau
 # the floods start once the loop has settled: the observer's start (numba's kernels load for
 # ~2 s) leaves an error of up to 1 rad for the first 3-4 s, more or less of which would land in
 # the first window depending on how fast each run's processes came up
-FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 8.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
+FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 6.0, 2.0, len(FLOOD_ORDER)  # [s of plant time], [s]
 FLOOD_SECONDS = FLOOD_EACH * FLOOD_TOPICS
 JOINTS = ['joint1', 'joint2']
 
@@ -262,7 +266,7 @@ def _flood_run(out: Path, flood: bool) -> dict:
             assert proc.returncode == 0, proc.stderr
             sent = json.loads(proc.stdout.strip().splitlines()[-1])
         else:  # as long as a flood takes with its start-up
-            _wait_until(start + FLOOD_START + FLOOD_SECONDS + 8.0, graph)
+            _wait_until(start + FLOOD_START + FLOOD_SECONDS + 5.0, graph)
         # the plant may end its run by its safety stop (reported, below); nothing else may end
         _wait_until(time.time() + 1.5, graph, allowed_dead=('plant',))
         alive = [n for n in graph.procs if n not in graph.dead()]

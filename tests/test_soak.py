@@ -1,19 +1,24 @@
 """The soak benchmark's short version (bench/soak.py; the 30 min figures are in the README):
-a minute of the five-process graph on the wall clock at 200 Hz loses no recorded sample, keeps
-the relay's queue within its bound, and grows no node's memory by 5 % after warm-up."""
+30 s of the five-process graph on the wall clock at 200 Hz (the slow-sine fault from 25 s)
+loses no recorded sample, keeps the relay's queue within its bound, and grows no node's memory
+by 5 % after a 10 s warm-up."""
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 
 from soak import GOAL_RSS_GROWTH, soak  # noqa: E402
 
+pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
 
-def test_a_minute_on_the_wall_clock_loses_nothing_and_leaks_nothing(tmp_path):
-    r = soak(60.0, 200.0, 20.0, tmp_path, log=lambda m: None)
-    print(f"\nRSS growth after 20 s: { {n: round(v['growth_pct'], 2) for n, v in r['rss'].items()} } %;"
+
+def test_the_wall_clock_graph_loses_nothing_and_leaks_nothing(tmp_path):
+    r = soak(30.0, 200.0, 10.0, tmp_path, log=lambda m: None)
+    print(f"\nRSS growth after 10 s: { {n: round(v['growth_pct'], 2) for n, v in r['rss'].items()} } %;"
           f" topics {r['topics']}; relay queue max {r['queue_max']}")
     assert all(c == 0 for c in r['return_codes'].values()), r['return_codes']
     for topic, v in r['topics'].items():

@@ -66,13 +66,14 @@ def test_run_is_recorded_and_reported(runs):
     m = _metrics(d)
     assert m['run']['status'] == 'completed' and m['run']['plant_time_s'] == pytest.approx(8.0)
     assert m['health']['lockstep_stalls'] in ('0', 0)
-    # every sample of the plant, delayed by td; the receive times come from the recorder's sim
-    # clock, the last /clock tick it heard, which runs behind or ahead of the messages when the
-    # recorder is busy (up to +0.2 s seen with a CPU hog): the median is the relay's delay, the
-    # extremes only bound it loosely (the release itself is exact: lockstep results)
+    # every sample of the plant, and in lockstep the relay releases the sample stamped
+    # t_k - td at the tick t_k: the delayed topic is the plant's samples up to T - td, by
+    # stamp (the recorder's receive times are how busy it was, not the relay)
     assert m['messages']['/joint_states'] == 1600
-    assert abs(m['relay_delay']['p50'] - 0.5) <= 0.005 + 1e-9
-    assert 0.45 <= m['relay_delay']['min']
+    bag = read_run(d / 'short_case1' / 'bag')
+    sent = np.round(bag.get('/joint_states').stamp * 1e9).astype(np.int64)
+    released = np.round(bag.get('/joint_states_delayed').stamp * 1e9).astype(np.int64)
+    assert np.array_equal(released, sent[sent <= sent[-1] - 500_000_000])
     assert m['loop']['tick_rate_hz_sim'] == pytest.approx(200.0, rel=1e-6)
     est = m['estimation']
     assert est['true_onset'] == pytest.approx(3.0, abs=0.006)

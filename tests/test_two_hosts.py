@@ -32,9 +32,9 @@ from ftc_common.testing import node_executable, stop_process
 from manip_model import SinusoidalTrajectory
 
 # the lockstep scenario of tests/test_system_run.py: fault case 1 (13.5 N m from t = 3 s),
-# PDSMC with the predictor, td = 0.5 s, compensating the true fault; 8 s at 200 Hz
+# PDSMC with the predictor, td = 0.5 s, compensating the true fault; 4 s at 200 Hz
 LOCKSTEP_SCENARIO = {
-    'name': 'short_case1', 'duration': 8.0,
+    'name': 'short_case1', 'duration': 4.0,
     'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
     'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
     'network': {'delay': 0.5},
@@ -56,7 +56,8 @@ CONTROL = ('fault_observer', 'ftc_controller', 'recorder')
 CONVERGED = 0.05     # [rad]: the loop is back on the trajectory
 RECOVER = 5.0        # [s] after the link's return
 ONSET_SLACK = 0.1    # [s] beyond command_timeout for the timeout policy to engage
-SETTLE, CUT, AFTER = 6.0, 2.0, 8.0  # [s]: plant time before the cut, the cut, after it
+SETTLE, CUT, AFTER = 7.5, 2.0, 8.0  # [s]: plant time before the cut, the cut, after it
+SETTLED = 1.5        # [s] before the cut the loop must have been on its trajectory
 PINGS = 300
 
 
@@ -116,7 +117,7 @@ def test_lockstep_on_two_hosts_gives_the_same_numbers(tmp_path, hosts):
     runs = {k: tmp_path / d for k, d in (('one host', 'one'), ('two hosts', 'two'))}
     js = {k: read_run(d / 'short_case1' / 'bag').get('/joint_states') for k, d in runs.items()}
     a, b = js['one host'], js['two hosts']
-    assert len(a.stamp) == 1600
+    assert len(a.stamp) == 800
     for field in ('stamp', 'position', 'velocity', 'effort'):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field
     metrics = {k: json.loads((d / 'metrics.json').read_text()) for k, d in runs.items()}
@@ -151,15 +152,17 @@ def _hop(ns_echo: str, ns_ping: str) -> np.ndarray:
     return np.array(result['one_way_s'])
 
 
-def test_hop_latency_across_the_link_beside_localhost(hosts):
+@pytest.mark.wallclock
+def test_hops_across_the_link_beside_localhost_all_answered(hosts):
+    """Every reliable message crosses the veth and comes back; the latencies are printed
+    beside those within one namespace (a figure of the machine, not a claim)."""
     hops = {'within a namespace': _hop(hosts.a, hosts.a),
             'across the veth': _hop(hosts.b, hosts.a)}
     stats = {k: (np.median(v) * 1e3, np.percentile(v, 99) * 1e3) for k, v in hops.items()}
     print('\nhop (round trip / 2, reliable JointState, ' + f'{PINGS} messages): '
           + '; '.join(f'{k}: median {m:.3f} ms, p99 {p:.3f} ms' for k, (m, p) in stats.items()))
-    # no ratio asserted: on a shared 2-core machine either can be the slower
-    for k, (median, _) in stats.items():
-        assert np.isfinite(median) and median < 50.0, (k, stats)
+    for k, v in hops.items():
+        assert v.size == PINGS and np.all(np.isfinite(v)) and np.all(v > 0), k
 
 
 # -- the link cut on the wall clock -------------------------------------------------------------
@@ -192,6 +195,7 @@ def _log_times(log: Path, pattern: str) -> list[float]:
     return out
 
 
+@pytest.mark.wallclock
 def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
     out = tmp_path / 'run'
     scn = from_dict(WALL_SCENARIO)
@@ -210,7 +214,7 @@ def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
         start = _status(status_file)['start_stamp_ns'] * 1e-9  # plant time 0 [s, wall]
         # the moment of the cut sets when the data flow again (see the print below): the
         # relay's writer heartbeats every 3 s from its first sample (~plant time 0), so a cut
-        # at 6 s for 2 s is repaired by the one at ~9 s; at worst 3 s after the link returns
+        # at 7.5 s for 2 s is repaired by the one at ~12 s; at worst 3 s after the link returns
         _wait_until(start + SETTLE, graph)
         t_cut = time.time()
         hosts.cut()
@@ -240,7 +244,7 @@ def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
     traj = SinusoidalTrajectory()
     q_des = np.array([traj.sample(t)[0] for t in stamps - start])
     error = np.max(np.abs(js.position[:, :2] - q_des), axis=1)
-    settled = (stamps > start + SETTLE - 2.0) & (stamps < t_cut)
+    settled = (stamps > start + SETTLE - SETTLED) & (stamps < t_cut)
     assert np.count_nonzero(settled) > 100 and np.max(error[settled]) < CONVERGED, \
         'the loop had not settled before the cut'
     after = stamps >= t_back

@@ -43,6 +43,11 @@ class DelayLineCounters:
     dropped_by_bound: int = 0
     cleared_by_time_reset: int = 0
     time_resets: int = 0
+    # how late [s] released messages went out after their release time, as the clock read by
+    # pop_due saw it: never below -TIME_EPS (nothing leaves early); the largest is how far the
+    # clock or the process ran behind
+    release_late_min: float = math.inf
+    release_late_max: float = -math.inf
 
 
 @dataclass
@@ -121,10 +126,16 @@ class DelayLine:
         early and loses nothing."""
         out = []
         heap = self._heap
-        now += TIME_EPS
-        while heap and heap[0][0] <= now:
-            out.append(heapq.heappop(heap)[2])
-        self.counters.released += len(out)
+        c = self.counters
+        while heap and heap[0][0] <= now + TIME_EPS:
+            release, _, item = heapq.heappop(heap)
+            late = now - release
+            if late < c.release_late_min:
+                c.release_late_min = late
+            if late > c.release_late_max:
+                c.release_late_max = late
+            out.append(item)
+        c.released += len(out)
         return out
 
     def clear(self) -> int:

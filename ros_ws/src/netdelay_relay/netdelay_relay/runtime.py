@@ -120,4 +120,6 @@ class RelayRuntime:
                     'dropped_by_bound': c.dropped_by_bound,
                     'cleared_by_time_reset': c.cleared_by_time_reset,
                     'time_resets': c.time_resets, 'bad_messages': self.bad_messages,
+                    'release_late_min_s': c.release_late_min if c.released else 0.0,
+                    'release_late_max_s': c.release_late_max if c.released else 0.0,
                     'queue_length': len(self.line), 'lockstep': self.lockstep})
