@@ -31,6 +31,9 @@ def pytest_configure(config):
     config.addinivalue_line(
         'markers', 'graph: runs nodes in processes of their own (every test under tests/ and '
         'those that start NodeProcess or ftc-run); ./test.sh --quick leaves them out')
+    config.addinivalue_line(
+        'markers', 'slow: a pure test of more than ~5 s of CPU (a long simulation, a bisection '
+        'of LMI solves); ./test.sh --quick leaves them out')
 
 
 _GRAPH_MODULES = {'test_hosts.py'}  # package tests that start processes of nodes

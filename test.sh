@@ -5,7 +5,8 @@
 #                        ROS domain of its own; the tests marked `wallclock` run with nothing
 #                        beside them (conftest.py); the 15 slowest are printed at the end
 #   ./test.sh --quick    the edit loop: pure modules and single-node tests, no multi-process
-#                        graph (the tests not marked `graph`)
+#                        graph and no long simulation (the tests marked neither `graph` nor
+#                        `slow`)
 # Extra arguments go to pytest (e.g. ./test.sh -k relay, ./test.sh --quick -x).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -13,7 +14,7 @@ cd "$root"
 marker=()
 if [ "${1:-}" = "--quick" ]; then
   shift
-  marker=(-m "not graph")
+  marker=(-m "not graph and not slow")
 fi
 bash scripts/setup.sh
 # shellcheck disable=SC1091

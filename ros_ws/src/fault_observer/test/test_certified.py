@@ -106,6 +106,7 @@ def test_gains_that_break_the_certificate_are_refused(d):
         chk.require()
 
 
+@pytest.mark.slow
 def test_largest_admissible_gamma_a(d):
     rng = gamma_a_range(d)
     lo, hi = rng['certified']

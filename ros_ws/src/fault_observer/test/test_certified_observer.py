@@ -48,6 +48,7 @@ def test_step_off_within_1_percent_in_0_1_s(gains):
     assert settle_time(r, 31.0, 33.0, 0.135) <= 0.1
 
 
+@pytest.mark.slow
 def test_slow_sine_rms_error_below_1_percent(case2):
     r = case2['certified']
     m = (r.t >= 30.0) & (r.t <= 75.0)
@@ -56,6 +57,7 @@ def test_slow_sine_rms_error_below_1_percent(case2):
     assert r.events == []     # the detector (default residual) stays silent
 
 
+@pytest.mark.slow
 def test_detector_no_false_alarm_over_100_s_of_case_2_with_either_observer(case2):
     for name, r in case2.items():
         assert r.events == [], (name, r.events)

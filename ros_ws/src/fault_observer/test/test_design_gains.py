@@ -2,6 +2,7 @@
 Gamma_a that break the certificate are refused with exit status 2 and one line."""
 from __future__ import annotations
 
+import pytest
 import yaml
 
 from fault_observer.design_gains import load_certified, main
@@ -13,6 +14,7 @@ def _one_refusal(capsys) -> str:
     return err
 
 
+@pytest.mark.slow
 def test_check_paper_prints_the_critical_gamma_a(capsys):
     assert main(['--check-paper']) == 0
     out = capsys.readouterr().out

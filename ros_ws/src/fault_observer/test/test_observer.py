@@ -91,6 +91,7 @@ def test_projection_bounds_the_estimate():
     assert np.linalg.norm(obs.f_hat) <= 0.5 + 1e-12 and obs.saturated
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('substep,input_step,bounded', [
     (1e-3, 1e-3, True),    # the default: 1 ms substeps, the later effort after one step
     (5e-3, 5e-3, False)])  # one Euler step per sample with the earlier effort held

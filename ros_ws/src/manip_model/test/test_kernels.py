@@ -118,6 +118,7 @@ print(json.dumps({'held': held.tolist(), 'stepped': stepped.tolist(), 'plain': p
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.environ.get('NUMBA_DISABLE_JIT', '0') != '0', reason='numba JIT disabled')
 def test_disk_cache_is_reused_and_follows_an_edit_of_the_equations(tmp_path):
     # numba keys a cache entry on the file defining the kernel (kernels.py); the kernels also

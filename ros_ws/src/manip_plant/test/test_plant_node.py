@@ -17,7 +17,7 @@ from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from manip_model import rk4_arm_step
 from manip_plant.faults import fault_case
-from ftc_common.qos import LIVE_WRITER_QOS, STATE_QOS
+from ftc_common.qos import LIVE_WRITER_QOS, LOSSLESS_QOS
 from manip_plant.plant_node import PlantNode
 
 
@@ -31,8 +31,10 @@ class Probe(Node):
         self.faults: list[JointState] = []
         self.clock: list[int] = []
         self.diag: list[DiagnosticArray] = []
-        self.create_subscription(JointState, '/joint_states', self.states.append, STATE_QOS)
-        self.create_subscription(JointState, '/plant/true_fault', self.faults.append, STATE_QOS)
+        # every sample (KEEP_ALL): a stall of this one-thread executor must not lose one
+        self.create_subscription(JointState, '/joint_states', self.states.append, LOSSLESS_QOS)
+        self.create_subscription(JointState, '/plant/true_fault', self.faults.append,
+                                 LOSSLESS_QOS)
         self.create_subscription(ClockMsg, '/clock', lambda m: self.clock.append(
             stamp_to_ns(m.clock)), 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
