@@ -37,13 +37,15 @@ def pytest_configure(config):
 
 
 _GRAPH_MODULES = {'test_hosts.py'}  # package tests that start processes of nodes
+_PURE_SYSTEM_MODULES = {'test_docs.py'}  # tests/ modules that start none
 
 
 def pytest_collection_modifyitems(config, items):
     system = Path(config.rootpath) / 'tests'
     for item in items:
         path = Path(item.path)
-        if system in path.parents or path.name in _GRAPH_MODULES \
+        if (system in path.parents and path.name not in _PURE_SYSTEM_MODULES) \
+                or path.name in _GRAPH_MODULES \
                 or item.get_closest_marker('wallclock'):
             item.add_marker(pytest.mark.graph)
 

@@ -492,7 +492,7 @@ def profile_graph(out: Path, profile_dir: Path, seconds: int) -> dict:
 # -- the floor ----------------------------------------------------------------------------
 # Floors: 'raw' and 'typed' are the bare ring (five hops); 'same' carries every message the
 # graph carries at a tick, with no work done on it: /clock to every sim-time node (rclpy's
-# TimeSource, use_sim_time; the protocol itself reads none since round 2 session 5), ready(k),
+# TimeSource, use_sim_time; the protocol itself reads none), ready(k),
 # the truth, fault, residual and Float64MultiArray topics, and a recorder stand-in that takes
 # what the recorder takes (raw) and writes nothing; typed where the nodes are, raw where they
 # are. Options of 'same' for what-if runs (--floor-variants): without /clock, without the

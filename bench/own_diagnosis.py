@@ -1,4 +1,4 @@
-"""Fault tolerance on the loop's own diagnosis against the information limit (issue 11).
+"""Fault tolerance on the loop's own diagnosis against the information limit.
 
     python bench/own_diagnosis.py [--quick]
 

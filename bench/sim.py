@@ -1,10 +1,10 @@
-"""The reference simulation's speed, and where its time goes (issue 15's fast loop, measured).
+"""The reference simulation's speed, and where its time goes (the compiled loop, measured).
 
     python bench/sim.py [--duration 100] [--rate 1000] [--repeat 3] [--profile]
 
 Runs ftc-sim's loop (ftc_analysis.sim.simulate) on fault case 3 (printed), PDSMC with the
 predictor at td = 0.5 s, compensating the certified observer's estimate with jump detection,
-samples and control at --rate (issue 15 asks for a real-time factor of at least 100 at 1 kHz,
+samples and control at --rate (the goal: a real-time factor of at least 100 at 1 kHz,
 goal 300), and the same with the true fault (no observer): each in the compiled loop
 (ftc_analysis.fastloop, what simulate() runs) --repeat times, and once in the interpreted loop
 (simulate(fast=False)), in the same invocation; prints the real-time factors, their ratio and
@@ -69,7 +69,7 @@ def main() -> int:
               f'{len(walls)}: {", ".join(f"{w:.3f}" for w in walls)}), real-time factor '
               f'{args.duration / median:6.1f}; interpreted loop {ref.wall_time:6.2f} s, '
               f'{ref.real_time_factor:5.2f}; ratio {ref.wall_time / median:5.1f}x; largest '
-              f'difference in q, u {diff:.1e} (issue 15: >= 100, goal 300; equal to 1e-9)')
+              f'difference in q, u {diff:.1e} (goal >= 100, stretch 300; equal to 1e-9)')
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()

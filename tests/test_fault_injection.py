@@ -6,7 +6,7 @@ The loop: fault case 1 (13.5 N m from plant time 0.5 s on), PDSMC compensating t
 observer's estimate, 100 Hz, the relay in the path with td = 0. Undisturbed, its tracking
 error is below 0.01 rad after 2 s (the reference simulation: 0.008 rad). Not the delayed loop
 with the predictor: on the wall clock that one amplifies every stall of this machine (a late
-command is a prediction error; see the README's wall-clock benchmarks), and what is measured
+command is a prediction error; see docs/benchmarks.md, the wall-clock graph), and what is measured
 here is the recovery from deaths.
 
 Re-convergence is timed from when the restarted node is back, i.e. when the node that reads

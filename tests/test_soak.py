@@ -1,4 +1,4 @@
-"""The soak benchmark's short version (bench/soak.py; the 30 min figures are in the README):
+"""The soak benchmark's short version (bench/soak.py; the 30 min figures are in docs/benchmarks.md):
 30 s of the five-process graph on the wall clock at 200 Hz (the slow-sine fault from 25 s)
 loses no recorded sample, keeps the relay's queue within its bound, and grows no node's memory
 by 5 % after a 10 s warm-up."""

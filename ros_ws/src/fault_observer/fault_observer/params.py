@@ -1,4 +1,4 @@
-"""The observer's parameters, once (ftc_common.paramspec): declarations, config, README, and
+"""The observer's parameters, once (ftc_common.paramspec): declarations, config, docs/parameters.md, and
 the scenario's `observer` keys they come from."""
 from __future__ import annotations
 

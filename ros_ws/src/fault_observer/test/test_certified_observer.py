@@ -37,7 +37,7 @@ def case2(gains):
 
 
 def test_step_fault_within_1_percent_in_0_1_s(gains):
-    # case 1 (13.5 N m) moved to [5, 35] s; the issue asks for 0.3 s, goal 0.1 s
+    # case 1 (13.5 N m) moved to [5, 35] s; asked: 0.3 s, goal 0.1 s
     r = run_open_loop(_obs(gains), fault_case(1, time_shift=-25.0), duration=12.0)
     assert settle_time(r, 5.0, 12.0, 0.135) <= 0.1
     assert np.max(np.abs(r.f_hat[r.t < 5.0])) < 0.05

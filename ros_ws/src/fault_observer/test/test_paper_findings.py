@@ -1,4 +1,4 @@
-"""The findings on LMI (9) and the paper's gains (fault_observer.lmi docstring; issue 11,
+"""The findings on LMI (9) and the paper's gains (fault_observer.lmi docstring,
 items 1-4), each checked numerically rather than taken on trust."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-# Issue 15's robustness campaign: for which delays and jitters does each controller hold the
+# The robustness campaign: for which delays and jitters does each controller hold the
 # arm through fault case 3, on its own observer's estimate and on the true fault?
 #   ftc-sim campaign share/ftc_analysis/campaigns/robustness.yaml --workers 2
 # 3 controllers x 2 fault estimate sources x 84 seeded draws of (td, jitter) = 504 points of

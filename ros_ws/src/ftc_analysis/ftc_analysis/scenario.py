@@ -55,6 +55,10 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
+# mappings whose keys are the components' parameters, not the scenario's own
+OPEN_MAPPINGS = {('observer',), ('controller', 'gains')}
+
+
 class ScenarioError(ValueError):
     """A scenario file that cannot be run, with the reason."""
 
@@ -85,14 +89,20 @@ class Scenario:
         return self.data['name']
 
     def with_changes(self, **changes) -> 'Scenario':
-        """A copy with dotted keys replaced, e.g. with_changes(**{'network.delay': 0.2})."""
+        """A copy with dotted keys replaced, e.g. with_changes(**{'network.delay': 0.2}).
+        Under the open mappings (`observer`, `controller.gains`) a key the base does not
+        hold is added, as the file could have held it; the observer's or the controller's
+        parameter spec then says whether it is one."""
         data = copy.deepcopy(self.data)
         for dotted, value in changes.items():
             node = data
             *parents, last = dotted.split('.')
             for p in parents:
+                if not isinstance(node, dict) or p not in node:
+                    raise ScenarioError(f'unknown key {dotted}')
                 node = node[p]
-            if last not in node:
+            open_mapping = tuple(parents) in OPEN_MAPPINGS
+            if not isinstance(node, dict) or (last not in node and not open_mapping):
                 raise ScenarioError(f'unknown key {dotted}')
             node[last] = value
         return from_dict(data)

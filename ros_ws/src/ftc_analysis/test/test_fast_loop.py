@@ -1,5 +1,5 @@
 """The compiled reference loop (ftc_analysis.fastloop) against the interpreted one: the same
-runs, to 1e-9 rad (issue 15's bound; in fact to the bit), over the configurations it runs;
+runs, to 1e-9 rad (in fact to the bit), over the configurations it runs;
 and a clear reason, with the interpreted loop taking over, for those it does not."""
 from __future__ import annotations
 

@@ -74,7 +74,7 @@ class _Checked(IncrementalPredictor):
 def test_incremental_stays_close_to_exact_in_the_loop(monkeypatch):
     # The case 3 ramp varies within each held step, which the model does not: a small,
     # persistent mismatch. (An unmodelled 2 N m disturbance makes the two differ by ~1 rad:
-    # the additive correction is not propagated through the dynamics; see the issue note.)
+    # the additive correction is not propagated through the dynamics.)
     checked = []
 
     def make(kind, arm, N, h, horizon, fault_history):

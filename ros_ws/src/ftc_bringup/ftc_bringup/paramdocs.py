@@ -1,12 +1,12 @@
-"""ftc-params: the installed config/*.yaml and the README's parameter tables, generated from
-the components' parameter specs (ftc_common.paramspec), so that neither can disagree with
-what the nodes declare.
+"""ftc-params: the installed config/*.yaml and the parameter tables of docs/parameters.md,
+generated from the components' parameter specs (ftc_common.paramspec), so that neither can
+disagree with what the nodes declare.
 
     ftc-params --check [--root DIR]   exit 1 and name what differs (a test runs this)
-    ftc-params --write [--root DIR]   rewrite the config files and the README's tables
+    ftc-params --write [--root DIR]   rewrite the config files and the tables
 
-DIR is the repository (default: $FTC_ROOT or the working directory). In README.md each table
-stands between `<!-- params:NODE -->` and `<!-- /params:NODE -->`.
+DIR is the repository (default: $FTC_ROOT or the working directory). In docs/parameters.md
+each table stands between `<!-- params:NODE -->` and `<!-- /params:NODE -->`.
 """
 from __future__ import annotations
 
@@ -33,6 +33,7 @@ def specs() -> list[tuple[str, str, object]]:
             ('ftc_bringup', 'live_view.yaml', LIVE_VIEW)]
 
 
+PARAMETERS_DOC = 'docs/parameters.md'
 HEADER = ('Generated from {module} by `ftc-params --write`; edit the spec, not this file.\n'
           'Every parameter at its default.')
 
@@ -50,15 +51,17 @@ def _block(node: str) -> re.Pattern:
 def expected(root: Path) -> dict[Path, str]:
     """{file: the text it must have}."""
     out = {}
-    readme = (root / 'README.md').read_text()
+    doc = root / PARAMETERS_DOC
+    readme = doc.read_text()
     for package, name, spec in specs():
         out[root / 'ros_ws' / 'src' / package / 'config' / name] = config_text(package, spec)
         pattern = _block(spec.node)
         if not pattern.search(readme):
-            raise SystemExit(f'ftc-params: README.md has no <!-- params:{spec.node} --> block')
+            raise SystemExit(f'ftc-params: {PARAMETERS_DOC} has no <!-- params:{spec.node} --> '
+                             'block')
         readme = pattern.sub(lambda m, s=spec: m.group(1) + s.markdown_table() + m.group(3),
                              readme)
-    out[root / 'README.md'] = readme
+    out[doc] = readme
     return out
 
 

@@ -1,4 +1,4 @@
-"""The parameter specs are the one source: the installed configs and the README's tables
+"""The parameter specs are the one source: the installed configs and the tables of docs/parameters.md
 agree with them, and every parameter a node accepts at run time takes effect (or is
 refused with the reason); read-only ones cannot change."""
 from __future__ import annotations
@@ -15,7 +15,7 @@ from ftc_common.testing import params, ros_context
 ROOT = Path(__file__).resolve().parents[4]
 
 
-def test_configs_and_readme_tables_are_the_specs():
+def test_configs_and_parameter_tables_are_the_specs():
     for path, text in expected(ROOT).items():
         assert path.read_text() == text, f'{path} differs from the specs: ftc-params --write'
 

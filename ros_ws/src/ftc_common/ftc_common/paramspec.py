@@ -2,7 +2,7 @@
 
 ROS-free (like generate_parameter_library's YAML, as a frozen dataclass). From a `Spec` come:
 the node's declarations and validation (ftc_common.params.declare_spec), the installed
-`config/*.yaml` (`Spec.config_yaml`), the README's parameter tables (`Spec.markdown_table`,
+`config/*.yaml` (`Spec.config_yaml`), the parameter tables of docs/parameters.md (`Spec.markdown_table`,
 checked by a test), and the defaults the scenario mapping starts from (`Spec.defaults`).
 
 A parameter is either read-only or live: a live one names the runtime attribute that a change

@@ -1,4 +1,4 @@
-"""The plant's parameters, once (ftc_common.paramspec): declarations, config, README."""
+"""The plant's parameters, once (ftc_common.paramspec): declarations, config, docs/parameters.md."""
 from __future__ import annotations
 
 from ftc_common.command_grid import COMMAND_TRANSIT

@@ -136,7 +136,7 @@ class PlantSimulator:
     sample's effort held from one physics step after the sample, `input_step`) and the
     lockstep round assume: commands that act whenever they happen to arrive put the switch
     anywhere in the sample interval, and the observer reads the difference as a fault
-    (README, "A late command"). 0: at the step after its arrival.
+    (docs/reliability.md, "A late command"). 0: at the step after its arrival.
 
     A timed command (`set_command(tau, not_before=a)`, a a command instant: the controller's
     ftc_common.command_grid.act_instant of its tick) waits for the command step at a, however
