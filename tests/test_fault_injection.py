@@ -211,7 +211,7 @@ FLOOD_ORDER = ('/ftc_controller/commands', '/plant/origin', '/fault_observer/fau
 # the floods start once the loop has settled: the observer's start (numba's kernels load for
 # ~2 s) leaves an error of up to 1 rad for the first 3-4 s, more or less of which would land in
 # the first window depending on how fast each run's processes came up
-FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 6.0, 2.0, len(FLOOD_ORDER)  # [s of plant time], [s]
+FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 8.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
 FLOOD_SECONDS = FLOOD_EACH * FLOOD_TOPICS
 JOINTS = ['joint1', 'joint2']
 
@@ -266,7 +266,7 @@ def _flood_run(out: Path, flood: bool) -> dict:
             assert proc.returncode == 0, proc.stderr
             sent = json.loads(proc.stdout.strip().splitlines()[-1])
         else:  # as long as a flood takes with its start-up
-            _wait_until(start + FLOOD_START + FLOOD_SECONDS + 5.0, graph)
+            _wait_until(start + FLOOD_START + FLOOD_SECONDS + 8.0, graph)
         # the plant may end its run by its safety stop (reported, below); nothing else may end
         _wait_until(time.time() + 1.5, graph, allowed_dead=('plant',))
         alive = [n for n in graph.procs if n not in graph.dead()]

@@ -10,6 +10,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from ftc_common.qos import LOSSLESS_QOS
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns
 from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
@@ -22,16 +23,15 @@ QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Sink(Node):
-    """Records (receive time on its own clock [ns], message) for a topic."""
+    """Records (receive time on its own clock [ns], message) for a topic: every message
+    (KEEP_ALL), however long the one-thread executor of a test stalls."""
 
-    def __init__(self, context, topic, msg_type=JointState, name='sink', sim_time=False,
-                 depth=1000):
+    def __init__(self, context, topic, msg_type=JointState, name='sink', sim_time=False):
         super().__init__(name, context=context, parameter_overrides=_params(
             use_sim_time=sim_time))
         self.got: list[tuple[int, object]] = []
         self.create_subscription(msg_type, topic, lambda m: self.got.append(
-            (self.get_clock().now().nanoseconds, m)), QoSProfile(
-                depth=depth, reliability=ReliabilityPolicy.RELIABLE))
+            (self.get_clock().now().nanoseconds, m)), LOSSLESS_QOS)
 
 
 def test_plant_through_relay_in_sim_time_delay_is_td_and_content_unchanged():
@@ -161,7 +161,7 @@ def test_nothing_lost_over_thousands_and_stamp_kept():
         # Reliable history deep enough for everything in flight: in this one-thread test a
         # stall of the executor must not let a KEEP_LAST queue overwrite a sample.
         src = Source(ctx, depth=10000)
-        sink = Sink(ctx, '/a_delayed', depth=10000)
+        sink = Sink(ctx, '/a_delayed')
         diag = []
         src.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
         for n in (relay, src, sink):
