@@ -11,6 +11,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 cd "$root"
+workers=${FTC_TEST_WORKERS:-2}
 marker=()
 if [ "${1:-}" = "--quick" ]; then
   shift
@@ -19,12 +20,16 @@ fi
 bash scripts/setup.sh
 # shellcheck disable=SC1091
 source scripts/env.sh
-workers=${FTC_TEST_WORKERS:-2}
-# A domain of our own so two runs on one machine never hear each other: a multiple of 3 in
-# 3..210, the workers taking the next two (conftest.py); Fast DDS allows up to 232. Loopback
-# discovery only, and UDP instead of shared memory (stale SHM segments of a killed process
-# must not break a test run).
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( 3 + 3 * ($$ % 70) ))}
+# A domain of our own so two runs on one machine never hear each other: a multiple of
+# (workers + 1), the workers taking the next ones (conftest.py); Fast DDS allows up to 232.
+# Loopback discovery only, and UDP instead of shared memory (stale SHM segments of a killed
+# process must not break a test run).
+span=$(( workers + 1 ))
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( span * (1 + $$ % (232 / span - 1)) ))}
+if [ "$(( ROS_DOMAIN_ID + workers ))" -gt 232 ]; then
+  echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID leaves no room for $workers workers (<= 232)" >&2
+  exit 2
+fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export FASTDDS_BUILTIN_TRANSPORTS=${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}
 FTC_TEST_LOCK_DIR=$(mktemp -d)

@@ -73,7 +73,14 @@ class _Parsed(Exception):
 def _argv(line: str) -> tuple[str, list[str]]:
     """(tool, argv) of a command line: a synopsis's [optional] brackets opened, placeholders
     (SCENARIO.yaml, N, DIR) given a value any argument type takes."""
-    words = shlex.split(line.replace('[', ' ').replace(']', ' ').replace('|', ' '))
+    words = []
+    for w in shlex.split(line):
+        opened = w.startswith('[')
+        w = w.lstrip('[')
+        if opened or '[' not in w:  # `4]` closes a synopsis bracket; `KP=[1,2]` is a value
+            w = w.rstrip(']')
+        if w and w != '|':
+            words.append(w)
     return words[0], ['1' if _PLACEHOLDER.match(w) else w for w in words[1:]]
 
 

@@ -29,7 +29,7 @@ from ftc_analysis.bagdata import read_run
 from ftc_analysis.scenario import from_dict
 from ftc_bringup.bag import recover
 from ftc_bringup.runner import Graph
-from ftc_bringup.system import node_parameters
+from ftc_bringup.system import CONTROL_PATH_NICE, control_path, node_parameters
 from manip_model import SinusoidalTrajectory
 
 pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
@@ -69,7 +69,10 @@ def _start_graph(out: Path, scenario: dict) -> tuple[Graph, Path, float]:
     params = node_parameters(scn, str(out / 'bag'), 'wall')
     status = out / 'plant_status.json'
     params['plant'].update({'run_status_file': str(status), 'progress_period': 0.5})
-    graph = Graph(out, params, dict(os.environ))
+    # the control path at the priority `ftc-run --wall-clock` gives it (a robot gives its
+    # control threads a real-time one): the loop, not the machine's other load, is on trial
+    graph = Graph(out, params, dict(os.environ),
+                  nice=dict.fromkeys(control_path(scn), CONTROL_PATH_NICE))
     graph.start_all()
     deadline = time.monotonic() + 60.0
     while not status.exists():

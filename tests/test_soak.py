@@ -1,7 +1,7 @@
 """The soak benchmark's short version (bench/soak.py; the 30 min figures are in docs/benchmarks.md):
 30 s of the five-process graph on the wall clock at 200 Hz (the slow-sine fault from 25 s)
 loses no recorded sample, keeps the relay's queue within its bound, and grows no node's memory
-by 5 % after a 10 s warm-up."""
+by 5 % after a 12 s warm-up (the nodes start 1.5-4 s into it)."""
 from __future__ import annotations
 
 import sys
@@ -17,8 +17,8 @@ pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
 
 
 def test_the_wall_clock_graph_loses_nothing_and_leaks_nothing(tmp_path):
-    r = soak(30.0, 200.0, 10.0, tmp_path, log=lambda m: None)
-    print(f"\nRSS growth after 10 s: { {n: round(v['growth_pct'], 2) for n, v in r['rss'].items()} } %;"
+    r = soak(30.0, 200.0, 12.0, tmp_path, log=lambda m: None)
+    print(f"\nRSS growth after 12 s: { {n: round(v['growth_pct'], 2) for n, v in r['rss'].items()} } %;"
           f" topics {r['topics']}; relay queue max {r['queue_max']}")
     assert all(c == 0 for c in r['return_codes'].values()), r['return_codes']
     for topic, v in r['topics'].items():

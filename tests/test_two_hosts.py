@@ -31,8 +31,8 @@ from ftc_bringup.system import node_parameters
 from ftc_common.testing import node_executable, stop_process
 from manip_model import SinusoidalTrajectory
 
-# the lockstep scenario of tests/test_system_run.py: fault case 1 (13.5 N m from t = 3 s),
-# PDSMC with the predictor, td = 0.5 s, compensating the true fault; 4 s at 200 Hz
+# the lockstep scenario of tests/test_system_run.py, shorter: fault case 1 (13.5 N m from
+# t = 3 s), PDSMC with the predictor, td = 0.5 s, compensating the true fault; 4 s at 200 Hz
 LOCKSTEP_SCENARIO = {
     'name': 'short_case1', 'duration': 4.0,
     'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
@@ -212,9 +212,9 @@ def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
             assert not graph.dead(), f'{graph.dead()} exited at start'
             time.sleep(0.1)
         start = _status(status_file)['start_stamp_ns'] * 1e-9  # plant time 0 [s, wall]
-        # the moment of the cut sets when the data flow again (see the print below): the
-        # relay's writer heartbeats every 3 s from its first sample (~plant time 0), so a cut
-        # at 7.5 s for 2 s is repaired by the one at ~12 s; at worst 3 s after the link returns
+        # after the link returns a reliable reader delivers nothing newer until the writer's
+        # next heartbeat starts the repair of what the cut lost (the print below says when
+        # the samples flowed again); the loop must have settled SETTLED s before the cut
         _wait_until(start + SETTLE, graph)
         t_cut = time.time()
         hosts.cut()

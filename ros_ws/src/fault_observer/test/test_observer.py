@@ -65,6 +65,7 @@ def test_constant_fault_within_1_percent_soon_after_onset(runs, lmi_gains, which
 
 
 # measured RMS / amplitude: 1.0 % (paper gains, Gamma_a 1000); LMI gains at Gamma_a 100: < 15 %
+@pytest.mark.slow
 @pytest.mark.parametrize('which,bound', [('paper', 0.02), ('lmi', 0.15)])
 def test_slow_sine_rms_error_small(runs, lmi_gains, which, bound):
     # from 5 s after onset (25 s), two periods of the sine

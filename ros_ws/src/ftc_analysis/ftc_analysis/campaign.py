@@ -130,7 +130,7 @@ def base_scenario(campaign: dict, campaign_dir: Path) -> dict:
 def run_point(base: dict, values: dict) -> dict:
     """One point: the reference simulation of `base` with `values` set; its table row. Runs
     on a Dask worker (module-level, so it pickles by reference)."""
-    from .cli import run_summary
+    from .metrics import run_summary
     from .sim import simulate
     scn = from_dict(base).with_changes(**values)
     s = run_summary(simulate(scn))

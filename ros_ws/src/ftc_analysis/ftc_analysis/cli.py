@@ -14,28 +14,13 @@ import sys
 
 import yaml
 
-from .metrics import divergence_summary, tracking_metrics
+from .metrics import run_summary
 from .progress import Progress
 from .scenario import ScenarioError, from_dict, load
 from .sim import simulate
 
 SWEEP_GRID = (0.0, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0,
               1.1, 1.2, 1.3, 1.4, 1.5)
-
-
-def run_summary(result) -> dict:
-    scn = result.scenario
-    return {
-        'scenario': scn.name,
-        'controller': scn['controller'], 'network': scn['network'],
-        'fault_case': scn['plant']['fault_case'],
-        'fault_case3_form': scn['plant']['fault_case3_form'],
-        'fault_estimate': scn['fault_estimate'],
-        'tracking': tracking_metrics(result.t, result.q, result.q_des),
-        'stability': divergence_summary(result.diverged_at, scn['duration']),
-        'real_time_factor': result.real_time_factor,
-        'wall_time_s': result.wall_time,
-    }
 
 
 def _parse_set(pairs) -> dict:

@@ -60,6 +60,7 @@ from netdelay_relay import delay_line
 from netdelay_relay.delay_line import TIME_EPS
 from netdelay_relay.runtime import RelayRuntime
 
+from .result import SimResult
 from .scenario import Scenario
 
 register_jitable(act_instant)
@@ -462,6 +463,9 @@ class FastLoop:
             (isinstance(ctl.predictor, (ExactPredictor, IncrementalPredictor)), 'predictor'),
             (type(ctl.base_trajectory) is SinusoidalTrajectory, 'trajectory'),
             (ctl.N.shape[1] == 1 or self.observer is None, 'a multi-column N'),
+            (getattr(ctl.law, 'kind', None) is not None,
+             f"the law {cp['controller']!r}: it has no compiled torque (a law of another "
+             'package; the interpreted loop runs it)'),
         )
         for ok, what in checks:
             if not ok:
@@ -470,7 +474,6 @@ class FastLoop:
 
     def run(self, progress=None):
         """Run the scenario; returns the sim.SimResult simulate() would."""
-        from .sim import SimResult
         if self.reason is not None:
             raise ValueError(self.reason)
         scn, plant, sim, ctl, obs_rt = self.scn, self.plant, self.plant.sim, self.ctl, \

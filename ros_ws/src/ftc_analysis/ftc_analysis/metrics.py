@@ -121,3 +121,20 @@ def delay_statistics(stamp: np.ndarray, log: np.ndarray) -> dict:
     return {'samples': int(d.size), 'mean': float(d.mean()), 'std': float(d.std()),
             'min': float(d.min()), 'p50': float(np.percentile(d, 50)),
             'p99': float(np.percentile(d, 99)), 'max': float(d.max())}
+
+
+def run_summary(result) -> dict:
+    """The summary of a reference-simulation run (ftc_analysis.result.SimResult): its
+    scenario's main keys, tracking and stability, speed (ftc-sim, campaigns)."""
+    scn = result.scenario
+    return {
+        'scenario': scn.name,
+        'controller': scn['controller'], 'network': scn['network'],
+        'fault_case': scn['plant']['fault_case'],
+        'fault_case3_form': scn['plant']['fault_case3_form'],
+        'fault_estimate': scn['fault_estimate'],
+        'tracking': tracking_metrics(result.t, result.q, result.q_des),
+        'stability': divergence_summary(result.diverged_at, scn['duration']),
+        'real_time_factor': result.real_time_factor,
+        'wall_time_s': result.wall_time,
+    }

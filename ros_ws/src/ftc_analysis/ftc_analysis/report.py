@@ -171,7 +171,8 @@ def _label(m: dict) -> str:
     s = m.get('scenario')
     if not s:
         return m['name']
-    ctl = 'PD + comp' if s['controller'] == 'pd_comp' else 'PDSMC'
+    # a law of another package is named as it is registered
+    ctl = {'pd_comp': 'PD + comp', 'pdsmc': 'PDSMC'}.get(s['controller'], s['controller'])
     if s['controller'] == 'pd_comp':
         ctl += f" ({s['feedforward']} ff)"
     comp = {'oracle': 'compensating the true fault (oracle)',

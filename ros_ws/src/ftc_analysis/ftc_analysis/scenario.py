@@ -29,7 +29,8 @@ from typing import Any
 
 import yaml
 
-from ftc_controller.laws import CONTROLLERS, FEEDFORWARDS
+from ftc_controller.laws import FEEDFORWARDS
+from ftc_controller.registry import CONTROLLERS
 from ftc_controller.params import DELAY_COMPENSATIONS, FAULT_SOURCES as FAULT_ESTIMATES
 from ftc_controller.predictor import PREDICTORS
 from manip_plant.faults import CASE3_FORMS

@@ -71,6 +71,7 @@ class _Checked(IncrementalPredictor):
         return x
 
 
+@pytest.mark.slow
 def test_incremental_stays_close_to_exact_in_the_loop(monkeypatch):
     # The case 3 ramp varies within each held step, which the model does not: a small,
     # persistent mismatch. (An unmodelled 2 N m disturbance makes the two differ by ~1 rad:

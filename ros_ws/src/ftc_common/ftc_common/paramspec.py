@@ -73,7 +73,8 @@ class Param:
         if self.choices and value not in self.choices:
             return f'{self.name} must be one of {self.choices}, got {value!r}'
         if self.check is not None:
-            return self.check(value)
+            reason = self.check(value)
+            return f'{self.name}: {reason}' if reason else None
         return None
 
     def default_text(self) -> str:

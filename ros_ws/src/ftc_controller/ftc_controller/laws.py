@@ -27,12 +27,11 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from manip_model import ParameterError, ShapeError, TwoLinkArm, as_vector
+from manip_model import ModelError, ParameterError, ShapeError, TwoLinkArm, as_vector
 from manip_model.arm import coriolis_coefficient, gravity_terms, mass_terms
 from manip_model.kernels import arm_params, source_key
 
 FEEDFORWARDS = ('corrected', 'printed')
-CONTROLLERS = ('pd_comp', 'pdsmc')
 #: the laws' codes in the compiled kernel (law_torque's `kind`)
 PD_COMP, PDSMC_LAW = 0, 1
 
@@ -233,9 +232,58 @@ class PDSMC(FaultCompensation):
         return self.KP @ th + self.KD @ th_dot + z2
 
 
+# -- laws from other packages ------------------------------------------------------------
+
+BUILTIN_LAWS = ('pd_comp', 'pdsmc')
+
+
+class PluginLaw(FaultCompensation):
+    """The base of a law defined in another package and found by its entry point in the
+    group 'ftc_controller.laws' (ftc_controller.registry, docs/extending.md). A subclass declares `GAINS` ({name: default per joint},
+    each declared as the controller parameter `<law>.<name>`, a list of 2) and a docstring
+    with its equation, takes them as keyword arguments of its constructor (after the
+    FaultCompensation fields), and implements `law_torque(q, dq, q_des, dq_des, ddq_des,
+    f_hat)` -> (2,) torques [N m], with the model at self.arm and the fault term at
+    self.fault_term(f_hat). It runs in the nodes, ftc-sim and campaigns; the compiled loop
+    does not run it (no compiled torque: the interpreted loop does, with the reason said).
+
+    What the law raises is contained: the tick gives no command and says why (ModelError),
+    the node goes on, and the plant's timeout policy holds the arm."""
+
+    GAINS: dict = {}
+    kind = None  # no code in the compiled kernel
+
+    def __init__(self, arm=None, N=None, D_dbar=None, compensate_fault: bool = True,
+                 feedforward: str = 'corrected', **gains) -> None:
+        super().__init__(arm=arm or TwoLinkArm(), N=np.ones((2, 1)) if N is None else N,
+                         D_dbar=np.zeros(2) if D_dbar is None else D_dbar,
+                         compensate_fault=compensate_fault)
+        self._post()
+        self.feedforward = feedforward
+        for name, default in self.GAINS.items():
+            setattr(self, name, gain_matrix(gains.pop(name, default), name))
+        if gains:
+            raise ParameterError(f'{type(self).__name__} has no gains {sorted(gains)}')
+
+    def law_torque(self, q, dq, q_des, dq_des, ddq_des, f_hat) -> np.ndarray:
+        raise NotImplementedError
+
+    def torque_unchecked(self, q, dq, desired, f_hat) -> np.ndarray:
+        try:
+            u = np.asarray(self.law_torque(q, dq, *desired, f_hat), dtype=float).reshape(-1)
+        except Exception as exc:  # noqa: BLE001 - a plugin's failure, contained and said
+            raise ModelError(f'the law {type(self).__name__} raised {type(exc).__name__}: '
+                             f'{exc}') from exc
+        if u.shape != (2,):
+            raise ModelError(f'the law {type(self).__name__} returned {u.shape[0]} torques, '
+                             'not 2')
+        return u
+
+
 def make_law(kind: str, arm: TwoLinkArm | None = None, N=None, gains: dict | None = None,
              feedforward: str = 'corrected', compensate_fault: bool = True, D_dbar=None):
-    """A law by name ('pd_comp' or 'pdsmc') with gains overriding the paper's defaults."""
+    """A law by name ('pd_comp', 'pdsmc' or one of ftc_controller.registry.PLUGIN_LAWS)
+    with gains overriding its defaults."""
     common = dict(arm=arm or TwoLinkArm(), N=np.ones((2, 1)) if N is None else N,
                   D_dbar=np.zeros(2) if D_dbar is None else D_dbar,
                   compensate_fault=compensate_fault)
@@ -250,4 +298,7 @@ def make_law(kind: str, arm: TwoLinkArm | None = None, N=None, gains: dict | Non
         if unknown:
             raise ParameterError(f'pdsmc has no gains {sorted(unknown)}')
         return PDSMC(**common, **gains)
+    from .registry import CONTROLLERS, PLUGIN_LAWS
+    if kind in PLUGIN_LAWS:
+        return PLUGIN_LAWS[kind](**common, feedforward=feedforward, **gains)
     raise ParameterError(f'controller must be one of {CONTROLLERS}, got {kind!r}')

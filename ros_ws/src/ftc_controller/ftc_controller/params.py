@@ -5,7 +5,8 @@ from ftc_common.command_grid import COMMAND_TRANSIT
 from ftc_common.paramspec import Param, Spec, of_length
 from manip_plant.params import SPEC as PLANT_SPEC
 
-from .laws import CONTROLLERS, FEEDFORWARDS, PAPER_GAINS as GAINS
+from .laws import FEEDFORWARDS
+from .registry import CONTROLLERS, LAW_GAINS as GAINS
 from .predictor import PREDICTORS
 
 DELAY_COMPENSATIONS = ('none', 'predictor')
@@ -15,7 +16,8 @@ DELAYED_FRAME_SOURCES = ('observer', 'delayed_oracle')
 BIG = 1e9
 
 SPEC = Spec('ftc_controller', (
-    Param('controller', 'pdsmc', 'the law: pdsmc (eqs. 27-32) or pd_comp (eq. 22)',
+    Param('controller', 'pdsmc', 'the law: pdsmc (eqs. 27-32), pd_comp (eq. 22), or one '
+          "another package declares (entry point group 'ftc_controller.laws')",
           choices=CONTROLLERS),
     Param('feedforward', 'corrected',
           "pd_comp: 'corrected' M(q) ddq_des or 'printed' M(q) dq_des", choices=FEEDFORWARDS),

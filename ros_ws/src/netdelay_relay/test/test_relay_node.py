@@ -209,6 +209,7 @@ def test_two_relays_two_topics_two_types():
             ex.add_node(n)
         assert rb.get_name() == 'relay_b'
         assert spin_until(ex, lambda: rb.connected and ra._pub.get_subscription_count() > 0
+                          and src.js.get_subscription_count() > 0
                           and rb._pub.get_subscription_count() > 0
                           and src.arr.get_subscription_count() > 0, 10.0)
         sent_a, sent_b = {}, {}

@@ -1,0 +1,1 @@
+"""Example laws for ftc_controller, in a package of their own (docs/extending.md)."""

@@ -1,0 +1,144 @@
+"""A control law in a package of its own (examples/ftc_example_laws, a computed-torque law)
+found by its entry point: built with colcon into an install space of its own, it runs in the
+lockstep graph and in ftc-sim with the same numbers to the bit, in a campaign beside the
+paper's two laws; its gains are declared and checked like ours, and a law that raises is
+contained (no command, the reason said, nothing dies)."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ftc_analysis.bagdata import read_run
+from ftc_common.processes import node_executable
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / 'examples' / 'ftc_example_laws'
+SCENARIO = {
+    'name': 'computed_torque', 'duration': 4.0,
+    'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -28.0},
+    'network': {'delay': 0.2},
+    'controller': {'type': 'computed_torque', 'delay_compensation': 'predictor'},
+    'fault_estimate': 'observer', 'observer': {'design': 'certified', 'jump_detection': True},
+}
+
+
+@pytest.fixture(scope='module')
+def env(tmp_path_factory):
+    """The environment of processes that see the example's install space, as
+    `source install/setup.bash` of a workspace holding it would set it."""
+    base = tmp_path_factory.mktemp('example_ws')
+    build = subprocess.run(
+        [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
+         '--base-paths', str(EXAMPLE), '--build-base', str(base / 'build'),
+         '--install-base', str(base / 'install')],
+        capture_output=True, text=True, timeout=300, cwd=base)
+    assert build.returncode == 0, build.stdout + build.stderr
+    site = next((base / 'install' / 'ftc_example_laws' / 'lib').glob('python*/site-packages'))
+    out = {**os.environ, 'FTC_EXECUTOR': 'events'}
+    out['PYTHONPATH'] = os.pathsep.join(filter(None, [str(site), out.get('PYTHONPATH')]))
+    out['AMENT_PREFIX_PATH'] = os.pathsep.join(filter(None, [
+        str(base / 'install' / 'ftc_example_laws'), out.get('AMENT_PREFIX_PATH')]))
+    return out
+
+
+def _run(env, *cmd, timeout=600) -> subprocess.CompletedProcess:
+    return subprocess.run(list(cmd), capture_output=True, text=True, env=env, timeout=timeout)
+
+
+def _ftc_sim(env, *args) -> subprocess.CompletedProcess:
+    """ftc-sim (its entry point, ftc_analysis.cli:sim_main) in a process of its own."""
+    return _run(env, sys.executable, '-c',
+                'import sys; from ftc_analysis.cli import sim_main; sys.exit(sim_main())', *args)
+
+
+def test_the_law_is_found_by_its_entry_point(env):
+    code = ('from ftc_controller.registry import CONTROLLERS; '
+            'from ftc_controller.params import SPEC; print(CONTROLLERS); '
+            "print(SPEC['computed_torque.KP'].default)")
+    r = _run(env, sys.executable, '-c', code)
+    assert r.returncode == 0, r.stderr
+    assert "'computed_torque'" in r.stdout and '[25.0, 25.0]' in r.stdout, r.stdout
+    # without the example's install space on the path it is not there, and all else works
+    site = env['PYTHONPATH'].split(os.pathsep)[0]
+    plain = {**env, 'PYTHONPATH': os.pathsep.join(
+        p for p in env['PYTHONPATH'].split(os.pathsep) if p != site)}
+    r = _run(plain, sys.executable, '-c', 'from ftc_controller.registry import CONTROLLERS; '
+             'print(CONTROLLERS)')
+    assert r.returncode == 0 and "('pd_comp', 'pdsmc')" in r.stdout, r.stdout + r.stderr
+
+
+def test_through_the_graph_and_ftc_sim_to_the_bit(env, tmp_path):
+    scenario = tmp_path / 'computed_torque.yaml'
+    scenario.write_text(yaml.safe_dump(SCENARIO))
+    graph = _run(env, node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                 str(tmp_path / 'graph'), '--no-report')
+    assert graph.returncode == 0, graph.stdout + graph.stderr
+    sim = _ftc_sim(env, str(scenario), '--out',
+               str(tmp_path / 'sim'))
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    # the compiled loop does not run it, and says why; the interpreted loop did
+    why = _run(env, sys.executable, '-c', 'import sys; from ftc_analysis.scenario import load; '
+               'from ftc_analysis.sim import simulate; simulate(load(sys.argv[1]), fast=True)',
+               str(scenario))
+    assert why.returncode != 0 and 'no compiled torque' in why.stderr, why.stderr[-500:]
+    ref = np.load(tmp_path / 'sim' / 'timeseries.npz')
+    js = read_run(tmp_path / 'graph' / 'computed_torque' / 'bag').get('/joint_states')
+    assert np.allclose(js.stamp, ref['t'], atol=1e-9)
+    assert np.array_equal(js.position[:, :2], ref['q'])
+    assert np.array_equal(js.effort[:, :2], ref['u'])
+    assert np.isnan(ref['diverged_at'])
+    e = np.abs(ref['q_des'] - ref['q'])
+    # the 13.5 N m step at 2 s estimated and compensated: back on the trajectory by the end
+    # (measured: 0.075 rad at 3 s, 0.0015 rad at 4 s)
+    assert np.max(e) < 1.0 and np.max(e[ref['t'] > 3.8]) < 0.005, np.max(e[ref['t'] > 3.8])
+
+
+def test_in_a_campaign_beside_the_papers_laws(env, tmp_path):
+    campaign = tmp_path / 'laws.yaml'
+    campaign.write_text(yaml.safe_dump({
+        'name': 'laws', 'scenario': {**SCENARIO, 'duration': 2.0},
+        'grid': {'controller.type': ['pdsmc', 'pd_comp', 'computed_torque']}}))
+    r = _ftc_sim(env, 'campaign', str(campaign),
+             '--out', str(tmp_path / 'out'), '--workers', '1')
+    assert r.returncode == 0, r.stdout + r.stderr
+    with open(tmp_path / 'out' / 'results.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(row['controller.type'] for row in rows) == ['computed_torque', 'pd_comp',
+                                                              'pdsmc']
+    assert all(row['bounded'] in ('True', 'true', '1') for row in rows), rows
+
+
+def test_its_gains_are_checked_like_ours(env, tmp_path):
+    scenario = tmp_path / 'bad.yaml'
+    scenario.write_text(yaml.safe_dump({**SCENARIO, 'controller': {
+        'type': 'computed_torque', 'gains': {'KP': [1.0, 2.0, 3.0]}}}))
+    r = _ftc_sim(env, str(scenario))
+    assert r.returncode == 2 and 'computed_torque.KP' in r.stderr, r.stderr
+    assert 'Traceback' not in r.stderr
+    scenario.write_text(yaml.safe_dump({**SCENARIO, 'controller': {
+        'type': 'computed_torque', 'gains': {'Kz': [1.0, 2.0]}}}))
+    r = _ftc_sim(env, str(scenario))
+    assert r.returncode == 2 and 'computed_torque.Kz' in r.stderr, r.stderr
+
+
+def test_a_law_that_raises_is_contained(env, tmp_path):
+    scenario = tmp_path / 'broken.yaml'
+    scenario.write_text(yaml.safe_dump({**SCENARIO, 'duration': 1.0, 'controller': {
+        'type': 'broken_example', 'delay_compensation': 'predictor'}}))
+    r = _ftc_sim(env, str(scenario), '--out',
+             str(tmp_path / 'sim'))
+    assert r.returncode == 0 and 'Traceback' not in r.stderr, r.stdout + r.stderr
+    metrics = json.loads((tmp_path / 'sim' / 'metrics.json').read_text())
+    assert metrics, metrics
+    ref = np.load(tmp_path / 'sim' / 'timeseries.npz')
+    # never a command: the plant held what it applies before any command, all run long
+    assert np.all(ref['u'] == ref['u'][0])
