@@ -252,6 +252,13 @@ def _bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dic
     return np.array(stamps), np.array(q), diagnostics, types
 
 
+def _at_control_priority() -> None:
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, CONTROL_PATH_NICE)
+    except OSError:  # not root: as the graph's own nodes, at the default priority
+        pass
+
+
 def _flood_run(out: Path, flood: bool) -> dict:
     import subprocess
 
@@ -261,10 +268,11 @@ def _flood_run(out: Path, flood: bool) -> dict:
     try:
         _wait_until(start + FLOOD_START, graph)
         if flood:
+            # at the control path's priority too: the flood at its full rate against it
             proc = subprocess.run(
                 [node_executable('ftc_bringup', 'ftc-flood'), '--rate', '1000', '--seconds',
                  str(FLOOD_EACH), '--one-at-a-time', '--topics', ','.join(FLOOD_ORDER)],
-                capture_output=True, text=True,
+                capture_output=True, text=True, preexec_fn=_at_control_priority,
                 timeout=120)
             assert proc.returncode == 0, proc.stderr
             sent = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -17,7 +17,7 @@ from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from manip_model import rk4_arm_step
 from manip_plant.faults import fault_case
-from ftc_common.qos import LIVE_WRITER_QOS, LOSSLESS_QOS
+from ftc_common.qos import LIVE_WRITER_QOS, LOSSLESS_QOS, STATE_QOS
 from manip_plant.plant_node import PlantNode
 
 
@@ -25,16 +25,14 @@ from manip_plant.plant_node import PlantNode
 class Probe(Node):
     """Collects joint_states, true fault, /clock and /diagnostics; sends commands."""
 
-    def __init__(self, context):
+    def __init__(self, context, qos=STATE_QOS):
         super().__init__('probe', context=context)
         self.states: list[JointState] = []
         self.faults: list[JointState] = []
         self.clock: list[int] = []
         self.diag: list[DiagnosticArray] = []
-        # every sample (KEEP_ALL): a stall of this one-thread executor must not lose one
-        self.create_subscription(JointState, '/joint_states', self.states.append, LOSSLESS_QOS)
-        self.create_subscription(JointState, '/plant/true_fault', self.faults.append,
-                                 LOSSLESS_QOS)
+        self.create_subscription(JointState, '/joint_states', self.states.append, qos)
+        self.create_subscription(JointState, '/plant/true_fault', self.faults.append, qos)
         self.create_subscription(ClockMsg, '/clock', lambda m: self.clock.append(
             stamp_to_ns(m.clock)), 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
@@ -71,7 +69,7 @@ def test_state_matches_offline_integration_and_stamps_are_exact():
     with ros_context() as (ctx, ex):
         plant = PlantNode(context=ctx, parameter_overrides=_params(
             fault_case=3, fault_time_shift=-20.0, initial_position=[0.2, -0.3]))
-        probe = Probe(ctx)
+        probe = Probe(ctx, LOSSLESS_QOS)  # every sample: a stall here must not lose one
         ex.add_node(plant)
         ex.add_node(probe)
         _wait_connected(ex, probe, plant)
@@ -139,9 +137,14 @@ def test_timeout_policy_holds_the_arm_before_and_after_commands():
         timer.cancel()
         n = len(probe.states)
         assert spin_until(ex, lambda: len(probe.states) > n + 300, 10.0)
-        tail = probe.states[-100:]
+        # by the plant's own stamps: every sample from command_timeout (+ one command
+        # period, the commands' own spacing) after the last commanded one is the policy's
+        stamps = np.array([stamp_to_ns(m.header.stamp) for m in probe.states])
+        last = max(i for i, m in enumerate(probe.states) if list(m.effort) == [1.5, -0.5])
+        after = [m for m, s in zip(probe.states, stamps) if s >= stamps[last] + 60_000_000]
+        assert len(after) >= 100
         assert all(np.allclose(m.effort, arm.gravity(np.array(m.position))
-                               - 5.0 * np.array(m.velocity), atol=1e-9) for m in tail)
+                               - 5.0 * np.array(m.velocity), atol=1e-9) for m in after)
 
 
 def test_sim_time_clock_source_runs_to_duration():
