@@ -56,7 +56,7 @@ CONTROL = ('fault_observer', 'ftc_controller', 'recorder')
 CONVERGED = 0.05     # [rad]: the loop is back on the trajectory
 RECOVER = 5.0        # [s] after the link's return
 ONSET_SLACK = 0.1    # [s] beyond command_timeout for the timeout policy to engage
-SETTLE, CUT, AFTER = 7.5, 2.0, 8.0  # [s]: plant time before the cut, the cut, after it
+SETTLE, CUT, AFTER = 8.5, 2.0, 8.0  # [s]: plant time before the cut, the cut, after it
 SETTLED = 1.5        # [s] before the cut the loop must have been on its trajectory
 PINGS = 300
 

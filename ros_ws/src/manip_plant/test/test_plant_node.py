@@ -136,7 +136,7 @@ def test_timeout_policy_holds_the_arm_before_and_after_commands():
                                           list(m.effort) == [1.5, -0.5]) > 100, 10.0)
         timer.cancel()
         n = len(probe.states)
-        assert spin_until(ex, lambda: len(probe.states) > n + 300, 10.0)
+        assert spin_until(ex, lambda: len(probe.states) > n + 400, 10.0)
         # by the plant's own stamps: every sample from command_timeout (+ one command
         # period, the commands' own spacing) after the last commanded one is the policy's
         stamps = np.array([stamp_to_ns(m.header.stamp) for m in probe.states])
