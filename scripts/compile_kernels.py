@@ -4,7 +4,8 @@ the predictor's walk over its command history (ftc_controller.predictor), the ce
 observer's interval (fault_observer.certified_step), the controller's laws and slope fit
 (ftc_controller.laws, ftc_controller.fault_rate), the trajectory (manip_model.trajectory) and
 the jump detector (fault_observer.jump_detector), and the reference loop's kernel
-(ftc_analysis.fastloop, about 20 s). scripts/setup.sh runs it after each build,
+(ftc_analysis.fastloop, about 20 s); and the default certified observer design into the design
+store (fault_observer.design_cache). scripts/setup.sh runs it after each build,
 with the install space on the path; numba then loads them from the cache in every process."""
 from __future__ import annotations
 
@@ -12,8 +13,9 @@ import time
 
 import numpy as np
 
-from fault_observer.certified import CertifiedGains
+from fault_observer.certified import CertifiedGains, CertifiedSpec
 from fault_observer.certified_observer import CertifiedFaultObserver
+from fault_observer.design_cache import stored_design
 from fault_observer.jump_detector import JumpDetector, MomentumInnovation
 from ftc_controller.fault_rate import FaultRateEstimator
 from ftc_controller.laws import make_law
@@ -35,6 +37,7 @@ def main() -> None:
     trajectory.sample_many(np.zeros(1))
     CertifiedFaultObserver(CertifiedGains(np.zeros((4, 4)), np.zeros((1, 4))))
     MomentumInnovation()
+    stored_design(TwoLinkArm(), np.ones((2, 1)), CertifiedSpec())
     JumpDetector()
     # the compiled reference loop: its arrays have the same types for every scenario it runs
     from ftc_analysis.scenario import from_dict

@@ -17,6 +17,7 @@ from __future__ import annotations
 import pytest
 
 import json
+import math
 import os
 import re
 import signal
@@ -124,15 +125,30 @@ def _reconverged_after(stamps, error, t0: float, t1: float) -> float:
     return 0.0 if bad.size == 0 else bad[-1] - t0
 
 
+def _wait_back(graph: Graph, since: float, log: Path, pattern: str) -> float:
+    """The ROS log time [s] of the first line of `log` holding `pattern` after `since`."""
+    deadline = time.monotonic() + 30.0
+    while not math.isfinite(back := _first_after(_log_times(log, pattern), since)):
+        assert time.monotonic() < deadline, f'no {pattern!r} in {log} after {since}'
+        _wait_until(time.time() + 0.1, graph)
+    return since + back
+
+
 def test_every_node_killed_and_restarted(tmp_path):
     out = tmp_path / 'run'
+    logs = out / 'logs'
     graph, status_file, start = _start_graph(out, SCENARIO)
-    plan = [(5.0, 'ftc_controller'), (12.0, 'relay'), (19.0, 'fault_observer'),
-            (26.0, 'recorder'), (29.0, 'plant')]
-    kills, restarts = {}, {}
+    alive = 'a writer is alive again'
+    # each death once the loop is back from the one before: a node's return (its first
+    # message, seen by the node that reads it) takes 1-6 s here, by load
+    returns = {'ftc_controller': (logs / 'plant.log', alive),
+               'relay': (logs / 'ftc_controller.log', '/joint_states_delayed: ' + alive),
+               'fault_observer': (logs / 'ftc_controller.log', 'fault_estimate: ' + alive)}
+    kills, restarts, back = {}, {}, {}
+    next_kill = start + 5.0
     try:
-        for t, name in plan:
-            _wait_until(start + t, graph)
+        for name in ('ftc_controller', 'relay', 'fault_observer', 'recorder', 'plant'):
+            _wait_until(next_kill, graph)
             if name == 'plant':
                 before = _status(status_file)  # the first plant's record
             kills[name] = time.time()
@@ -140,16 +156,21 @@ def test_every_node_killed_and_restarted(tmp_path):
             _wait_until(kills[name] + 0.5, graph, allowed_dead=(name,))
             restarts[name] = time.time()
             graph.restart(name)
+            if name in returns:
+                back[name] = _wait_back(graph, restarts[name], *returns[name])
+                next_kill = back[name] + RECONVERGE + 1.5
+            else:  # the recorder: nothing reads it, the loop does not notice
+                next_kill = restarts[name] + 2.5
         deadline = time.monotonic() + 30.0
         while (new_start := _status(status_file)['start_stamp_ns'] * 1e-9) == start:
             assert time.monotonic() < deadline, 'the restarted plant never started'
             time.sleep(0.1)
-        _wait_until(restarts['plant'] + RECONVERGE + 2.0, graph)
+        back['plant'] = new_start
+        _wait_until(new_start + RECONVERGE + 2.0, graph)
         assert not graph.dead()
     finally:
         codes = graph.stop()
     assert all(c == 0 for c in codes.values()), codes  # the restarted ones stop cleanly too
-    logs = out / 'logs'
 
     # the controller's death: the plant holds the arm by its timeout policy in time
     episodes = [(start + onset, start + last) for onset, last in before['timeout_episodes']]
@@ -182,16 +203,6 @@ def test_every_node_killed_and_restarted(tmp_path):
     assert kills['recorder'] - stamps0[-1] < 2.0, (kills['recorder'], stamps0[-1])
 
     # the loop re-converges within RECONVERGE of each node's return
-    alive = 'a writer is alive again'
-    back = {
-        'ftc_controller': restarts['ftc_controller'] + _first_after(
-            _log_times(logs / 'plant.log', alive), restarts['ftc_controller']),
-        'relay': restarts['relay'] + _first_after(_log_times(
-            logs / 'ftc_controller.log', '/joint_states_delayed: ' + alive), restarts['relay']),
-        'fault_observer': restarts['fault_observer'] + _first_after(_log_times(
-            logs / 'ftc_controller.log', 'fault_estimate: ' + alive), restarts['fault_observer']),
-        'plant': new_start,
-    }
     stamps, error = _tracking_error([bag0, bag1], [start, new_start])
     ends = {'ftc_controller': kills['relay'], 'relay': kills['fault_observer'],
             'fault_observer': kills['recorder'], 'plant': stamps[-1]}
@@ -201,7 +212,7 @@ def test_every_node_killed_and_restarted(tmp_path):
           f're-converged {took} s after that; recovered {rec.messages} messages')
     assert all(v <= RECONVERGE for v in took.values()), took
     # the recorder's death changes nothing for the loop
-    assert _reconverged_after(stamps, error, kills['fault_observer'] + RECONVERGE,
+    assert _reconverged_after(stamps, error, back['fault_observer'] + took['fault_observer'],
                               kills['plant']) <= 0.0
 
 
@@ -211,10 +222,11 @@ def test_every_node_killed_and_restarted(tmp_path):
 # the tracking is asserted on, before the floods that degrade the loop (see the test)
 FLOOD_ORDER = ('/ftc_controller/commands', '/plant/origin', '/fault_observer/fault_estimate',
                '/joint_states', '/joint_states_delayed')
-# the floods start once the loop has settled: the observer's start (numba's kernels load for
-# ~2 s) leaves an error of up to 1 rad for the first 3-4 s, more or less of which would land in
-# the first window depending on how fast each run's processes came up
-FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 8.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
+# the floods start once the loop has settled: the loop converges within 2 s of the observer's
+# first estimate, which comes 1-3 s after the plant's start by load; an unsettled start would
+# land in the first window more or less depending on how fast each run's processes came up
+FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 6.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
+FLOOD_SETUP = 4.0  # [s]: the flooder's start before its first message, at most
 FLOOD_SECONDS = FLOOD_EACH * FLOOD_TOPICS
 JOINTS = ['joint1', 'joint2']
 
@@ -277,7 +289,7 @@ def _flood_run(out: Path, flood: bool) -> dict:
             assert proc.returncode == 0, proc.stderr
             sent = json.loads(proc.stdout.strip().splitlines()[-1])
         else:  # as long as a flood takes with its start-up
-            _wait_until(start + FLOOD_START + FLOOD_SECONDS + 8.0, graph)
+            _wait_until(start + FLOOD_START + FLOOD_SETUP + FLOOD_SECONDS, graph)
         # the plant may end its run by its safety stop (reported, below); nothing else may end
         _wait_until(time.time() + 1.5, graph, allowed_dead=('plant',))
         alive = [n for n in graph.procs if n not in graph.dead()]
@@ -329,6 +341,9 @@ def test_floods_of_bad_messages_on_every_input(tmp_path):
     plant = flooded['plant']
     windows = {topic: (t - flooded['start'] + 0.3, t - flooded['start'] + FLOOD_EACH)
                for topic, t in flooded['sent']['started'].items()}
+    # the undisturbed runs cover every window (the flooder started within FLOOD_SETUP)
+    assert all(w[1] <= c['t'][-1] for w in windows.values() for c in cleans), (windows, [
+        c['t'][-1] for c in cleans])
     reference = {topic: np.maximum(*(_rms(c, *w) for c in cleans))
                  for topic, w in windows.items()}
     ratio = {topic: (_rms(flooded, *w) / reference[topic]).round(2).tolist()

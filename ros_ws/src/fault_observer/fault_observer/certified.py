@@ -404,7 +404,7 @@ def design_certified(arm: TwoLinkArm | None = None, N=None,
     p = N.shape[1]
     n = 4 + p
     verts, _ = q2_vertices(arm, N, spec.segments)
-    h, a, rho, w, eps = spec.substep, spec.alpha, spec.rho, spec.bandwidth, spec.epsilon
+    h, a, w, eps = spec.substep, spec.alpha, spec.bandwidth, spec.epsilon
     # solved with 0.1 % to spare on alpha, so that solver round-off cannot take the eigenvalue
     # re-check below the alpha claimed
     a_s = a * (1.0 + 1e-3)
@@ -433,15 +433,26 @@ def design_certified(arm: TwoLinkArm | None = None, N=None,
                           f'bandwidth {w:g} 1/s, substep {h:g} s')
     Pv = 0.5 * (P.value + P.value.T)
     L_bar = np.linalg.solve(Pv, Y.value)
+    return certified_design_of(L_bar, Pv, float(g.value), problem.status, elapsed, verts, spec)
+
+
+def certified_design_of(L_bar: np.ndarray, P: np.ndarray, l2_gain: float, status: str,
+                        solve_time: float, vertices, spec: CertifiedSpec) -> CertifiedDesign:
+    """The design of gains L_bar = [L; Ra] with the Lyapunov matrix P, re-checked from
+    eigenvalues at the polytope's `vertices` (of a fresh solve, or of a stored one). Raises
+    CertificateError when the check fails."""
+    P = 0.5 * (np.asarray(P, float) + np.asarray(P, float).T)
+    L_bar = np.asarray(L_bar, float)
     gains = CertifiedGains(L=L_bar[:4], Ra=L_bar[4:], gamma_a=1.0)
-    chk = check_vertices(gains, Pv, a, verts, h, w)
-    cert = Certificate(alpha=a, rho=rho, l2_gain=float(g.value), bandwidth=w, substep=h, P=Pv,
-                       kappa=_kappa(Pv, p), vertices=verts,
+    chk = check_vertices(gains, P, spec.alpha, vertices, spec.substep, spec.bandwidth)
+    cert = Certificate(alpha=spec.alpha, rho=spec.rho, l2_gain=l2_gain,
+                       bandwidth=spec.bandwidth, substep=spec.substep, P=P,
+                       kappa=_kappa(P, L_bar.shape[0] - 4), vertices=np.asarray(vertices),
                        margins={f'vertex_{k}': v for k, v in chk.margins().items()})
     # the certificate is what the eigenvalues say, not what the solver reported
     if chk.reason is not None:
         raise CertificateError(f'the solution fails its own check: {chk.reason}')
-    return CertifiedDesign(gains, cert, problem.status, elapsed, spec)
+    return CertifiedDesign(gains, cert, status, solve_time, spec)
 
 
 def find_common_p(gains: CertifiedGains, alpha: float, arm: TwoLinkArm | None = None, N=None,

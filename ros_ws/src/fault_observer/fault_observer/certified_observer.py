@@ -235,12 +235,13 @@ def make_certified_observer(gamma_a: float = 1.0, spec=None, arm: TwoLinkArm | N
     observer_kwargs: fmax, threshold, hold_time, max_step, input_step (max_substep comes from
     spec.substep).
     """
-    from .certified import CertifiedSpec, certify_gains, design_certified
+    from .certified import CertifiedSpec, certify_gains
+    from .design_cache import stored_design
     spec = spec or CertifiedSpec()
     if 'max_substep' in observer_kwargs:
         raise ParameterError('max_substep is the certified substep: set spec.substep')
     if gains is None:
-        design = design_certified(arm, N, spec)
+        design = stored_design(arm or TwoLinkArm(), np.ones((2, 1)) if N is None else N, spec)
         gains, cert = design.gains.scaled(gamma_a), design.certificate
         if gamma_a != 1.0:
             cert = certify_gains(gains, spec.alpha, arm, N, spec.substep, spec.segments)

@@ -17,10 +17,12 @@ from .observer import FAULT_DETECTED, SATURATED, FaultObserver, ObserverGains
 @functools.lru_cache(maxsize=8)
 def _certified_design(arm: TwoLinkArm, N: tuple, alpha: float, bandwidth: float,
                       substep: float):
-    """The certified design (a few LMIs at the q2 vertices, ~2 s): once per process."""
-    from .certified import CertifiedSpec, design_certified
+    """The certified design (a few LMIs at the q2 vertices, ~5 s with cvxpy's import), from
+    the design store (fault_observer.design_cache) when it holds it: once per machine."""
+    from .certified import CertifiedSpec
+    from .design_cache import stored_design
     spec = CertifiedSpec(alpha=alpha, bandwidth=bandwidth, substep=substep)
-    return spec, design_certified(arm, np.reshape(N, (2, -1)), spec)
+    return spec, stored_design(arm, np.reshape(N, (2, -1)), spec)
 
 
 def build_observer(p: dict, arm: TwoLinkArm | None = None):
