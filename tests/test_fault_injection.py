@@ -159,8 +159,9 @@ def test_every_node_killed_and_restarted(tmp_path):
             if name in returns:
                 back[name] = _wait_back(graph, restarts[name], *returns[name])
                 next_kill = back[name] + RECONVERGE + 1.5
-            else:  # the recorder: nothing reads it, the loop does not notice
-                next_kill = restarts[name] + 2.5
+            else:  # the recorder: nothing reads it; back when it is started again
+                back[name] = restarts[name]
+                next_kill = back[name] + RECONVERGE + 1.5
         deadline = time.monotonic() + 30.0
         while (new_start := _status(status_file)['start_stamp_ns'] * 1e-9) == start:
             assert time.monotonic() < deadline, 'the restarted plant never started'
@@ -205,15 +206,19 @@ def test_every_node_killed_and_restarted(tmp_path):
     # the loop re-converges within RECONVERGE of each node's return
     stamps, error = _tracking_error([bag0, bag1], [start, new_start])
     ends = {'ftc_controller': kills['relay'], 'relay': kills['fault_observer'],
-            'fault_observer': kills['recorder'], 'plant': stamps[-1]}
+            'fault_observer': kills['recorder'], 'recorder': kills['plant'],
+            'plant': stamps[-1]}
     took = {n: _reconverged_after(stamps, error, back[n], ends[n]) for n in ends}
     print(f'\ntimeout policy engaged {onset} s after the kill; deaths seen after {seen} s; '
           f'back {({n: round(back[n] - restarts[n], 2) for n in back})} s after the restart; '
           f're-converged {took} s after that; recovered {rec.messages} messages')
     assert all(v <= RECONVERGE for v in took.values()), took
-    # the recorder's death changes nothing for the loop
+    # the loop undisturbed from the observer's return to the recorder's death (no bag holds
+    # the samples while it is dead); its return may disturb it: a reader of every topic
+    # joining (seen once: 0.12 rad for ~0.5 s as its subscriptions matched), from which the
+    # loop re-converges as from any other node's (asserted above)
     assert _reconverged_after(stamps, error, back['fault_observer'] + took['fault_observer'],
-                              kills['plant']) <= 0.0
+                              restarts['recorder']) <= 0.0
 
 
 # -- floods -----------------------------------------------------------------------------------
