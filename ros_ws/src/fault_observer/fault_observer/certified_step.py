@@ -3,7 +3,7 @@ functions on floats and small float64 arrays, and compiled (numba) into `interva
 kernel CertifiedFaultObserver runs. The model terms are eq. (1)'s scalar functions
 (manip_model.arm), so nothing here restates the arm.
 
-Units: s, rad, rad/s, N m. p = (l1, l2, m1, m2, g) as a float64 array
+Units: s, rad, rad/s, N m. p = TwoLinkArm.params as a float64 array
 (manip_model.kernels.arm_params); x = [q1, q2, dq1, dq2]; N the (2, m) fault distribution;
 L_bar the (4 + m, 4) gain of the extended state (fault_observer.certified).
 

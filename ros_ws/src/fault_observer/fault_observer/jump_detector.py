@@ -78,7 +78,7 @@ from manip_model.arm import coriolis_coefficient, gravity_terms, mass_terms
 from manip_model.kernels import arm_params, source_key
 
 # -- on floats and small arrays: the one implementation, compiled into the kernels below ----
-# p = (l1, l2, m1, m2, g) (manip_model.kernels.arm_params).
+# p = TwoLinkArm.params (manip_model.kernels.arm_params).
 #
 # MomentumInnovation's state S (11,): has_last, t, p (2), beta (2), u (2) of the last sample,
 # then consistency (2) and the gap count.

@@ -2,6 +2,7 @@
 the scenario's `observer` keys they come from."""
 from __future__ import annotations
 
+from ftc_common.model_arm import model_arm_params
 from ftc_common.paramspec import Param, Spec, of_length
 
 from .observer import ObserverGains
@@ -45,6 +46,7 @@ SPEC = Spec('fault_observer', (
           1e10),
     Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major'),
     Param('joint_names', ['joint1', 'joint2'], 'joints', check=of_length(2)),
+    *model_arm_params(),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
 ))
 

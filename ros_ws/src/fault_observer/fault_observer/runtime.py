@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from ftc_common.model_arm import model_arm
 from manip_model import ModelError, TwoLinkArm
 
 from .lmi import DesignError, LMIInputs, design
@@ -64,7 +65,7 @@ def build_observer(p: dict, arm: TwoLinkArm | None = None):
 class ObserverRuntime:
     def __init__(self, p: dict) -> None:
         self.params = p
-        self.observer = build_observer(p)
+        self.observer = build_observer(p, model_arm(p))  # the model it holds
         self.N = self.observer.N
         self.certified = p['design'] == 'certified'
         self.counters = {'samples': 0, 'dropped': 0, 'last_drop_reason': '', 'jumps': 0}

@@ -338,8 +338,14 @@ class RunData:
     def get(self, topic: str) -> Series | None:
         return self.topics.get(topic)
 
+    def arm_state(self) -> Series | None:
+        """The arm's true joint states: /plant/true_joint_states when the plant's sensors were
+        not exact (/joint_states then holds what they read), else /joint_states."""
+        return self.topics.get(TRUE_STATE) or self.topics.get('/joint_states')
+
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
+TRUE_STATE = '/plant/true_joint_states'  # the plant's truth beside its sensors' reading
 
 
 def _stack(rows: list, width: int | None) -> np.ndarray | None:

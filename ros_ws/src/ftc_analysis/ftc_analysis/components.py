@@ -37,6 +37,13 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
         'initial_velocity': _f(p['initial_velocity']),
         'disturbance_bound': _f(p['disturbance_bound']), 'disturbance_seed': int(scn['seed']),
         'effort_limit': _f(p['effort_limit']),
+        **{k: _f(v) for k, v in p['arm'].items()},
+        'viscous_friction': _f(p['friction']['viscous']),
+        'coulomb_friction': _f(p['friction']['coulomb']),
+        'coulomb_velocity': _f(p['friction']['coulomb_velocity']),
+        'payload_mass': _f(p['payload']['mass']), 'payload_time': _f(p['payload']['time']),
+        'position_resolution': _f(p['sensors']['position_resolution']),
+        'velocity_noise': _f(p['sensors']['velocity_noise']), 'sensor_seed': int(scn['seed']),
         # commands switch the torque on the control grid only (as in the lockstep round):
         # what the observer's input model and the controller's act_time assume
         'command_rate': _f(r['control']) if p['command_grid'] else 0.0,
@@ -61,6 +68,9 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
                           float(v) if isinstance(default, float) and not isinstance(v, bool)
                           else v)
     observer.setdefault('input_step', 1.0 / float(r['physics']))
+    # the arm the controller, its predictor and the observer hold
+    model = {f'model_{k}': _f(v) for k, v in scn['model']['arm'].items()}
+    observer.update(model)
     controller = {
         'controller': c['type'], 'feedforward': c['feedforward'],
         'fault_compensation': bool(c['fault_compensation']),
@@ -75,6 +85,7 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
         'fault_rate_limit': _f(c['fault_rate_limit']),
         'divergence_threshold': _f(scn['divergence']['tracking_error']),
         'effort_limit': _f(p['effort_limit']),
+        **model,
     }
     for gain, value in c['gains'].items():
         controller[f"{c['type']}.{gain}"] = _f(value)

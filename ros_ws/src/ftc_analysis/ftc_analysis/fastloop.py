@@ -52,8 +52,9 @@ from ftc_controller.runtime import ControllerRuntime, fault_from_torque
 from manip_model import PLAUSIBLE, trajectory
 from manip_model.kernels import source_key
 from manip_model.trajectory import SinusoidalTrajectory, sinusoid_sample
-from manip_plant import faults, plant
+from manip_plant import faults, plant, sensors as plant_sensors
 from manip_plant.faults import profile_value
+from manip_plant.sensors import measure
 from manip_plant.plant import TIMEOUT_POLICIES, physics_step, timeout_torque
 from manip_plant.runtime import PlantRuntime
 from netdelay_relay import delay_line
@@ -74,10 +75,11 @@ ZERO_SOURCE, ORACLE, OBSERVER = 0, 1, 2
  TIMEOUT_DAMPING, TIMEOUT_STIFFNESS, LATENCY, LOOP_PERIOD, TRANSIT, MAX_HORIZON, PRED_H,
  REFRESH, DIV_THRESHOLD, DIV_GRACE, ESTIMATE_TIMEOUT, CTL_EFFORT_LIMIT, RATE_WINDOW,
  RATE_MAX, RATE_JUMP, FMAX, MAX_SUBSTEP, OBS_INPUT_STEP, OBS_MAX_STEP, INN_INPUT_STEP,
- INN_MAX_STEP, KAPPA, JUMP_THRESHOLD, SIM_DIV_THRESHOLD, PLAUSIBLE_LIMIT, N_CF) = range(32)
+ INN_MAX_STEP, KAPPA, JUMP_THRESHOLD, SIM_DIV_THRESHOLD, PLAUSIBLE_LIMIT, PAYLOAD_MASS,
+ RESOLUTION, SIGMA, N_CF) = range(35)
 (STEPS, DECIMATION, TRUTH_DECIMATION, CTL_EVERY, POLICY, SOURCE, USE_PREDICTOR,
  INCREMENTAL, CHUNK, LATEST, LAW_KIND, CORRECTED, COMPENSATE, HAS_RATE, STALE_ZERO,
- DETECTION, FAULT_KIND, RECORD_PREDICTIONS, DELAYED_FRAME, N_CI) = range(20)
+ DETECTION, FAULT_KIND, RECORD_PREDICTIONS, DELAYED_FRAME, PAYLOAD_STEP, N_CI) = range(21)
 
 # -- the loop's own state (indices into `LS`, float64) ---------------------------------------
 # plant: has a command, its time, in timeout, the command, q_hold, run state (0 running,
@@ -264,7 +266,8 @@ def _build(key: int):
     """The cached kernel; `key` only enters numba's cache key (a closure constant)."""
 
     @njit(cache=True, fastmath=False, error_model='numpy')
-    def run_steps(k_end, CF, CI, P, N, N_pinv, fault_c, traj, G, D_dbar, stamps, releases,
+    def run_steps(k_end, CF, CI, P, P_plant, N, N_pinv, fault_c, traj, G, D_dbar, stamps,
+                  releases, Z, out_mx,
                   LS, LI, x, out_t, out_q, out_dq, out_qdes, out_u, out_f, out_fhat,
                   est_t, est_f, det_f, commands, predictions, f_hat, RT, RF, RI, Rline, rate,
                   HT, HU, HI, MT, MX, ST, SX, PI, offset, before0, f_last,
@@ -272,7 +275,8 @@ def _build(key: int):
                   flags):
         """The loop of sim.simulate from step LI[K] to k_end (or the plant's stop); returns
         1 when the run is over, 0 when k_end is reached before, -1 if a buffer had no room
-        (a sizing bug: the caller says so)."""
+        (a sizing bug: the caller says so). P is the arm model the controller and the observer
+        hold, P_plant the true arm's (its m2 grows at the payload step)."""
         key  # noqa: B018  (keys the cache on every module whose functions it compiles)
         h = CF[H]
         m = N.shape[1]
@@ -309,7 +313,7 @@ def _build(key: int):
                     eff[i] = v
                 if sample_due:
                     j = LI[J]
-                    u0, u1, _ = _held_torque(CF, CI, LS, P, x, k)
+                    u0, u1, _ = _held_torque(CF, CI, LS, P_plant, x, k)
                     sinusoid_sample(traj, t, desired)
                     out_t[j] = t
                     out_q[j, 0], out_q[j, 1] = x[0], x[1]
@@ -318,6 +322,7 @@ def _build(key: int):
                     out_u[j, 0], out_u[j, 1] = u0, u1
                     out_f[j, 0], out_f[j, 1] = eff[0], eff[1]
                     out_fhat[j] = f_hat
+                    measure(x, CF[RESOLUTION], CF[SIGMA], Z[j], out_mx[j])  # what is sent
                     LI[J] = j + 1
                     err = max(abs(desired[0, 0] - x[0]), abs(desired[0, 1] - x[1]))
                     if math.isnan(LS[SIM_DIVERGED_AT]) and not err <= CF[SIM_DIV_THRESHOLD]:
@@ -337,7 +342,8 @@ def _build(key: int):
                     break
                 LI[RELEASE_NEXT] = r + 1
                 s_ns = stamps[r * CI[DECIMATION]]
-                xs[0], xs[1], xs[2], xs[3] = out_q[r, 0], out_q[r, 1], out_dq[r, 0], out_dq[r, 1]
+                xs[0], xs[1], xs[2], xs[3] = out_mx[r, 0], out_mx[r, 1], out_mx[r, 2], \
+                    out_mx[r, 3]
                 us[0], us[1] = out_u[r, 0], out_u[r, 1]
                 # ControllerRuntime.on_sample (stamps in order and within bounds on the grid)
                 LS[HAS_LATEST] = 1.0
@@ -393,9 +399,11 @@ def _build(key: int):
             if stale and LS[IN_TIMEOUT] == 0.0:
                 LS[Q_HOLD], LS[Q_HOLD + 1] = x[0], x[1]  # where the timeout found the arm
             LS[IN_TIMEOUT] = 1.0 if stale else 0.0
-            applied[0], applied[1], _ = _held_torque(CF, CI, LS, P, x, k)
-            x[0], x[1], x[2], x[3] = physics_step(P, x, applied, N, CI[FAULT_KIND], fault_c,
-                                                  no_extra, t, h)
+            applied[0], applied[1], _ = _held_torque(CF, CI, LS, P_plant, x, k)
+            if k == CI[PAYLOAD_STEP]:
+                P_plant[3] = P_plant[3] + CF[PAYLOAD_MASS]
+            x[0], x[1], x[2], x[3] = physics_step(P_plant, x, applied, N, CI[FAULT_KIND],
+                                                  fault_c, no_extra, t, h)
             LI[K] = k + 1
             if has_command:
                 # PlantSimulator.set_command, taken at once (on a command step: unsupported)
@@ -418,7 +426,7 @@ def _build(key: int):
     return run_steps
 
 #: the modules whose registered functions the kernel compiles: its cache key
-_MODULES = (sys.modules[__name__], plant, faults, delay_line, certified_step, jump_detector,
+_MODULES = (sys.modules[__name__], plant, faults, plant_sensors, delay_line, certified_step, jump_detector,
             certified_observer, laws, fault_rate, predictor, trajectory, command_grid,
             controller_runtime)
 run_steps = _build(source_key(*_MODULES))
@@ -463,6 +471,8 @@ class FastLoop:
             (isinstance(ctl.predictor, (ExactPredictor, IncrementalPredictor)), 'predictor'),
             (type(ctl.base_trajectory) is SinusoidalTrajectory, 'trajectory'),
             (ctl.N.shape[1] == 1 or self.observer is None, 'a multi-column N'),
+            (self.observer is None or self.observer.observer.arm == ctl.arm,
+             'an observer holding another arm model than the controller'),
             (getattr(ctl.law, 'kind', None) is not None,
              f"the law {cp['controller']!r}: it has no compiled torque (a law of another "
              'package; the interpreted loop runs it)'),
@@ -522,6 +532,10 @@ class FastLoop:
         CI[DETECTION] = obs_rt is not None and obs_rt.detector is not None
         CI[FAULT_KIND] = sim._fault_data[0]
         CI[RECORD_PREDICTIONS], CI[DELAYED_FRAME] = self.record_predictions, ctl.delayed_frame
+        CI[PAYLOAD_STEP], CF[PAYLOAD_MASS] = sim._payload_step, sim.payload_mass
+        sensors = plant.sensors
+        CF[RESOLUTION], CF[SIGMA] = sensors.resolution, sensors.sigma
+        out_mx = np.empty((n_out, 4))
         LS = np.zeros(N_LS)
         LS[IN_TIMEOUT] = 1.0
         LS[Q_HOLD:Q_HOLD + 2] = sim.q_hold
@@ -570,8 +584,9 @@ class FastLoop:
             sums, prev = np.zeros((2, m)), np.zeros(m)
             run, flags = np.zeros(1 + m), np.zeros(4, np.int64)
         traj = ctl.base_trajectory.rows
-        args = (CF, CI, sim._params, sim.N, np.ascontiguousarray(ctl._N_pinv),
-                sim._fault_data[1], traj, law.gain_stack, law.D_dbar, stamps, releases, LS, LI,
+        args = (CF, CI, law._p, sim._params.copy(), sim.N, np.ascontiguousarray(ctl._N_pinv),
+                sim._fault_data[1], traj, law.gain_stack, law.D_dbar, stamps, releases,
+                sensors.draws(n_out), out_mx, LS, LI,
                 x, out_t, *out, out_fhat, est_t, est_f, det_f, commands, predictions, f_hat,
                 RT, RF, RI, Rline, rate, HT, HU, HI, MT, MX, ST, SX, PI, offset, before0,
                 f_last, OS, x_hat, obs_f, residual, N_obs, L_bar, inn_pinv, inn_S, sums, prev,
@@ -617,4 +632,5 @@ class FastLoop:
                                                  if self.record_predictions and
                                                  CI[USE_PREDICTOR] else np.empty((0, 5))),
                                  'commands': commands[:n_cmd].copy(),
-                                 'stopped': stopped})
+                                 'stopped': stopped,
+                                 **({} if sensors.exact else {'measured': out_mx[sl].copy()})})

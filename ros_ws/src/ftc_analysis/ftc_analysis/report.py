@@ -69,7 +69,7 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
                            'fault_estimate': scn['fault_estimate'],
                            'observer_design': scn['observer'].get('design', 'adaptive'),
                            'rates': scn['rates'], 'duration': scn['duration']}
-    js = data.get('/joint_states')
+    js = data.arm_state()
     if js is not None and len(js.stamp) > 1:
         q_des = SinusoidalTrajectory().sample_many(js.stamp)[0]
         e = np.abs(q_des - js.position[:, :2])
@@ -145,7 +145,7 @@ def fault_figure(data: RunData, title: str, path: Path) -> bool:
 
 
 def tracking_figure(data: RunData, joint: int, title: str, path: Path) -> bool:
-    js = data.get('/joint_states')
+    js = data.arm_state()
     if js is None or len(js.stamp) < 2:
         return False
     qd = SinusoidalTrajectory().sample_many(js.stamp)[0][:, joint]

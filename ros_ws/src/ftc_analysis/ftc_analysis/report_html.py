@@ -63,7 +63,7 @@ def _series(data: RunData) -> dict[str, list[tuple[str, np.ndarray, np.ndarray, 
     """The traces of each plot row: (name, t, y, line style), full resolution."""
     rows: dict[str, list] = {'q': [], 'e': [], 'f': [], 'u': []}
     colours = ('#1f77b4', '#ff7f0e')
-    js = data.get('/joint_states')
+    js = data.arm_state()
     if js is not None and js.position is not None and len(js.stamp) > 1:
         q_des = SinusoidalTrajectory().sample_many(js.stamp)[0]
         for j in range(min(2, js.position.shape[1])):

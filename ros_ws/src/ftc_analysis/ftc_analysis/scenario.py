@@ -8,7 +8,15 @@
             fault_time_shift: 0.0, initial_position: [0, 0], initial_velocity: [0, 0],
             disturbance_bound: 0.0, effort_limit: 300.0,
             command_grid: true,   # commands act on the control grid only (false: on arrival)
-            timed_commands: false}  # wall clock: each at the instant its tick predicted
+            timed_commands: false,  # wall clock: each at the instant its tick predicted
+            arm: {l1: 1.0, l2: 0.8, m1: 1.0, m2: 1.0},   # the true arm (m, kg)
+            friction: {viscous: [0, 0], coulomb: [0, 0],   # N m s/rad, N m per joint,
+                       coulomb_velocity: 0.01},            # c tanh(dq / coulomb_velocity)
+            payload: {mass: 0.0, time: 0.0},   # kg added to m2 from time [s] on
+            sensors: {position_resolution: 0.0,   # rad, encoder quantization (0: exact)
+                      velocity_noise: 0.0}}       # rad/s, std of white velocity noise
+    model: {arm: {l1: 1.0, l2: 0.8, m1: 1.0, m2: 1.0}}   # the arm the controller, predictor
+                                                         # and observer hold (no friction)
     network: {delay: 0.5, jitter: 0.0, drop_probability: 0.0}
     controller: {type: pdsmc, feedforward: corrected, fault_compensation: true,
                  delay_compensation: predictor, predictor: incremental,
@@ -33,8 +41,12 @@ from ftc_controller.laws import FEEDFORWARDS
 from ftc_controller.registry import CONTROLLERS
 from ftc_controller.params import DELAY_COMPENSATIONS, FAULT_SOURCES as FAULT_ESTIMATES
 from ftc_controller.predictor import PREDICTORS
+from manip_model import TwoLinkArm
 from manip_plant.faults import CASE3_FORMS
 
+
+#: plant.arm and model.arm: the paper's arm (manip_model.TwoLinkArm) [m, kg]
+ARM_DEFAULTS = {k: getattr(TwoLinkArm(), k) for k in ('l1', 'l2', 'm1', 'm2')}
 
 DEFAULTS: dict[str, Any] = {
     'name': 'scenario',
@@ -44,7 +56,13 @@ DEFAULTS: dict[str, Any] = {
     'plant': {'fault_case': 3, 'fault_case3_form': 'printed', 'fault_scale': 1.0,
               'fault_time_shift': 0.0, 'initial_position': [0.0, 0.0],
               'initial_velocity': [0.0, 0.0], 'disturbance_bound': 0.0,
-              'effort_limit': 300.0, 'command_grid': True, 'timed_commands': False},
+              'effort_limit': 300.0, 'command_grid': True, 'timed_commands': False,
+              'arm': dict(ARM_DEFAULTS),
+              'friction': {'viscous': [0.0, 0.0], 'coulomb': [0.0, 0.0],
+                           'coulomb_velocity': TwoLinkArm().coulomb_velocity},
+              'payload': {'mass': 0.0, 'time': 0.0},
+              'sensors': {'position_resolution': 0.0, 'velocity_noise': 0.0}},
+    'model': {'arm': dict(ARM_DEFAULTS)},
     'network': {'delay': 0.5, 'jitter': 0.0, 'drop_probability': 0.0},
     'controller': {'type': 'pdsmc', 'feedforward': 'corrected', 'fault_compensation': True,
                    'delay_compensation': 'predictor', 'predictor': 'incremental',
@@ -156,6 +174,29 @@ def _validate(d: dict) -> None:
         # must predict to the same ones
         raise ScenarioError('plant.timed_commands needs controller.command_latency = one '
                             'physics step (1 / rates.physics)')
+    for where in ('plant.arm', 'model.arm'):
+        section, _ = where.split('.')
+        for k, v in d[section]['arm'].items():
+            _positive(v, f'{where}.{k}')
+    fr = p['friction']
+    for k in ('viscous', 'coulomb'):
+        v = fr[k]
+        if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(
+                isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in v)):
+            raise ScenarioError(f'plant.friction.{k} must be two numbers >= 0 (one per '
+                                f'joint), got {v!r}')
+    _positive(fr['coulomb_velocity'], 'plant.friction.coulomb_velocity')
+    pl = p['payload']
+    if not (isinstance(pl['mass'], (int, float)) and math.isfinite(pl['mass'])
+            and p['arm']['m2'] + pl['mass'] > 0):
+        raise ScenarioError(f"plant.payload.mass must keep m2 + mass > 0 (m2 = "
+                            f"{p['arm']['m2']!r}), got {pl['mass']!r}")
+    if not (isinstance(pl['time'], (int, float)) and math.isfinite(pl['time'])
+            and pl['time'] >= 0):
+        raise ScenarioError(f"plant.payload.time must be a number >= 0, got {pl['time']!r}")
+    for k, v in p['sensors'].items():
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ScenarioError(f'plant.sensors.{k} must be a number >= 0, got {v!r}')
     n = d['network']
     if not (0.0 <= n['delay'] and 0.0 <= n['jitter'] <= n['delay']
             and 0.0 <= n['drop_probability'] <= 1.0):

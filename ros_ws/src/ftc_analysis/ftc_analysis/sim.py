@@ -75,6 +75,8 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
     out = {k: np.empty((n_out, 2)) for k in ('q', 'dq', 'q_des', 'u', 'f')}
     out_t = np.empty(n_out)
     out_fhat = np.empty((n_out, N.shape[1]))
+    # what /joint_states carried, when the sensors are not exact (q, dq are the truth)
+    measured = None if plant.sensors.exact else np.empty((n_out, 4))
     est_t, est_f, predictions, commands = [], [], [], []
     diverged_at = None
     next_progress = 0.05
@@ -86,13 +88,16 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
         if e is not None:
             stamp_ns = seconds_to_ns(e.t)
             if e.sample is not None:
-                x, held = e.sample
+                x, held = e.sample  # as measured
+                truth = x if e.true_state is None else e.true_state
                 q_des = traj.sample(e.t)[0]
                 out_t[j] = e.t
-                out['q'][j], out['dq'][j], out['q_des'][j] = x[:2], x[2:], q_des
+                out['q'][j], out['dq'][j], out['q_des'][j] = truth[:2], truth[2:], q_des
+                if measured is not None:
+                    measured[j] = x
                 out['u'][j], out['f'][j], out_fhat[j] = held, sim.fault_torque(e.t), ctl.f_hat
                 j += 1
-                if diverged_at is None and not np.max(np.abs(q_des - x[:2])) <= threshold:
+                if diverged_at is None and not np.max(np.abs(q_des - truth[:2])) <= threshold:
                     diverged_at = e.t
                 sec, nanosec = divmod(stamp_ns, 1_000_000_000)
                 relay.push((stamp_ns, x.copy(), held), sec + nanosec * 1e-9)
@@ -144,4 +149,5 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
                              else observer.observer.detection.first_onset,
                              'predictions': np.array(predictions).reshape(-1, 5),
                              'commands': np.array(commands).reshape(-1, 3),
-                             'stopped': plant.reason})
+                             'stopped': plant.reason,
+                             **({} if measured is None else {'measured': measured[sl]})})

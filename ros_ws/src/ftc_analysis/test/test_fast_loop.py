@@ -44,6 +44,16 @@ CASES = {
                               'plant': {'fault_case': 2, 'fault_time_shift': -23.0}},
     'observer, short delay, printed feedforward': {
         'network': {'delay': 0.05}, 'controller': {'type': 'pd_comp', 'feedforward': 'printed'}},
+    # the real arm apart from the model: payload error and a payload step, friction, sensors
+    'observer, the real arm: payload, friction, noisy sensors': {
+        'rate': 200.0, 'plant': {
+            'arm': {'m1': 1.2, 'm2': 0.8}, 'payload': {'mass': 0.4, 'time': 2.0},
+            'friction': {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]},
+            'sensors': {'position_resolution': 2 * np.pi / 2 ** 16, 'velocity_noise': 0.01}}},
+    'oracle, a model of other lengths, friction': {
+        'source': 'oracle', 'rate': 200.0, 'model': {'arm': {'l1': 0.9, 'm2': 1.1}},
+        'plant': {'friction': {'viscous': [0.2, 0.1], 'coulomb': [0.5, 0.3],
+                               'coulomb_velocity': 0.05}}},
 }
 
 
@@ -63,6 +73,11 @@ def test_the_compiled_loop_computes_the_interpreted_loops_run(name):
         assert a.shape == b.shape and (a.size == 0 or np.max(np.abs(a - b)) <= 1e-9), key
     for key in ('reanchors', 'fault_onset', 'stopped'):
         assert fast.extras[key] == ref.extras[key], key
+    assert ('measured' in fast.extras) == ('measured' in ref.extras)
+    if 'measured' in ref.extras:  # what /joint_states carried: the sensors' reading
+        a, b = fast.extras['measured'], ref.extras['measured']
+        assert a.shape == (len(ref.t), 4) and np.max(np.abs(a - b)) <= 1e-9
+        assert 0 < np.max(np.abs(b[:, :2] - ref.q)) <= np.pi / 2 ** 16 + 1e-12
     if scn['fault_estimate'] == 'observer':
         assert len(fast.extras['estimate_t']) > 100
     if 'diverges' in name:

@@ -35,3 +35,35 @@ def test_an_observer_key_that_is_no_parameter_is_refused_by_name():
     scn = from_dict({}).with_changes(**{'observer.no_such_gain': 1.0})
     with pytest.raises(ScenarioError, match='no_such_gain'):
         component_parameters(scn)
+
+
+def test_the_real_arm_keys_reach_the_plant_and_the_model_keys_the_others():
+    scn = from_dict({'plant': {'arm': {'m2': 1.3}, 'payload': {'mass': 0.5, 'time': 40.0},
+                               'friction': {'viscous': [0.5, 0.4], 'coulomb': [1.0, 0.9]},
+                               'sensors': {'velocity_noise': 0.01}},
+                     'model': {'arm': {'l1': 0.95}}, 'seed': 7})
+    p = component_parameters(scn)
+    plant = p['plant']
+    assert (plant['m2'], plant['payload_mass'], plant['payload_time']) == (1.3, 0.5, 40.0)
+    assert plant['viscous_friction'] == [0.5, 0.4] and plant['coulomb_friction'] == [1.0, 0.9]
+    assert plant['velocity_noise'] == 0.01 and plant['sensor_seed'] == 7
+    assert plant['l1'] == 1.0  # the true arm keeps the paper's length
+    for node in ('ftc_controller', 'fault_observer'):  # the model: l1 changed, m2 the paper's
+        assert p[node]['model_l1'] == 0.95 and p[node]['model_m2'] == 1.0, node
+
+
+@pytest.mark.parametrize('changes,match', [
+    ({'plant.arm.m2': -1.0}, 'plant.arm.m2 must be a positive number'),
+    ({'plant.arm.l1': 0.0}, 'plant.arm.l1 must be a positive number'),
+    ({'model.arm.m1': float('nan')}, 'model.arm.m1 must be a positive number'),
+    ({'plant.sensors.velocity_noise': -0.01}, 'plant.sensors.velocity_noise must be'),
+    ({'plant.sensors.position_resolution': -1e-4}, 'plant.sensors.position_resolution'),
+    ({'plant.friction.viscous': [0.5, -0.1]}, 'plant.friction.viscous must be two numbers'),
+    ({'plant.friction.coulomb': [1.0]}, 'plant.friction.coulomb must be two numbers'),
+    ({'plant.friction.coulomb_velocity': 0.0}, 'plant.friction.coulomb_velocity'),
+    ({'plant.payload.mass': -1.0}, 'plant.payload.mass must keep m2 \\+ mass > 0'),
+    ({'plant.payload.time': -3.0}, 'plant.payload.time must be a number >= 0'),
+])
+def test_a_non_physical_arm_or_sensor_is_refused_with_its_key(changes, match):
+    with pytest.raises(ScenarioError, match=match):
+        from_dict({}).with_changes(**changes)

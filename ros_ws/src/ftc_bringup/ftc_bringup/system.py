@@ -18,7 +18,7 @@ from ftc_analysis.scenario import Scenario, ScenarioError
 RECORDED_TOPICS = (
     '/joint_states', '/joint_states_delayed', '/plant/true_fault', '/plant/true_disturbance',
     '/fault_observer/fault', '/fault_observer/residual', '/ftc_controller/command_stamped',
-    '/diagnostics',
+    '/diagnostics', '/plant/true_joint_states',  # (only when the sensors are not exact)
 )
 # the recorder takes these types only (a stray publisher of another type is not recorded)
 TOPIC_TYPES = {t: 'diagnostic_msgs/msg/DiagnosticArray' if t == '/diagnostics'

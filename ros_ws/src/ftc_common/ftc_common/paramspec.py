@@ -107,10 +107,13 @@ def _num(v) -> str:
     return str(v)
 
 
-def of_length(length: int) -> Check:
+def of_length(length: int, minimum: float | None = None) -> Check:
+    """`length` values, each finite and >= `minimum` if one is given."""
     def check(value) -> str | None:
         if len(value) != length:
             return f'need {length} values, got {len(value)}'
+        if minimum is not None and not all(math.isfinite(v) and v >= minimum for v in value):
+            return f'need finite values >= {minimum:g}, got {list(value)}'
         return None
     return check
 

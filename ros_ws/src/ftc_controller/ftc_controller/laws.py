@@ -37,7 +37,7 @@ PD_COMP, PDSMC_LAW = 0, 1
 
 
 # -- the laws on floats: the one implementation, compiled into torque_jit ----------------------
-# p = (l1, l2, m1, m2, g) (manip_model.kernels.arm_params); G the law's (5, 2, 2) gain stack
+# p = TwoLinkArm.params (manip_model.kernels.arm_params); G the law's (5, 2, 2) gain stack
 # (FaultCompensation.gain_stack); vectors are (2,) float64 arrays; nf = N f_hat [N m], zero
 # when the law does not compensate.
 

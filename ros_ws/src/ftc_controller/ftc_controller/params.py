@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from ftc_common.command_grid import COMMAND_TRANSIT
+from ftc_common.model_arm import model_arm_params
 from ftc_common.paramspec import Param, Spec, of_length
 from manip_plant.params import SPEC as PLANT_SPEC
 
@@ -119,6 +120,7 @@ SPEC = Spec('ftc_controller', (
     Param('joint_names', ['joint1', 'joint2'], 'joints in the JointState',
           check=of_length(2)),
     Param('input_topic', '/joint_states_delayed', 'delayed joint states'),
+    *model_arm_params(),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
     *(Param(f'{law}.{g}', v, f'{g} of {law} (diagonal), used when controller is {law}',
             check=of_length(2))

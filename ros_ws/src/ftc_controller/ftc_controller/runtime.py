@@ -13,8 +13,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from numba.extending import register_jitable
 
-from manip_model import (PLAUSIBLE, ModelError, RejoinedTrajectory, SinusoidalTrajectory,
-                         TwoLinkArm)
+from ftc_common.model_arm import model_arm
+from manip_model import PLAUSIBLE, ModelError, RejoinedTrajectory, SinusoidalTrajectory
 
 from .fault_rate import FaultRateEstimator
 from .laws import make_law
@@ -85,7 +85,7 @@ class ControllerRuntime:
         self.origin_announced = False
         self.first_rx = math.nan  # when the first sample arrived [s], time_origin < 0
         try:
-            arm = TwoLinkArm()
+            arm = self.arm = model_arm(p)  # the model it holds, not the true arm
             self.N = np.reshape(p['fault_distribution'], (2, -1))
             self._N_pinv = np.linalg.pinv(self.N)  # the minimum-norm least-squares solve
             self.law = make_law(p['controller'], arm, self.N, law_gains(p), p['feedforward'],

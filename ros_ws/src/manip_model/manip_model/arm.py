@@ -5,8 +5,8 @@ masses m1, m2 [kg] sit at the ends of links of lengths l1, l2 [m]; gravity g [m/
 -y. Torques are in N*m. Joint velocity is dq [rad/s], acceleration ddq [rad/s^2].
 
 Eq. (1), M(q) ddq + C(q, dq) dq + g(q) = tau, is written once, in the plain scalar functions
-`mass_terms`, `coriolis_coefficient`, `gravity_terms`, `mass_solve_scalar` and
-`forward_dynamics_scalar` (floats in, floats out, params p = (l1, l2, m1, m2, g)).
+`mass_terms`, `coriolis_coefficient`, `gravity_terms`, `friction_terms`, `mass_solve_scalar`
+and `forward_dynamics_scalar` (floats in, floats out, params p = TwoLinkArm.params).
 TwoLinkArm's methods call them, and the compiled kernels (manip_model.kernels, and the
 observers' in fault_observer) are compiled from them: change the equations here only.
 
@@ -41,7 +41,8 @@ def as_vector(value, n: int, name: str) -> np.ndarray:
 
 
 # -- eq. (1), scalar: the one implementation (also compiled by manip_model.kernels) ------------
-# p = (l1, l2, m1, m2, g) as a tuple or a float64 array. No validation: the inner loops.
+# p = (l1, l2, m1, m2, g, b1, b2, c1, c2, v_s) (TwoLinkArm.params) as a tuple or a float64
+# array. No validation: the inner loops.
 
 def mass_terms(p, cos_q2):
     """(m11, m12, m22) of M(q) in eq. (1), section 5 [kg m^2]; cos_q2 a float or an ndarray."""
@@ -74,13 +75,23 @@ def mass_solve_scalar(p, cos_q2, r1, r2):
     return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
 
+def friction_terms(p, dq1, dq2):
+    """(F1, F2) [N m]: the joint friction F(dq) = b dq + c tanh(dq / v_s), viscous b plus a
+    smooth Coulomb term of level c (within 76 % of it from |dq| = v_s on), per joint; zero for
+    the nominal model. p[5:10] = (b1, b2, c1, c2, v_s)."""
+    return (p[5] * dq1 + p[7] * math.tanh(dq1 / p[9]),
+            p[6] * dq2 + p[8] * math.tanh(dq2 / p[9]))
+
+
 def forward_dynamics_scalar(p, q1, q2, dq1, dq2, tau1, tau2):
-    """(ddq1, ddq2) [rad/s^2] solving eq. (1), M(q) ddq + C(q, dq) dq + g(q) = tau."""
+    """(ddq1, ddq2) [rad/s^2] solving eq. (1) with joint friction,
+    M(q) ddq + C(q, dq) dq + g(q) + F(dq) = tau (F = 0 in the paper's arm)."""
     h = coriolis_coefficient(p, math.sin(q2))
     g1, g2 = gravity_terms(p, q1, q2)
-    # rhs = tau - C dq - g
-    r1 = tau1 + h * (2.0 * dq1 * dq2 + dq2 * dq2) - g1
-    r2 = tau2 - h * dq1 * dq1 - g2
+    fr1, fr2 = friction_terms(p, dq1, dq2)
+    # rhs = tau - C dq - g - F (F = 0.0 leaves every bit of the frictionless rhs)
+    r1 = tau1 + h * (2.0 * dq1 * dq2 + dq2 * dq2) - g1 - fr1
+    r2 = tau2 - h * dq1 * dq1 - g2 - fr2
     return mass_solve_scalar(p, math.cos(q2), r1, r2)
 
 
@@ -89,7 +100,10 @@ class TwoLinkArm:
     """The arm of eq. (1) with the coefficient matrices of section 5.
 
     The matrix methods take q, dq (shape (2,)) in rad and rad/s, validate them and return
-    ndarrays; `params` is the (l1, l2, m1, m2, g) tuple of the scalar functions above.
+    ndarrays; `params` is the p tuple of the scalar functions above. Joint friction
+    (`friction_terms`: viscous [N m s/rad] per joint, Coulomb level [N m] per joint, smoothed
+    over coulomb_velocity [rad/s]) is the real arm's; the paper's arm and every model the
+    controller and the observer hold have none.
     """
 
     l1: float = 1.0
@@ -97,6 +111,9 @@ class TwoLinkArm:
     m1: float = 1.0
     m2: float = 1.0
     g: float = 9.81
+    viscous: tuple[float, float] = (0.0, 0.0)
+    coulomb: tuple[float, float] = (0.0, 0.0)
+    coulomb_velocity: float = 0.01
 
     n: ClassVar[int] = 2  # degrees of freedom
 
@@ -107,11 +124,31 @@ class TwoLinkArm:
                 raise ParameterError(f'{name} must be finite and > 0, got {value}')
         if not (math.isfinite(self.g) and self.g >= 0.0):
             raise ParameterError(f'g must be finite and >= 0, got {self.g}')
+        for name in ('viscous', 'coulomb'):
+            value = tuple(float(v) for v in getattr(self, name))
+            if len(value) != 2 or not all(math.isfinite(v) and v >= 0.0 for v in value):
+                raise ParameterError(f'{name} friction must be two finite values >= 0, got '
+                                     f'{getattr(self, name)}')
+            object.__setattr__(self, name, value)  # hashable, whatever sequence was given
+        if not (math.isfinite(self.coulomb_velocity) and self.coulomb_velocity > 0.0):
+            raise ParameterError(f'coulomb_velocity must be finite and > 0, got '
+                                 f'{self.coulomb_velocity}')
 
     @property
-    def params(self) -> tuple[float, float, float, float, float]:
-        """(l1, l2, m1, m2, g), the p of the scalar functions and of the compiled kernels."""
-        return (self.l1, self.l2, self.m1, self.m2, self.g)
+    def params(self) -> tuple[float, ...]:
+        """(l1, l2, m1, m2, g, b1, b2, c1, c2, v_s), the p of the scalar functions and of the
+        compiled kernels."""
+        return (self.l1, self.l2, self.m1, self.m2, self.g, *self.viscous, *self.coulomb,
+                self.coulomb_velocity)
+
+    @property
+    def has_friction(self) -> bool:
+        return any(self.viscous) or any(self.coulomb)
+
+    def friction(self, dq) -> np.ndarray:
+        """F(dq) [N m], the joint friction (friction_terms)."""
+        dq = as_vector(dq, 2, 'dq')
+        return np.array(friction_terms(self.params, dq[0], dq[1]))
 
     # -- coefficient matrices -------------------------------------------------------------
     def mass_terms(self, cos_q2):
@@ -164,10 +201,10 @@ class TwoLinkArm:
                                                 tau[0], tau[1]))
 
     def inverse_dynamics(self, q, dq, ddq) -> np.ndarray:
-        """tau [N m] = M(q) ddq + C(q, dq) dq + g(q), eq. (1)."""
+        """tau [N m] = M(q) ddq + C(q, dq) dq + g(q) + F(dq), eq. (1) with friction."""
         ddq = as_vector(ddq, 2, 'ddq')
         return (self.mass_matrix(q) @ ddq + self.coriolis_matrix(q, dq) @ np.asarray(dq, float)
-                + self.gravity(q))
+                + self.gravity(q) + self.friction(dq))
 
     def energy(self, q, dq) -> float:
         """Total mechanical energy [J]: kinetic 0.5 dq' M dq plus potential (zero at

@@ -41,7 +41,7 @@ def rk4_arm_step_scalar(p, q1, q2, dq1, dq2, tau0_1, tau0_2, tau_mid_1, tau_mid_
                         tau1_1, tau1_2, h):
     """One classical RK4 step of eq. (1), x = (q1, q2, dq1, dq2), from t to t + h.
 
-    p = (l1, l2, m1, m2, g); tau0_*, tau_mid_*, tau1_* [N m] are the total torques at the stage
+    p = TwoLinkArm.params; tau0_*, tau_mid_*, tau1_* [N m] are the total torques at the stage
     times t, t + h/2, t + h. Floats in, the new (q1, q2, dq1, dq2) out; no validation.
     """
     k1a = forward_dynamics_scalar(p, q1, q2, dq1, dq2, tau0_1, tau0_2)

@@ -8,7 +8,7 @@ compiled arithmetic, and for scripts.
 Nothing here is a copy of an equation: eq. (1) (manip_model.arm.forward_dynamics_scalar and
 the terms it calls) and the RK4 step (manip_model.integrators.rk4_arm_step_scalar) are the
 plain functions, made callable from compiled code by numba's register_jitable and compiled
-into the kernels below; params is (l1, l2, m1, m2, g) as a float64 array (`arm_params`).
+into the kernels below; params is TwoLinkArm.params as a float64 array (`arm_params`).
 
 Compiled on first use and cached on disk (numba cache=True). numba keys a cached kernel on
 the file that defines it only; the kernels here (and the other packages' kernels built on
@@ -31,7 +31,7 @@ from .integrators import rk4_arm_hold_scalar, rk4_arm_step_scalar
 
 #: the plain functions the kernels are compiled from, callees first
 SOURCE_FUNCTIONS = (_arm.mass_terms, _arm.coriolis_coefficient, _arm.gravity_terms,
-                    _arm.mass_solve_scalar, forward_dynamics_scalar, rk4_arm_step_scalar,
+                    _arm.friction_terms, _arm.mass_solve_scalar, forward_dynamics_scalar, rk4_arm_step_scalar,
                     rk4_arm_hold_scalar)
 for _f in SOURCE_FUNCTIONS:
     register_jitable(_f)

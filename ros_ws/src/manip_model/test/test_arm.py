@@ -129,3 +129,55 @@ def test_trajectory_derivatives_match_finite_differences():
         assert np.allclose((plus[0] - minus[0]) / (2 * eps), dq_des, atol=1e-6)
         assert np.allclose((plus[1] - minus[1]) / (2 * eps), ddq_des, atol=1e-6)
     assert np.allclose(traj.sample(np.pi / 0.6)[0][0], 5.4)
+
+
+FRICTION_ARM = TwoLinkArm(viscous=(0.5, 0.3), coulomb=(1.0, 0.8), coulomb_velocity=0.05)
+
+
+@pytest.mark.parametrize('q,dq', STATES[50:80])
+def test_friction_dissipates_power_balance(q, dq):
+    # dE/dt = dq' tau - dq' F(dq), and dq' F(dq) >= 0: friction only takes energy out
+    tau = RNG.normal(scale=20.0, size=2)
+    arm = FRICTION_ARM
+    ddq = arm.forward_dynamics(q, dq, tau)
+    eps = 1e-6
+    de = (arm.energy(q + eps * dq, dq + eps * ddq) - arm.energy(q - eps * dq, dq - eps * ddq)
+          ) / (2 * eps)
+    F = arm.friction(dq)
+    assert np.isclose(de, dq @ tau - dq @ F, rtol=1e-6, atol=1e-6)
+    assert np.all(dq * F >= 0.0)
+    # and the inverse dynamics hold it: M ddq + C dq + g + F = tau
+    assert np.allclose(arm.inverse_dynamics(q, dq, ddq), tau, atol=1e-9)
+
+
+def test_friction_is_viscous_plus_smooth_coulomb():
+    arm = FRICTION_ARM
+    fast = arm.friction([10.0, -10.0])  # |dq| >> v_s: tanh at its level
+    assert np.allclose(fast, [0.5 * 10 + 1.0, -(0.3 * 10 + 0.8)], rtol=1e-12)
+    assert np.array_equal(arm.friction([0.0, 0.0]), [0.0, 0.0])  # smooth through zero
+    slow = arm.friction([1e-4, 1e-4])
+    assert np.allclose(slow, [(0.5 + 1.0 / 0.05) * 1e-4, (0.3 + 0.8 / 0.05) * 1e-4], rtol=1e-5)
+
+
+def test_no_friction_leaves_every_bit_of_the_papers_arm():
+    # the nominal model's F = 0.0 must not change a bit of eq. (1): the frictionless rhs,
+    # written out here, solved by the same 2x2 solve, gives the same floats
+    import math
+
+    from manip_model.arm import coriolis_coefficient, gravity_terms, mass_solve_scalar
+    p = ARM.params
+    for q, dq in STATES[:50]:
+        tau = RNG.normal(scale=20.0, size=2)
+        h = coriolis_coefficient(p, math.sin(q[1]))
+        g1, g2 = gravity_terms(p, q[0], q[1])
+        r1 = tau[0] + h * (2.0 * dq[0] * dq[1] + dq[1] * dq[1]) - g1
+        r2 = tau[1] - h * dq[0] * dq[0] - g2
+        assert ARM.accel(*q, *dq, *tau) == mass_solve_scalar(p, math.cos(q[1]), r1, r2)
+    assert not ARM.has_friction and FRICTION_ARM.has_friction
+
+
+@pytest.mark.parametrize('kwargs', [{'viscous': (-0.1, 0.0)}, {'coulomb': (0.0, np.inf)},
+                                    {'viscous': (0.1,)}, {'coulomb_velocity': 0.0}])
+def test_bad_friction_is_refused(kwargs):
+    with pytest.raises(ParameterError):
+        TwoLinkArm(**kwargs)

@@ -94,7 +94,8 @@ def test_public_mass_and_coriolis_terms_are_the_matrices(arm):
         dq = RNG.uniform(-5.0, 5.0, 2)
         assert np.array_equal(arm.coriolis_matrix_from_sin(np.sin(c), dq),
                               arm.coriolis_matrix(q, dq))
-    assert arm.params == (arm.l1, arm.l2, arm.m1, arm.m2, arm.g)
+    assert arm.params == (arm.l1, arm.l2, arm.m1, arm.m2, arm.g, *arm.viscous, *arm.coulomb,
+                          arm.coulomb_velocity)
     assert np.array_equal(kernels.arm_params(arm), np.array(arm.params))
 
 

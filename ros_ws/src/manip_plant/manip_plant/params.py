@@ -3,11 +3,13 @@ from __future__ import annotations
 
 from ftc_common.command_grid import COMMAND_TRANSIT
 from ftc_common.paramspec import Param, Spec, of_length
+from manip_model import TwoLinkArm
 
 from .faults import CASE3_FORMS
 from .plant import TIMEOUT_POLICIES
 
 BIG = 1e9
+_PAPER = TwoLinkArm()  # the defaults: the paper's arm
 
 SPEC = Spec('plant', (
     Param('physics_rate', 1000.0, 'RK4 step rate', 'Hz', 1.0, 1e6),
@@ -18,11 +20,29 @@ SPEC = Spec('plant', (
     Param('initial_position', [0.0, 0.0], 'q(0), from the horizontal', 'rad',
           check=of_length(2)),
     Param('initial_velocity', [0.0, 0.0], 'dq(0)', 'rad/s', check=of_length(2)),
-    Param('l1', 1.0, 'link 1 length', 'm', 1e-6, BIG),
-    Param('l2', 0.8, 'link 2 length', 'm', 1e-6, BIG),
-    Param('m1', 1.0, 'mass at the end of link 1', 'kg', 1e-6, BIG),
-    Param('m2', 1.0, 'mass at the end of link 2', 'kg', 1e-6, BIG),
-    Param('gravity', 9.81, 'gravitational acceleration', 'm/s^2', 0.0, BIG),
+    Param('l1', _PAPER.l1, 'link 1 length of the true arm', 'm', 1e-6, BIG),
+    Param('l2', _PAPER.l2, 'link 2 length of the true arm', 'm', 1e-6, BIG),
+    Param('m1', _PAPER.m1, 'mass at the end of link 1 of the true arm', 'kg', 1e-6, BIG),
+    Param('m2', _PAPER.m2, 'mass at the end of link 2 of the true arm (before a payload)',
+          'kg', 1e-6, BIG),
+    Param('gravity', _PAPER.g, 'gravitational acceleration', 'm/s^2', 0.0, BIG),
+    Param('viscous_friction', [0.0, 0.0], 'viscous joint friction b per joint (the models '
+          'the controller and the observer hold have none)', 'N m s/rad',
+          check=of_length(2, minimum=0.0)),
+    Param('coulomb_friction', [0.0, 0.0], 'Coulomb joint friction level c per joint, '
+          'smoothed as c tanh(dq / coulomb_velocity)', 'N m', check=of_length(2, minimum=0.0)),
+    Param('coulomb_velocity', 0.01, 'the Coulomb term\'s smoothing velocity', 'rad/s', 1e-9,
+          BIG),
+    Param('payload_mass', 0.0, 'mass added to m2 from payload_time on (a gripper closing on '
+          'a load; negative: one let go); m2 + payload_mass must stay > 0', 'kg', -BIG, BIG),
+    Param('payload_time', 0.0, 'plant time at which the payload is taken', 's', 0.0, BIG),
+    Param('position_resolution', 0.0, 'encoder resolution of the positions on joint_states '
+          '(e.g. 2 pi / 2^16); 0 = exact. The truth then goes on ~/true_joint_states', 'rad',
+          0.0, 1.0),
+    Param('velocity_noise', 0.0, 'standard deviation of white noise on the velocities on '
+          'joint_states; 0 = none. The truth then goes on ~/true_joint_states', 'rad/s', 0.0,
+          BIG),
+    Param('sensor_seed', 0, 'seed of the velocity noise', '', 0, 2**31 - 1),
     Param('fault_case', 0, '0 none, 1 constant, 2 slow sine, 3 fast ramp (section 5.1)', '',
           0, 3),
     Param('fault_case3_form', 'printed',

@@ -8,7 +8,7 @@ command, timeout and saturation policies stay in PlantSimulator.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -160,6 +160,8 @@ class PlantSimulator:
     timeout_damping: float = 5.0
     timeout_stiffness: float = 100.0
     command_rate: float = 0.0
+    payload_mass: float = 0.0
+    payload_time: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.physics_rate) and self.physics_rate > 0.0):
@@ -190,6 +192,14 @@ class PlantSimulator:
         self._timed: list[tuple[float, np.ndarray]] = []  # (instant [s], tau), by arrival
         self._has_disturbance = not isinstance(self.disturbance, ZeroDisturbance)
         self._params = arm_params(self.arm)
+        # a payload picked up: m2 grows by payload_mass [kg] from the step that starts at
+        # payload_time [s] on (a gripper closing on a held mass)
+        if not (math.isfinite(self.payload_mass) and math.isfinite(self.payload_time)
+                and self.payload_time >= 0.0):
+            raise ParameterError('payload_mass must be finite and payload_time finite, >= 0')
+        self.loaded_arm = replace(self.arm, m2=self.arm.m2 + self.payload_mass)  # (checked)
+        self._payload_step = (round(self.payload_time * self.physics_rate)
+                              if self.payload_mass != 0.0 else -1)
         # the fault as data for the compiled step; another profile is evaluated here and
         # passed with the disturbance as the step's extra torque
         self._fault_data = ((self.fault.kind, np.array(self.fault.constants, dtype=float))
@@ -318,6 +328,8 @@ class PlantSimulator:
         if not self.in_timeout and np.any(applied != self._command):
             self.counters.saturated_steps += 1
         t, h = self.t, self.h
+        if self.counters.steps == self._payload_step:
+            self.arm, self._params = self.loaded_arm, arm_params(self.loaded_arm)
         # Fault and disturbance vary within the step: evaluated at the RK4 stage times
         if self._fault_data is not None:
             kind, c = self._fault_data

@@ -67,6 +67,9 @@ class PlantNode(Node):
         self._pub_fault = self.create_publisher(JointState, '~/true_fault', OUTPUT_QOS)
         self._pub_dist = (self.create_publisher(JointState, '~/true_disturbance', OUTPUT_QOS)
                           if rt.has_disturbance else None)
+        # the simulated state itself, when joint_states carries what the sensors read
+        self._pub_true = (None if rt.sensors.exact else
+                          self.create_publisher(JointState, '~/true_joint_states', OUTPUT_QOS))
         # Reused messages: rclpy serialises at publish(), so this is safe and saves allocations.
         self._state_msg, self._truth_msg = JointState(name=names), JointState(name=names)
         self._pub_clock = self.create_publisher(ClockMsg, '/clock', 10) if self._sim_time \
@@ -256,6 +259,11 @@ class PlantNode(Node):
             msg.velocity = [float(x[2]), float(x[3])]
             msg.effort = [float(applied[0]), float(applied[1])]
             self._pub_state.publish(msg)
+            if e.true_state is not None:
+                x = e.true_state
+                msg.position = [float(x[0]), float(x[1])]
+                msg.velocity = [float(x[2]), float(x[3])]
+                self._pub_true.publish(msg)
         for pub, value in ((self._pub_fault, e.fault), (self._pub_dist, e.disturbance)):
             if value is not None and pub is not None:
                 self._truth_msg.header.stamp = stamp

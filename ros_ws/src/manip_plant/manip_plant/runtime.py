@@ -17,6 +17,7 @@ from manip_model import ModelError, TwoLinkArm
 
 from .faults import BoundedDisturbance, ZeroDisturbance, fault_case
 from .plant import PlantSimulator, steps_per
+from .sensors import JointSensors
 
 MAX_COMMAND_OFFSET = 1.0  # [s] timed commands: how far from plant time a stamp may be
 
@@ -26,9 +27,11 @@ class Emission:
 
     k: int
     t: float
-    sample: tuple[np.ndarray, np.ndarray] | None  # (x, the torque held over the step)
-    fault: np.ndarray | None
+    sample: tuple[np.ndarray, np.ndarray] | None  # (x as measured, the torque held over
+    fault: np.ndarray | None                       # the step)
     disturbance: np.ndarray | None
+    true_state: np.ndarray | None = None  # x itself, with the sample, when the sensors
+                                          # are not exact
 
 
 @dataclass
@@ -61,7 +64,9 @@ class PlantRuntime:
         self.decimation = steps_per(p['publish_rate'], p['physics_rate'], 'publish_rate')
         self.truth_decimation = steps_per(p['truth_rate'], p['physics_rate'], 'truth_rate')
         try:
-            arm = TwoLinkArm(l1=p['l1'], l2=p['l2'], m1=p['m1'], m2=p['m2'], g=p['gravity'])
+            arm = TwoLinkArm(l1=p['l1'], l2=p['l2'], m1=p['m1'], m2=p['m2'], g=p['gravity'],
+                             viscous=p['viscous_friction'], coulomb=p['coulomb_friction'],
+                             coulomb_velocity=p['coulomb_velocity'])
             fault = fault_case(p['fault_case'], p['fault_case3_form'], p['fault_scale'],
                                p['fault_time_shift'])
             if len(p['fault_distribution']) != 2 * fault.dim:
@@ -78,7 +83,8 @@ class PlantRuntime:
                 effort_limit=p['effort_limit'], command_limit=p['command_limit'],
                 command_timeout=p['command_timeout'],
                 timeout_policy=p['timeout_policy'], timeout_damping=p['timeout_damping'],
-                timeout_stiffness=p['timeout_stiffness'], command_rate=p['command_rate'])
+                timeout_stiffness=p['timeout_stiffness'], command_rate=p['command_rate'],
+                payload_mass=p['payload_mass'], payload_time=p['payload_time'])
         except ModelError as exc:
             raise ValueError(f'invalid plant parameter: {exc}') from exc
         period = self.sim.command_period
@@ -91,6 +97,8 @@ class PlantRuntime:
         if self.timed_commands and not period:
             raise ValueError('invalid plant parameter: timed_commands needs command_rate > 0 '
                              '(the instants it applies commands at)')
+        self.sensors = JointSensors(p['position_resolution'], p['velocity_noise'],
+                                    p['sensor_seed'])
         self.duration = p['duration']
         self.velocity_limit = p['safety_velocity_limit']
         self.state = 'starting'
@@ -115,10 +123,15 @@ class PlantRuntime:
         if not (sample_due or truth_due):
             return None
         t = sim.t
+        sample = true_state = None
+        if sample_due:
+            exact = self.sensors.exact
+            sample = (sim.x if exact else self.sensors.read(sim.x), sim.held_torque())
+            true_state = None if exact else sim.x.copy()
         return Emission(
-            k, t, (sim.x, sim.held_torque()) if sample_due else None,
-            sim.fault_torque(t) if truth_due else None,
-            sim.disturbance_torque(t) if truth_due and self.has_disturbance else None)
+            k, t, sample, sim.fault_torque(t) if truth_due else None,
+            sim.disturbance_torque(t) if truth_due and self.has_disturbance else None,
+            true_state)
 
     def step(self) -> None:
         """One physics step, then the run policy: a joint speed beyond the safety limit stops

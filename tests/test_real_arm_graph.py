@@ -1,0 +1,68 @@
+"""The real arm through the graph: the plant simulates an arm other than the model the
+controller and the observer hold (payload error, a payload taken during the run, joint
+friction) and publishes what its sensors read (quantized positions, noisy velocities) on
+/joint_states, the truth on /plant/true_joint_states. The graph in lockstep computes what
+ftc-sim computes, to the bit, on both topics."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from ftc_analysis.bagdata import read_run
+from ftc_analysis.scenario import from_dict
+from ftc_analysis.sim import simulate
+from ftc_common.testing import node_executable
+
+SCENARIO = {
+    'name': 'real_arm', 'duration': 4.0, 'seed': 11,
+    'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -28.0,   # 13.5 N m from 2 s
+              'arm': {'m1': 1.1, 'm2': 0.9}, 'payload': {'mass': 0.3, 'time': 3.0},
+              'friction': {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]},
+              'sensors': {'position_resolution': 2 * math.pi / 2 ** 16,
+                          'velocity_noise': 0.01}},
+    'network': {'delay': 0.2},
+    'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+    'fault_estimate': 'observer', 'observer': {'design': 'certified', 'jump_detection': True},
+}
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory):
+    base = tmp_path_factory.mktemp('real_arm')
+    scenario = base / 'real_arm.yaml'
+    scenario.write_text(yaml.safe_dump(SCENARIO))
+    r = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                        str(base / 'out'), '--no-report'], capture_output=True, text=True,
+                       env={**os.environ, 'FTC_EXECUTOR': 'events'}, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return base / 'out' / 'real_arm'
+
+
+def test_the_graph_computes_what_ftc_sim_computes_on_the_real_arm(run):
+    sim = simulate(from_dict(SCENARIO))
+    measured = sim.extras['measured']
+    status = json.loads((run / 'run.json').read_text())
+    assert status['plant']['state'] == 'completed', status['plant']
+    data = read_run(run / 'bag')
+    js, truth = data.get('/joint_states'), data.get('/plant/true_joint_states')
+    assert np.allclose(js.stamp, sim.t, atol=1e-9) and np.allclose(truth.stamp, sim.t,
+                                                                  atol=1e-9)
+    # what the sensors read, and the truth apart
+    assert np.array_equal(js.position[:, :2], measured[:, :2])
+    assert np.array_equal(js.velocity[:, :2], measured[:, 2:])
+    assert np.array_equal(truth.position[:, :2], sim.q)
+    assert np.array_equal(truth.velocity[:, :2], sim.dq)
+    assert np.array_equal(js.effort[:, :2], sim.u)
+    assert data.arm_state() is truth
+    est = data.get('/fault_observer/fault')
+    assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
+    # and the reading is a reading: within half a count of the truth, velocities noisy
+    assert np.max(np.abs(js.position[:, :2] - sim.q)) <= math.pi / 2 ** 16 + 1e-12
+    assert 0.005 < np.std(js.velocity[:, :2] - sim.dq) < 0.02
