@@ -218,6 +218,8 @@ def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
         _wait_until(start + SETTLE, graph)
         t_cut = time.time()
         hosts.cut()
+        t_cut_done = time.time()  # the cut is in effect by now (two `ip` commands: 0.1 s
+        # and more under load; a command sent in between still got through once)
         _wait_until(t_cut + CUT, graph)
         hosts.restore()
         t_back = time.time()
@@ -235,7 +237,8 @@ def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
     onsets = [o for o, _ in plant['timeout_episodes'] if cut_pt <= o <= back_pt]
     assert onsets, (cut_pt, plant['timeout_episodes'])
     onset = onsets[0] - cut_pt
-    assert onset <= timeout + ONSET_SLACK, (onset, plant['timeout_episodes'])
+    assert onsets[0] - (t_cut_done - start) <= timeout + ONSET_SLACK, (
+        onset, t_cut_done - t_cut, plant['timeout_episodes'])
 
     # and the loop is back on its trajectory within RECOVER of the link's return
     run = read_run(out / 'bag')

@@ -2,7 +2,10 @@
 
 STATE_QOS is for the readers of the control path (relay, controller, plant): reliable, a
 bounded history, because a sample that waited behind 200 newer ones is of no use to a
-controller.
+controller. The plant's command reader keeps COMMAND_DEPTH: a flood of bad commands at 1 kHz
+beside the controller's 100 Hz fills 200 in 0.18 s, which a plant stalled by a loaded machine
+exceeded (9 of 2287 valid commands lost once); each command replaces the one before, so a
+deeper queue costs nothing but memory.
 
 OUTPUT_QOS is for the writers of every sample-rate topic: reliable with a history deep enough
 (OUTPUT_DEPTH, 5 s at 1 kHz) that a reader stalled by the machine still gets every sample. A
@@ -38,6 +41,9 @@ _LEASE = {'liveliness': LivelinessPolicy.AUTOMATIC,
           'liveliness_lease_duration': Duration(seconds=LIVELINESS_LEASE)}
 STATE_QOS = QoSProfile(depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 LIVE_STATE_QOS = QoSProfile(depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE, **_LEASE)
+COMMAND_DEPTH = 2000
+LIVE_COMMAND_QOS = QoSProfile(depth=COMMAND_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                              **_LEASE)
 OUTPUT_QOS = QoSProfile(depth=OUTPUT_DEPTH, reliability=ReliabilityPolicy.RELIABLE, **_LEASE)
 LIVE_WRITER_QOS = OUTPUT_QOS
 LOSSLESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,

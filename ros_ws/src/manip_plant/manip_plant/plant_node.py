@@ -29,7 +29,7 @@ from ftc_common import lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare_spec
 from ftc_common.liveliness import PeerWatch
-from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS
+from ftc_common.qos import LIVE_COMMAND_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from ftc_common.throttle import Throttled
@@ -98,7 +98,7 @@ class PlantNode(Node):
         self._command_watch = PeerWatch(self, command_topic)
         if self._lockstep:
             self._sub_command = self.create_subscription(
-                JointState, command_topic, self._on_stamped_command, LIVE_STATE_QOS,
+                JointState, command_topic, self._on_stamped_command, LIVE_COMMAND_QOS,
                 event_callbacks=self._command_watch.callbacks)
             self._barrier = lockstep.Barrier(self, p['lockstep_participants'])
             self._settle, self._ready_since = p['lockstep_settle'], None
@@ -107,7 +107,7 @@ class PlantNode(Node):
         else:
             self._sub_command = self.create_subscription(
                 JointState if timed else Float64MultiArray, command_topic,
-                self._on_timed_command if timed else self._on_command, LIVE_STATE_QOS,
+                self._on_timed_command if timed else self._on_command, LIVE_COMMAND_QOS,
                 event_callbacks=self._command_watch.callbacks)
             period = 1.0 / p['physics_rate'] / (self._rtf if self._sim_time else 1.0) \
                 if self._rtf > 0.0 or not self._sim_time else 0.0
