@@ -20,4 +20,9 @@ fault_observer:
     max_future_stamp: 0.1
     fault_distribution: [1.0, 1.0]
     joint_names: [joint1, joint2]
+    model_l1: 1.0
+    model_l2: 0.8
+    model_m1: 1.0
+    model_m2: 1.0
+    model_gravity: 9.81
     diagnostics_period: 1.0

@@ -37,6 +37,11 @@ ftc_controller:
     fault_distribution: [1.0, 1.0]
     joint_names: [joint1, joint2]
     input_topic: /joint_states_delayed
+    model_l1: 1.0
+    model_l2: 0.8
+    model_m1: 1.0
+    model_m2: 1.0
+    model_gravity: 9.81
     diagnostics_period: 1.0
     pd_comp.KP: [30.0, 30.0]
     pd_comp.KD: [20.0, 20.0]

@@ -12,6 +12,14 @@ plant:
     m1: 1.0
     m2: 1.0
     gravity: 9.81
+    viscous_friction: [0.0, 0.0]
+    coulomb_friction: [0.0, 0.0]
+    coulomb_velocity: 0.01
+    payload_mass: 0.0
+    payload_time: 0.0
+    position_resolution: 0.0
+    velocity_noise: 0.0
+    sensor_seed: 0
     fault_case: 0
     fault_case3_form: printed
     fault_scale: 1.0
