@@ -46,7 +46,9 @@ def run(tmp_path_factory):
 
 
 def test_the_graph_computes_what_ftc_sim_computes_on_the_real_arm(run):
-    sim = simulate(from_dict(SCENARIO))
+    # the interpreted loop: the graph's own code; the compiled one equals it to the bit
+    # (ftc_analysis/test/test_fast_loop.py, the real arm's cases)
+    sim = simulate(from_dict(SCENARIO), fast=False)
     measured = sim.extras['measured']
     status = json.loads((run / 'run.json').read_text())
     assert status['plant']['state'] == 'completed', status['plant']
