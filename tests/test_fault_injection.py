@@ -387,9 +387,9 @@ def test_floods_of_bad_messages_on_every_input(tmp_path):
     # the wrong-typed publishers reached nobody's recording
     assert flooded['types']['/joint_states'] == 'sensor_msgs/msg/JointState'
     # how much each flood disturbs the tracking is a figure (printed above; docs/reliability.md),
-    # not a bound: on a quiet machine 0.9-1.3x, with one core kept busy up to 2.4x (the
-    # /joint_states flood, relayed to the controller too) and 16x once (origins). Asserted:
-    # the loop is not lost during any flood
+    # not a bound: on a quiet machine 1.1-1.25x, with one core kept busy 0.9-1.6x for most
+    # floods, but 2.4x and 4.2x for /joint_states (relayed to the controller too) and 16x once
+    # for origins. Asserted: the loop is not lost during any flood
     for topic, (a, b) in windows.items():
         w = (flooded['t'] >= a) & (flooded['t'] < b)
         assert np.count_nonzero(w) > 100 and np.max(np.abs(flooded['error'][w])) < LOST, (
