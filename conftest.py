@@ -20,7 +20,8 @@ import pytest
 
 _WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')  # 'gw0', 'gw1', ... under xdist
 if _WORKER.startswith('gw'):
-    # test.sh picks the base domain with room above it for its workers (<= 232 for Fast DDS)
+    # test.sh picks the base domain with room above it for its workers (<= 101: above, the
+    # DDS ports fall in Linux's ephemeral range)
     os.environ['ROS_DOMAIN_ID'] = str(int(os.environ.get('ROS_DOMAIN_ID', '0')) + 1
                                       + int(_WORKER[2:]))
 

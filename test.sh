@@ -21,13 +21,15 @@ bash scripts/setup.sh
 # shellcheck disable=SC1091
 source scripts/env.sh
 # A domain of our own so two runs on one machine never hear each other: a multiple of
-# (workers + 1), the workers taking the next ones (conftest.py); Fast DDS allows up to 232.
+# (workers + 1), the workers taking the next ones (conftest.py). At most 101: the UDP ports of a
+# higher domain (7400 + 250 d and up) fall in Linux's ephemeral range (32768-60999), where any
+# outgoing socket may hold one and a node then discovers nobody (seen once at 151).
 # Loopback discovery only, and UDP instead of shared memory (stale SHM segments of a killed
 # process must not break a test run).
 span=$(( workers + 1 ))
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( span * (1 + $$ % (232 / span - 1)) ))}
-if [ "$(( ROS_DOMAIN_ID + workers ))" -gt 232 ]; then
-  echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID leaves no room for $workers workers (<= 232)" >&2
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( span * (1 + $$ % (101 / span - 1)) ))}
+if [ "$(( ROS_DOMAIN_ID + workers ))" -gt 101 ]; then
+  echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID leaves no room for $workers workers (<= 101)" >&2
   exit 2
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}

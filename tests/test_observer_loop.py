@@ -11,22 +11,16 @@ graph's result is a function of the scenario, so what holds for ftc-sim's holds 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 
 import numpy as np
 import pytest
-import yaml
 
 from ftc_analysis.bagdata import read_run
 from ftc_analysis.metrics import (estimation_metrics, fault_jumps, jump_recovery,
                                   tracking_metrics)
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
-from ftc_common.testing import node_executable
-
-# lockstep results do not depend on the executor; the events one is 1.6x faster here
-LOCKSTEP_ENV = {**os.environ, 'FTC_EXECUTOR': 'events'}
+from ftc_common.testing import run_lockstep
 
 SCENARIO = {
     'name': 'own_diagnosis', 'duration': 100.0,
@@ -46,14 +40,7 @@ GRAPH_SCENARIO = {**SCENARIO, 'name': 'own_diagnosis_step', 'duration': 8.0,
 
 @pytest.fixture(scope='module')
 def run(tmp_path_factory):
-    base = tmp_path_factory.mktemp('own_diagnosis')
-    scenario = base / 'own_diagnosis_step.yaml'
-    scenario.write_text(yaml.safe_dump(GRAPH_SCENARIO))
-    r = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
-                        str(base / 'out'), '--no-report'], capture_output=True, text=True,
-                       env=LOCKSTEP_ENV, timeout=600)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return base / 'out'
+    return run_lockstep(GRAPH_SCENARIO, tmp_path_factory.mktemp('own_diagnosis')).parent
 
 
 @pytest.fixture(scope='module')

@@ -7,17 +7,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
 
 import numpy as np
 import pytest
-import yaml
 
 from ftc_analysis.bagdata import read_run
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
-from ftc_common.testing import node_executable
+from ftc_common.testing import run_lockstep
 
 SCENARIO = {
     'name': 'real_arm', 'duration': 4.0, 'seed': 11,
@@ -35,14 +32,7 @@ SCENARIO = {
 
 @pytest.fixture(scope='module')
 def run(tmp_path_factory):
-    base = tmp_path_factory.mktemp('real_arm')
-    scenario = base / 'real_arm.yaml'
-    scenario.write_text(yaml.safe_dump(SCENARIO))
-    r = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
-                        str(base / 'out'), '--no-report'], capture_output=True, text=True,
-                       env={**os.environ, 'FTC_EXECUTOR': 'events'}, timeout=600)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return base / 'out' / 'real_arm'
+    return run_lockstep(SCENARIO, tmp_path_factory.mktemp('real_arm'))
 
 
 def test_the_graph_computes_what_ftc_sim_computes_on_the_real_arm(run):

@@ -83,3 +83,21 @@ class NodeProcess:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def run_lockstep(scenario: dict, base, timeout: float = 600.0):
+    """Run `scenario` (a dict with a `name`) through the graph in lockstep with `ftc-run`
+    into base/out (no report) and return the run's directory, base/out/<name>. Lockstep
+    results do not depend on the executor; the events one is the faster here."""
+    import subprocess
+    from pathlib import Path
+
+    import yaml
+    base = Path(base)
+    path = base / f"{scenario['name']}.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    r = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(path), '--out',
+                        str(base / 'out'), '--no-report'], capture_output=True, text=True,
+                       env={**os.environ, 'FTC_EXECUTOR': 'events'}, timeout=timeout)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return base / 'out' / scenario['name']
