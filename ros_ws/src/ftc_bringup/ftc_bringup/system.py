@@ -61,8 +61,12 @@ MODES = ('lockstep', 'wall')
 
 
 def recorded_topics(scn: Scenario) -> list[str]:
-    return [t for t in RECORDED_TOPICS
-            if t != '/plant/true_disturbance' or scn['plant']['disturbance_bound'] > 0.0]
+    """The topics of RECORDED_TOPICS the run publishes (the recorder in lockstep waits for
+    each of them before it joins)."""
+    p = scn['plant']
+    published = {'/plant/true_disturbance': p['disturbance_bound'] > 0.0,
+                 '/plant/true_joint_states': any(v > 0.0 for v in p['sensors'].values())}
+    return [t for t in RECORDED_TOPICS if published.get(t, True)]
 
 
 def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep',
