@@ -9,6 +9,8 @@ from fault_observer import certified, design_cache
 from fault_observer.certified import CertifiedSpec, check_certificate
 from manip_model import TwoLinkArm
 
+pytestmark = pytest.mark.slow  # (conftest.py) one certified design solved
+
 ARM = TwoLinkArm()
 N = np.ones((2, 1))
 SPEC = CertifiedSpec()

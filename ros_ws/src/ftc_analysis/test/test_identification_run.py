@@ -7,11 +7,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
 from manip_model import TwoLinkArm
 from manip_model.identification import Identifier, base_parameters
+
+pytestmark = pytest.mark.slow  # (conftest.py) two runs identified sample by sample
 
 TRUE = TwoLinkArm(m1=0.8, m2=1.3, viscous=(0.5, 0.5), coulomb=(1.0, 1.0))
 SCENARIO = {
