@@ -27,6 +27,10 @@ source scripts/env.sh
 # Loopback discovery only, and UDP instead of shared memory (stale SHM segments of a killed
 # process must not break a test run).
 span=$(( workers + 1 ))
+if [ "$span" -gt 50 ]; then
+  echo "[test] $workers workers need more ROS domains than the 101 safe ones" >&2
+  exit 2
+fi
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( span * (1 + $$ % (101 / span - 1)) ))}
 if [ "$(( ROS_DOMAIN_ID + workers ))" -gt 101 ]; then
   echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID leaves no room for $workers workers (<= 101)" >&2

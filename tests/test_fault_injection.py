@@ -235,7 +235,7 @@ FLOOD_ORDER = ('/ftc_controller/commands', '/plant/origin', '/fault_observer/fau
 # first estimate, which comes 1-3 s after the plant's start by load; an unsettled start would
 # land in the first window more or less depending on how fast each run's processes came up
 FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 6.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
-FLOOD_SETUP = 4.0  # [s]: the flooder's start before its first message, at most
+FLOOD_SETUP = 6.0  # [s]: the flooder's start before its first message, at most
 FLOOD_SECONDS = FLOOD_EACH * FLOOD_TOPICS
 JOINTS = ['joint1', 'joint2']
 LOST = 0.5  # [rad]: the loop has lost the trajectory (undisturbed: RMS ~0.01-0.03 rad)

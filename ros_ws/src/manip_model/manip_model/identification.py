@@ -37,18 +37,22 @@ default; ftc_analysis/test/test_identification_run.py).
 The actuator fault
 ------------------
 tau = u + N f: u the applied torque (the sample's effort), f the fault. f is estimated beside
-theta as further unknowns with the regressor column H[N] and a forgetting of its own
-(`fault_forgetting`, faster: a fault changes, the arm's parameters seldom), so that a fault is
+theta as further unknowns with the regressor column H[N] and a random walk of its own
+(`fault_drift`, faster: a fault changes, the arm's parameters seldom), so that a fault is
 not absorbed into theta nor theta's error into f. A payload changes a2, a3, a5; an actuator
 fault moves f alone: the two are told apart by which estimate moves (`Identifier.update`
 returns both).
 
 Excitation
 ----------
-theta is identifiable only if the motion excites every direction of W: the information
-matrix R = sum of forgotten W' W must have min eigenvalue above `min_excitation` (scaled by
-its trace). Below, the update is frozen (theta kept, R not forgotten further), so that an arm
-at rest does not drift; `excited` says which.
+theta is identifiable only if the motion excites every direction of W. `excitation()` is the
+relative standard deviation of theta that the last `excitation_window` s of samples alone
+would give, in its worst direction: noise / sqrt(lambda_min(S)), S the information of those
+samples about theta / |theta0| with f's block eliminated (its Schur complement). An absolute
+figure, so that it grows when the arm stops (the window's information decays), where a
+min/trace ratio would not. Above `max_relative_std` theta is frozen: its covariance does not
+grow and the update is f's alone (a consider update: theta's cross-covariance with f follows
+it), so that an arm at rest does not drift; `excited` says which.
 
 Units: s, rad, rad/s, N m; theta in the units above. ROS-free.
 """
@@ -134,19 +138,22 @@ class IdentifierSettings:
     change, as a relative random walk (std theta_drift |theta0| per sqrt(s): a payload taken);
     fault_drift [N m/sqrt(s)]: f's random walk (a fault changes much faster than the arm);
     noise [N m]: the equation error of W x = H[u] (velocity noise through lam P);
-    min_excitation: the least min/trace eigenvalue ratio of theta's information (over the last
-    excitation_window s) for theta to move at all; prior [1]: theta0's relative std."""
+    max_relative_std: the worst relative std of theta the last excitation_window s alone must
+    determine for theta to move at all (`Identifier.excitation`, over a 5 s window: along the
+    paper's trajectory 0.35-0.45 once under way, 1-30 in its first 4 s, 1e4 and more at rest;
+    a lower threshold froze theta in the trajectory's weaker stretches and slowed it: 2.9 %
+    at 14 s with 2, against 0.5 % with 1000); prior [1]: theta0's relative std."""
 
     lam: float = 3.0
     theta_drift: float = 3e-4
     fault_drift: float = 0.1
     noise: float = 0.2
-    min_excitation: float = 1e-8
-    excitation_window: float = 5.0
+    max_relative_std: float = 1000.0
+    excitation_window: float = 1.0
     prior: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ('lam', 'theta_drift', 'fault_drift', 'noise', 'min_excitation',
+        for name in ('lam', 'theta_drift', 'fault_drift', 'noise', 'max_relative_std',
                      'excitation_window', 'prior'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -161,9 +168,9 @@ class Identifier:
 
     def __init__(self, theta0, N=None, g: float = 9.81, coulomb_velocity: float = 0.01,
                  settings: IdentifierSettings | None = None, input_step: float = 0.0) -> None:
-        """input_step [s]: the sample's effort acts from this long after it (the plant's
-        physics step on the command grid, as the observer's input_step); until then the
-        previous one."""
+        """input_step [s]: over the interval from the previous sample to this one, the previous
+        sample's effort acts for input_step (the plant's physics step on the command grid, as
+        the observer's input_step), this sample's effort after it."""
         self.s = settings or IdentifierSettings()
         self.input_step = float(input_step)
         self.g, self.vs = float(g), float(coulomb_velocity)
@@ -197,14 +204,15 @@ class Identifier:
         return self.estimate[N_THETA:].copy()
 
     def excitation(self) -> float:
-        """min/trace eigenvalue ratio of what the recent data say about theta with f unknown
-        (the Schur complement of f's block of their information, theta scaled to theta0)."""
+        """The relative std of theta, in its worst direction, that the recent samples alone
+        determine with f unknown: noise / sqrt(lambda_min) of the Schur complement of f's
+        block of their information, theta scaled to theta0 (inf: nothing determined)."""
         k = N_THETA
         D = np.concatenate([self._scale, np.ones(self.n - k)])
         R = D[:, None] * self._info * D[None, :]
         S = R[:k, :k] - R[:k, k:] @ np.linalg.pinv(R[k:, k:]) @ R[k:, :k]
-        ev = np.linalg.eigvalsh(0.5 * (S + S.T))
-        return float(ev[0] / ev.sum()) if ev.sum() > 0.0 else 0.0
+        lam_min = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
+        return self.s.noise / math.sqrt(lam_min) if lam_min > 0.0 else math.inf
 
     def fault_jump(self, size: float = 20.0) -> None:
         """A jump of the fault was detected (fault_observer's jump detector): f's uncertainty
@@ -241,7 +249,7 @@ class Identifier:
         self._t, self._prev = t, (u, P, B)
         W = np.hstack([lam * (P - self._Pf) - self._Bf, -self._Nf])
         self._info = math.exp(-dt / self.s.excitation_window) * self._info + W.T @ W
-        self.excited = self.excitation() >= self.s.min_excitation
+        self.excited = self.excitation() <= self.s.max_relative_std
         # the random walks: f always, theta only while excited. Unexcited, theta's
         # covariance does not grow, so W (with no energy in those directions) moves it by
         # nothing: frozen, where a growing covariance would let noise drag it
@@ -252,12 +260,20 @@ class Identifier:
         innovation = self._uf - W @ self.estimate
         # unexcited, theta is frozen: the update is f's alone (noise in W along directions
         # the motion does not excite would otherwise drag theta through its prior's spread)
-        k = np.arange(self.n) if self.excited else np.arange(N_THETA, self.n)
-        Wk, Pk = W[:, k], self.P[np.ix_(k, k)]
-        S = Wk @ Pk @ Wk.T + self.s.noise ** 2 * np.eye(2)
-        K = np.linalg.solve(S, Wk @ Pk).T
-        self.estimate[k] = self.estimate[k] + K @ innovation
-        Pk = Pk - K @ Wk @ Pk
-        self.P[np.ix_(k, k)] = 0.5 * (Pk + Pk.T)
+        if self.excited:
+            S = W @ self.P @ W.T + self.s.noise ** 2 * np.eye(2)
+            K = np.linalg.solve(S, W @ self.P).T
+            self.estimate = self.estimate + K @ innovation
+            self.P = self.P - K @ W @ self.P
+        else:
+            # the consider (Schmidt) update: f alone moves, theta's uncertainty is carried
+            # (in S and in the cross-covariance) but not reduced
+            f = np.arange(N_THETA, self.n)
+            S = W @ self.P @ W.T + self.s.noise ** 2 * np.eye(2)
+            K = np.linalg.solve(S, W @ self.P[:, f]).T  # (n_f, 2): f's rows of the gain
+            self.estimate[f] = self.estimate[f] + K @ innovation
+            self.P[f, :] = self.P[f, :] - K @ W @ self.P
+            self.P[:, f] = self.P[f, :].T
+        self.P = 0.5 * (self.P + self.P.T)
         self.updates += 1
         return self.theta, self.fault

@@ -109,7 +109,7 @@ def test_at_rest_theta_is_frozen_while_the_fault_is_estimated():
         ident.update(k * 5e-3, q, dq, u)
         thetas.append(ident.theta)
     thetas = np.array(thetas)
-    assert ident.excitation() < ident.s.min_excitation and not ident.excited
+    assert ident.excitation() > ident.s.max_relative_std and not ident.excited
     drift = np.max(np.abs(thetas[-1] - thetas[400]) / np.maximum(np.abs(thetas[400]), 0.1))
     assert drift < 1e-3, drift
     assert len(thetas[0]) == N_THETA and math.isfinite(ident.fault[0])
