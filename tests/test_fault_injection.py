@@ -274,17 +274,10 @@ def _bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dic
     return np.array(stamps), np.array(q), diagnostics, types
 
 
-def _at_control_priority() -> None:
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, CONTROL_PATH_NICE)
-    except OSError:  # not root: as the graph's own nodes, at the default priority
-        pass
-
-
 def _flood_run(out: Path, flood: bool) -> dict:
     import subprocess
 
-    from ftc_common.processes import node_executable, stop_process
+    from ftc_common.processes import node_executable, set_nice, stop_process
     graph, status_file, start = _start_graph(out, SCENARIO)
     sent = None
     try:
@@ -294,7 +287,7 @@ def _flood_run(out: Path, flood: bool) -> dict:
             proc = subprocess.run(
                 [node_executable('ftc_bringup', 'ftc-flood'), '--rate', '1000', '--seconds',
                  str(FLOOD_EACH), '--one-at-a-time', '--topics', ','.join(FLOOD_ORDER)],
-                capture_output=True, text=True, preexec_fn=_at_control_priority,
+                capture_output=True, text=True, preexec_fn=lambda: set_nice(0, CONTROL_PATH_NICE),
                 timeout=120)
             assert proc.returncode == 0, proc.stderr
             sent = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -69,6 +69,7 @@ def _load(path: Path, arm: TwoLinkArm, N: np.ndarray,
 
 
 def _store(path: Path, design: CertifiedDesign) -> None:
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix='.npz.tmp')
@@ -78,7 +79,8 @@ def _store(path: Path, design: CertifiedDesign) -> None:
                      status=design.status)
         os.replace(tmp, path)  # atomic: a concurrent reader sees the old file or the new one
     except OSError:
-        pass
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)  # (a full disk: no half-written file left behind)
 
 
 def stored_design(arm: TwoLinkArm, N, spec: CertifiedSpec) -> CertifiedDesign:

@@ -426,9 +426,9 @@ def _build(key: int):
     return run_steps
 
 #: the modules whose registered functions the kernel compiles: its cache key
-_MODULES = (sys.modules[__name__], plant, faults, plant_sensors, delay_line, certified_step, jump_detector,
-            certified_observer, laws, fault_rate, predictor, trajectory, command_grid,
-            controller_runtime)
+_MODULES = (sys.modules[__name__], plant, faults, plant_sensors, delay_line, certified_step,
+            jump_detector, certified_observer, laws, fault_rate, predictor, trajectory,
+            command_grid, controller_runtime)
 run_steps = _build(source_key(*_MODULES))
 
 

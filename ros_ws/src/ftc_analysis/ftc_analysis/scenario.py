@@ -151,6 +151,10 @@ def _positive(value, name: str) -> None:
         raise ScenarioError(f'{name} must be a positive number, got {value!r}')
 
 
+def _non_negative(value) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+
+
 def _validate(d: dict) -> None:
     _positive(d['duration'], 'duration')
     for k in ('physics', 'publish', 'control'):
@@ -181,8 +185,8 @@ def _validate(d: dict) -> None:
     fr = p['friction']
     for k in ('viscous', 'coulomb'):
         v = fr[k]
-        if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(
-                isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in v)):
+        if not (isinstance(v, (list, tuple)) and len(v) == 2
+                and all(_non_negative(x) for x in v)):
             raise ScenarioError(f'plant.friction.{k} must be two numbers >= 0 (one per '
                                 f'joint), got {v!r}')
     _positive(fr['coulomb_velocity'], 'plant.friction.coulomb_velocity')
@@ -191,11 +195,10 @@ def _validate(d: dict) -> None:
             and p['arm']['m2'] + pl['mass'] > 0):
         raise ScenarioError(f"plant.payload.mass must keep m2 + mass > 0 (m2 = "
                             f"{p['arm']['m2']!r}), got {pl['mass']!r}")
-    if not (isinstance(pl['time'], (int, float)) and math.isfinite(pl['time'])
-            and pl['time'] >= 0):
+    if not _non_negative(pl['time']):
         raise ScenarioError(f"plant.payload.time must be a number >= 0, got {pl['time']!r}")
     for k, v in p['sensors'].items():
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+        if not _non_negative(v):
             raise ScenarioError(f'plant.sensors.{k} must be a number >= 0, got {v!r}')
     n = d['network']
     if not (0.0 <= n['delay'] and 0.0 <= n['jitter'] <= n['delay']

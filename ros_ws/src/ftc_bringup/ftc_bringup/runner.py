@@ -43,7 +43,7 @@ import yaml
 from ftc_analysis.progress import Progress, write_line
 from ftc_analysis.scenario import ScenarioError, load
 
-from ftc_common.processes import node_executable, stop_process
+from ftc_common.processes import node_executable, set_nice, stop_process
 
 from . import hosts as hostlib
 from .system import (CONTROL_PATH_NICE, LIVE_VIEW, NODES, control_path, node_parameters,
@@ -139,12 +139,9 @@ class Graph:
             self._set_nice(name)
 
     def _set_nice(self, name: str) -> None:
-        # set before the node's interpreter has made its threads (DDS, executor), which
-        # inherit it; Linux nice values are per thread
-        try:
-            os.setpriority(os.PRIO_PROCESS, self.procs[name].pid, self.nice[name])
-        except OSError as exc:  # below 0 needs root or CAP_SYS_NICE: run without it
-            self._log(f'  {name}: cannot set nice {self.nice[name]} ({exc.strerror}); '
+        reason = set_nice(self.procs[name].pid, self.nice[name])
+        if reason is not None:  # not root: run without it
+            self._log(f'  {name}: cannot set nice {self.nice[name]} ({reason}); '
                       'running at the default priority')
             self.nice = {}
 

@@ -10,6 +10,17 @@ def node_executable(package: str, executable: str) -> str:
     return os.path.join(get_package_prefix(package), 'lib', package, executable)
 
 
+def set_nice(pid: int, nice: int) -> str | None:
+    """Set the nice value of process `pid` (0: this one); the reason when it cannot (below 0
+    needs root or CAP_SYS_NICE), None when set. Set it before a node makes its threads (DDS,
+    executor): they inherit it, and Linux nice values are per thread."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, nice)
+    except OSError as exc:
+        return exc.strerror
+    return None
+
+
 def stop_process(proc, timeout: float = 10.0) -> int:
     """SIGINT (what Ctrl-C sends a node: it shuts down cleanly), then SIGKILL after `timeout`
     seconds; returns the exit status."""

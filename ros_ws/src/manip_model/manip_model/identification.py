@@ -177,6 +177,7 @@ class Identifier:
         self.N = np.ones((2, 1)) if N is None else np.asarray(N, float).reshape(2, -1)
         theta0 = np.asarray(theta0, float)
         self._scale = np.maximum(np.abs(theta0), 0.1)  # friction starts at 0: 0.1 N m's scale
+        self._D = np.concatenate([self._scale, np.ones(self.N.shape[1])])  # theta / theta0
         self.estimate = np.concatenate([theta0, np.zeros(self.N.shape[1])])
         self.P = np.diag(np.concatenate([(self.s.prior * self._scale) ** 2,
                                          np.full(self.N.shape[1], 10.0 ** 2)]))
@@ -207,20 +208,11 @@ class Identifier:
         """The relative std of theta, in its worst direction, that the recent samples alone
         determine with f unknown: noise / sqrt(lambda_min) of the Schur complement of f's
         block of their information, theta scaled to theta0 (inf: nothing determined)."""
-        k = N_THETA
-        D = np.concatenate([self._scale, np.ones(self.n - k)])
+        k, D = N_THETA, self._D
         R = D[:, None] * self._info * D[None, :]
         S = R[:k, :k] - R[:k, k:] @ np.linalg.pinv(R[k:, k:]) @ R[k:, :k]
         lam_min = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
         return self.s.noise / math.sqrt(lam_min) if lam_min > 0.0 else math.inf
-
-    def fault_jump(self, size: float = 20.0) -> None:
-        """A jump of the fault was detected (fault_observer's jump detector): f's uncertainty
-        back to `size` [N m], so that the new level is taken up by f, not by theta."""
-        k = np.arange(N_THETA, self.n)
-        self.P[k, :] *= 0.0
-        self.P[:, k] *= 0.0
-        self.P[k, k] = size ** 2
 
     def update(self, t: float, q, dq, u) -> tuple[np.ndarray, np.ndarray]:
         """One sample: the state (as measured) and the torque applied from it on (the
@@ -260,8 +252,8 @@ class Identifier:
         innovation = self._uf - W @ self.estimate
         # unexcited, theta is frozen: the update is f's alone (noise in W along directions
         # the motion does not excite would otherwise drag theta through its prior's spread)
+        S = W @ self.P @ W.T + self.s.noise ** 2 * np.eye(2)
         if self.excited:
-            S = W @ self.P @ W.T + self.s.noise ** 2 * np.eye(2)
             K = np.linalg.solve(S, W @ self.P).T
             self.estimate = self.estimate + K @ innovation
             self.P = self.P - K @ W @ self.P
@@ -269,7 +261,6 @@ class Identifier:
             # the consider (Schmidt) update: f alone moves, theta's uncertainty is carried
             # (in S and in the cross-covariance) but not reduced
             f = np.arange(N_THETA, self.n)
-            S = W @ self.P @ W.T + self.s.noise ** 2 * np.eye(2)
             K = np.linalg.solve(S, W @ self.P[:, f]).T  # (n_f, 2): f's rows of the gain
             self.estimate[f] = self.estimate[f] + K @ innovation
             self.P[f, :] = self.P[f, :] - K @ W @ self.P

@@ -31,7 +31,7 @@ SPEC = Spec('plant', (
           check=of_length(2, minimum=0.0)),
     Param('coulomb_friction', [0.0, 0.0], 'Coulomb joint friction level c per joint, '
           'smoothed as c tanh(dq / coulomb_velocity)', 'N m', check=of_length(2, minimum=0.0)),
-    Param('coulomb_velocity', 0.01, 'the Coulomb term\'s smoothing velocity', 'rad/s', 1e-9,
+    Param('coulomb_velocity', _PAPER.coulomb_velocity, 'the Coulomb term\'s smoothing velocity', 'rad/s', 1e-9,
           BIG),
     Param('payload_mass', 0.0, 'mass added to m2 from payload_time on (a gripper closing on '
           'a load; negative: one let go); m2 + payload_mass must stay > 0', 'kg', -BIG, BIG),
