@@ -1,10 +1,18 @@
 """Suite-wide set-up: a ROS domain of each pytest-xdist worker's own, and the `wallclock` tests
-run alone.
+run one at a time, ahead of the CPU of the others.
 
 A `wallclock` test claims something about the graph's behaviour on the wall clock (deaths seen
 within a lease, tracking while a topic is flooded, a cut link restored): a second worker busy
-beside it would take the CPU its processes are timed against. Every test holds a shared lock
-on the suite's lock file while it runs (setup, call and teardown); a `wallclock` test holds it
+beside it must not take the CPU its processes are timed against. Where this process may raise
+its priority (root or CAP_SYS_NICE, as on the machines the suite runs on), a `wallclock` test
+runs at the nice value `ftc-run --wall-clock` gives the control path (CONTROL_PATH_NICE) and
+so do the processes it starts, while the other worker goes on beside it at nice 0: the
+scheduler gives the timed processes whatever they ask for first, and the rest of the suite the
+remainder. The `wallclock` tests are also one unit of work for pytest-xdist (--dist loadfile),
+handed out first, so one worker runs them in sequence while the other takes the modules.
+
+Where it may not, the `wallclock` tests run alone: every test holds a shared lock on the
+suite's lock file while it runs (setup, call and teardown) and a `wallclock` test holds it
 exclusively, so the other worker waits between two tests until it is done. A gate lock taken
 before the run lock keeps a waiting `wallclock` test from being starved by a worker that
 starts test after test. Without xdist the locks are taken but never contended.
@@ -12,6 +20,7 @@ starts test after test. Without xdist the locks are taken but never contended.
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -28,7 +37,8 @@ if _WORKER.startswith('gw'):
 
 def pytest_configure(config):
     config.addinivalue_line(
-        'markers', 'wallclock: timed against the wall clock; runs with no other test beside it')
+        'markers', 'wallclock: timed against the wall clock; runs ahead of the CPU of any test '
+        'beside it, or alone')
     config.addinivalue_line(
         'markers', 'graph: runs nodes in processes of their own (every test under tests/ and '
         'those that start NodeProcess or ftc-run); ./test.sh --quick leaves them out')
@@ -49,6 +59,23 @@ def pytest_collection_modifyitems(config, items):
                 or path.name in _GRAPH_MODULES \
                 or item.get_closest_marker('wallclock'):
             item.add_marker(pytest.mark.graph)
+    if _WORKER.startswith('gw'):
+        # the order xdist hands the units out in (test.sh: --no-loadscope-reorder): the
+        # wallclock unit first, then the graphs, the long simulations and the rest, so that
+        # the short ones fill the end of the run on both workers
+        items.sort(key=_cost_rank)
+        if _WORKER == 'gw0':
+            _write_wallclock_ids(config, [i.nodeid for i in items if _is_wallclock(i)])
+
+
+def _is_wallclock(item) -> bool:
+    return item.get_closest_marker('wallclock') is not None
+
+
+def _cost_rank(item) -> int:
+    if _is_wallclock(item):
+        return 0
+    return 1 if item.get_closest_marker('graph') else 2 if item.get_closest_marker('slow') else 3
 
 
 def _lock_dir(config) -> Path:
@@ -57,6 +84,54 @@ def _lock_dir(config) -> Path:
     if base:
         return Path(base)
     return Path(config.rootpath) / '.pytest_locks'
+
+
+def _wallclock_ids_file(config) -> Path:
+    return _lock_dir(config) / 'wallclock_nodeids.json'
+
+
+def _write_wallclock_ids(config, nodeids: list[str]) -> None:
+    path = _wallclock_ids_file(config)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f'.{os.getpid()}.tmp')
+    tmp.write_text(json.dumps(nodeids))
+    tmp.replace(path)
+
+
+def pytest_xdist_make_scheduler(config, log):
+    """--dist loadfile with the `wallclock` tests as one unit of their own: the collection the
+    workers report holds node ids only, so worker gw0 writes the ids of the marked ones where
+    this controller reads them once every worker has collected (before the first unit goes
+    out)."""
+    if config.getoption('dist') != 'loadfile':
+        return None
+    from xdist.scheduler import LoadFileScheduling
+
+    class WallclockUnitScheduling(LoadFileScheduling):
+        _wallclock: frozenset[str] | None = None
+
+        def _split_scope(self, nodeid: str) -> str:
+            if self._wallclock is None:
+                path = _wallclock_ids_file(config)
+                self._wallclock = frozenset(json.loads(path.read_text())) \
+                    if path.exists() else frozenset()
+            if nodeid in self._wallclock:
+                return 'wallclock'
+            return super()._split_scope(nodeid)
+
+    return WallclockUnitScheduling(config, log)
+
+
+def _may_raise_priority() -> bool:
+    """Whether this process may lower its nice value to CONTROL_PATH_NICE (and back)."""
+    from ftc_bringup.system import CONTROL_PATH_NICE
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, CONTROL_PATH_NICE)
+    except OSError:
+        return False
+    os.setpriority(os.PRIO_PROCESS, 0, before)
+    return True
 
 
 @contextmanager
@@ -69,16 +144,41 @@ def _flock(path: Path, mode: int):
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+@contextmanager
+def _nice(value: int):
+    # Linux nice values are per thread: this one's, inherited by the threads and processes
+    # the test starts from it
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    os.setpriority(os.PRIO_PROCESS, 0, value)
+    try:
+        yield
+    finally:
+        os.setpriority(os.PRIO_PROCESS, 0, before)
+
+
+_PRIORITY = None  # whether _may_raise_priority(), asked once per worker
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
+    global _PRIORITY
     if not _WORKER:  # one process: nothing runs beside anything
         yield
         return
     d = _lock_dir(item.config)
     d.mkdir(parents=True, exist_ok=True)
-    exclusive = item.get_closest_marker('wallclock') is not None
-    gate, run = d / 'gate', d / 'run'
-    if exclusive:
+    exclusive = _is_wallclock(item)
+    if _PRIORITY is None:
+        _PRIORITY = _may_raise_priority()
+    gate, run, wallclock = d / 'gate', d / 'run', d / 'wallclock'
+    if _PRIORITY:
+        if exclusive:
+            from ftc_bringup.system import CONTROL_PATH_NICE
+            with _flock(wallclock, fcntl.LOCK_EX), _nice(CONTROL_PATH_NICE):
+                yield
+        else:
+            yield
+    elif exclusive:
         with _flock(gate, fcntl.LOCK_EX), _flock(run, fcntl.LOCK_EX):
             yield
     else:

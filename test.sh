@@ -2,8 +2,9 @@
 # The tests: unit tests of every package (ros_ws/src/*/test) and the system tests (tests/).
 # Runs setup first, so this is the only command needed on a fresh machine.
 #   ./test.sh            everything, on two pytest-xdist workers (FTC_TEST_WORKERS), each in a
-#                        ROS domain of its own; the tests marked `wallclock` run with nothing
-#                        beside them (conftest.py); the 15 slowest are printed at the end
+#                        ROS domain of its own; the tests marked `wallclock` run one at a time
+#                        ahead of the others' CPU, or alone (conftest.py); the 15 slowest are
+#                        printed at the end
 #   ./test.sh --quick    the edit loop: pure modules and single-node tests, no multi-process
 #                        graph and no long simulation (the tests marked neither `graph` nor
 #                        `slow`)
@@ -43,8 +44,9 @@ export FTC_TEST_LOCK_DIR
 trap 'rm -rf "$FTC_TEST_LOCK_DIR"' EXIT
 parallel=()
 if [ "$workers" -gt 1 ]; then
-  # one module a worker at a time: a module's shared recorded run is made once
-  parallel=(-n "$workers" --dist loadfile)
+  # one module a worker at a time: a module's shared recorded run is made once; the units in
+  # the order conftest.py gives them (the wallclock tests first, the short ones last)
+  parallel=(-n "$workers" --dist loadfile --no-loadscope-reorder)
 fi
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID transports=$FASTDDS_BUILTIN_TRANSPORTS workers=$workers"
 start=$(date +%s)

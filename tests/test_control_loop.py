@@ -14,7 +14,7 @@ from ftc_common.stamps import stamp_to_ns
 from ftc_common.testing import NodeProcess, ros_context, spin_until
 from manip_model import SinusoidalTrajectory
 
-pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
+pytestmark = pytest.mark.wallclock  # conftest.py: ahead of the CPU of any test beside it
 
 
 # td = 0: the reference simulation's RMS after 3 s is ~5e-4 rad and the graph stays close.
@@ -24,7 +24,9 @@ pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
 # command lands some wall-clock latency (0.3-3 ms) after the time the predictor assumes, and
 # the 0.5 s open-loop prediction amplifies that mismatch: at real-time speed RMS ranged from
 # 0.02 to 1.1 rad over repeated runs; at a quarter of real time (latencies a quarter in sim
-# time) it measured 0.006 / 0.008 rad, max 0.03 rad. Hence real_time_factor 0.25 below.
+# time) it measured 0.006 / 0.008 rad, max 0.03 rad. Hence real_time_factor 0.25 below, for
+# td = 0 as well: at half of real time one clean run gave 0.0207 rad (the switching law's
+# chattering grows with the command's latency, delay or not).
 END_NS = 6_500_000_000  # [ns of plant time]
 LOST = 5.0  # [rad]
 
@@ -33,8 +35,7 @@ LOST = 5.0  # [rad]
     (0.0, 'predictor', 0.02, 0.1), (0.5, 'predictor', 0.05, 0.2), (0.5, 'none', None, None)])
 def test_pdsmc_through_the_delay(td, compensation, rms_bound, max_bound):
     # at a quarter of real time the graph's wall-clock latencies are a quarter in sim time
-    # (td = 0 predicts nothing ahead, so half of real time serves it as well)
-    plant_params = {'sim_time': True, 'real_time_factor': 0.5 if td == 0.0 else 0.25,
+    plant_params = {'sim_time': True, 'real_time_factor': 0.25,
                     'fault_case': 3,
                     'fault_time_shift': -17.0}  # the ramp starts at t = 3 s
     with ros_context() as (ctx, ex), \

@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 
 from soak import GOAL_RSS_GROWTH, soak  # noqa: E402
 
-pytestmark = pytest.mark.wallclock  # conftest.py: nothing runs beside it
+pytestmark = pytest.mark.wallclock  # conftest.py: ahead of the CPU of any test beside it
 
 
 def test_the_wall_clock_graph_loses_nothing_and_leaks_nothing(tmp_path):

@@ -48,7 +48,7 @@ def test_no_sample_no_command_and_says_so():
         assert rig.cmds == [] and ctl.counters['stale_ticks'] > 10
 
 
-@pytest.mark.wallclock  # stale_timeout is wall time: nothing may run beside it
+@pytest.mark.wallclock  # stale_timeout is wall time (conftest.py)
 def test_commands_follow_samples_and_stop_when_they_go_stale():
     with ros_context() as (ctx, ex):
         ctl = ControllerNode(context=ctx, parameter_overrides=_params(

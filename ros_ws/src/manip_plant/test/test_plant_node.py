@@ -117,7 +117,7 @@ def test_bad_commands_dropped_counted_and_reported():
             for d in probe.diag for s in d.status for kv in s.values), 5.0)
 
 
-@pytest.mark.wallclock  # command_timeout is wall time: nothing may run beside it
+@pytest.mark.wallclock  # command_timeout is wall time (conftest.py)
 def test_timeout_policy_holds_the_arm_before_and_after_commands():
     with ros_context() as (ctx, ex):
         plant = PlantNode(context=ctx, parameter_overrides=_params(
