@@ -46,15 +46,15 @@ def _ftc_run(out: Path, scenario: Path) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
+    """One recorded run (a list: the tests read runs[0]). That a lockstep run is a function of
+    the scenario, not of the machine's speed, is asserted by its equality to the reference
+    simulation to the bit (below; with the observer in the loop: tests/test_observer_loop.py)."""
     base = tmp_path_factory.mktemp('system')
     scenario = base / 'short_case1.yaml'
     scenario.write_text(yaml.safe_dump(SCENARIO))
-    out = []
-    for i in range(2):
-        r = _ftc_run(base / f'run{i}', scenario)
-        assert r.returncode == 0, r.stdout + r.stderr
-        out.append(base / f'run{i}')
-    return out
+    r = _ftc_run(base / 'run0', scenario)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return [base / 'run0']
 
 
 def _metrics(run_dir: Path) -> dict:
@@ -83,17 +83,6 @@ def test_run_is_recorded_and_reported(runs):
     assert (d / 'report.md').exists() and 'Table 1' in (d / 'report.md').read_text()
     assert (d / 'figures' / 'fault_short_case1.png').stat().st_size > 10_000
     assert (d / 'figures' / 'tracking_short_case1_joint2.png').stat().st_size > 10_000
-
-
-def test_two_runs_agree(runs):
-    """Lockstep: the result is a function of the scenario, not of the machine's speed."""
-    a, b = (_metrics(r) for r in runs)
-    for ra, rb in zip(a['tracking']['rms_error'], b['tracking']['rms_error']):
-        assert rb == pytest.approx(ra, rel=0.01)
-    assert abs(a['estimation']['detected_at'] - b['estimation']['detected_at']) <= 1 / 200
-    qa = read_run(runs[0] / 'short_case1' / 'bag').get('/joint_states').position
-    qb = read_run(runs[1] / 'short_case1' / 'bag').get('/joint_states').position
-    assert np.array_equal(qa, qb)
 
 
 def test_every_node_reports_its_cpu_share(runs):
