@@ -3,7 +3,10 @@ test compiles one at its start (a few seconds each): the plant's step (manip_pla
 the predictor's walk over its command history (ftc_controller.predictor), the certified
 observer's interval (fault_observer.certified_step), the controller's laws and slope fit
 (ftc_controller.laws, ftc_controller.fault_rate), the trajectory (manip_model.trajectory) and
-the jump detector (fault_observer.jump_detector), and the reference loop's kernel
+the jump detector (fault_observer.jump_detector), the observer runtime's one composition of
+them (fault_observer.certified_observer.observe_jit, with and without jump detection: it
+compiles on its first sample, some 20 s under load, and an observer node that compiled it in
+a wall-clock graph answered nothing meanwhile), and the reference loop's kernel
 (ftc_analysis.fastloop, about 20 s); and the default certified observer design into the design
 store (fault_observer.design_cache). scripts/setup.sh runs it after each build,
 with the install space on the path; numba then loads them from the cache in every process."""
@@ -39,6 +42,14 @@ def main() -> None:
     MomentumInnovation()
     stored_design(TwoLinkArm(), np.ones((2, 1)), CertifiedSpec())
     JumpDetector()
+    # the observer node's path: a few samples through the runtime, which calls observe_jit
+    from fault_observer.params import SPEC as OBSERVER_SPEC
+    from fault_observer.runtime import ObserverRuntime
+    for jumps in (False, True):
+        rt = ObserverRuntime(OBSERVER_SPEC.resolve({'design': 'certified',
+                                                    'jump_detection': jumps}))
+        for k in range(3):
+            rt.on_sample(0.005 * k, np.zeros(4), np.zeros(2))
     # the compiled reference loop: its arrays have the same types for every scenario it runs
     from ftc_analysis.scenario import from_dict
     from ftc_analysis.sim import simulate

@@ -1,8 +1,9 @@
-"""A control law in a package of its own (examples/ftc_example_laws, a computed-torque law)
-found by its entry point: built with colcon into an install space of its own, it runs in the
-lockstep graph and in ftc-sim with the same numbers to the bit, in a campaign beside the
-paper's two laws; its gains are declared and checked like ours, and a law that raises is
-contained (no command, the reason said, nothing dies)."""
+"""A control law and a fault observer in a package of their own (examples/ftc_example_laws: a
+computed-torque law, the generalized-momentum observer) found by their entry points: built
+with colcon into an install space of its own, each runs in the lockstep graph and in ftc-sim
+with the same numbers to the bit, in a campaign beside the paper's; their gains and
+parameters are declared and checked like ours, and a law or an observer that raises is
+contained (no command, or no estimate, the reason said, nothing dies)."""
 from __future__ import annotations
 
 import csv
@@ -142,3 +143,100 @@ def test_a_law_that_raises_is_contained(env, tmp_path):
     ref = np.load(tmp_path / 'sim' / 'timeseries.npz')
     # never a command: the plant held what it applies before any command, all run long
     assert np.all(ref['u'] == ref['u'][0])
+
+
+# -- an observer of another package ------------------------------------------------------------
+OBSERVER_SCENARIO = {**SCENARIO, 'name': 'momentum',
+                     'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+                     'observer': {'design': 'momentum'}}
+# ftc-sim's estimates (the observer's, at each delayed sample) beside its time series
+_SIM_ESTIMATES = (
+    'import sys, numpy as np; from ftc_analysis.scenario import load; '
+    'from ftc_analysis.sim import simulate; r = simulate(load(sys.argv[1])); '
+    "np.savez(sys.argv[2], t=r.t, q=r.q, u=r.u, est_t=r.extras['estimate_t'], "
+    "est_f=r.extras['estimate_f'])")
+
+
+def test_the_observer_is_found_by_its_entry_point(env):
+    code = ('from fault_observer.registry import DESIGNS; '
+            'from fault_observer.params import SPEC; print(DESIGNS); '
+            "print(SPEC['momentum.K'].default, SPEC['momentum.K'].min)")
+    r = _run(env, sys.executable, '-c', code)
+    assert r.returncode == 0, r.stderr
+    assert "'momentum'" in r.stdout and '50.0 0.1' in r.stdout, r.stdout
+
+
+def test_the_observer_through_the_graph_and_ftc_sim_to_the_bit(env, tmp_path):
+    scenario = tmp_path / 'momentum.yaml'
+    scenario.write_text(yaml.safe_dump(OBSERVER_SCENARIO))
+    graph = _run(env, node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                 str(tmp_path / 'graph'), '--no-report')
+    assert graph.returncode == 0, graph.stdout + graph.stderr
+    sim = _run(env, sys.executable, '-c', _SIM_ESTIMATES, str(scenario),
+               str(tmp_path / 'sim.npz'))
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    why = _run(env, sys.executable, '-c', 'import sys; from ftc_analysis.scenario import load; '
+               'from ftc_analysis.sim import simulate; simulate(load(sys.argv[1]), fast=True)',
+               str(scenario))
+    assert why.returncode != 0 and "design 'momentum'" in why.stderr, why.stderr[-500:]
+    ref = np.load(tmp_path / 'sim.npz')
+    bag = read_run(tmp_path / 'graph' / 'momentum' / 'bag')
+    js, est = bag.get('/joint_states'), bag.get('/fault_observer/fault')
+    assert np.array_equal(js.position[:, :2], ref['q'])
+    assert np.array_equal(js.effort[:, :2], ref['u'])
+    assert np.allclose(est.stamp, ref['est_t'], atol=1e-9)
+    assert np.array_equal(est.effort[:, 0], ref['est_f'][:, 0])
+    # the 13.5 N m step at 2 s, estimated by the momentum residual: r' = K (N f - r) with
+    # K = 50 1/s settles to 1 % in 0.09 s; allowed 0.5 s and 1 % (the Euler integral's error)
+    after = est.stamp >= 2.5
+    assert np.count_nonzero(after) > 100
+    err = np.max(np.abs(est.effort[after, 0] - 13.5))
+    assert err < 0.135, err
+    assert np.max(np.abs(est.effort[est.stamp < 1.95, 0])) < 0.135  # no fault, no estimate
+
+
+def test_the_observer_in_a_campaign_beside_the_papers(env, tmp_path):
+    campaign = tmp_path / 'observers.yaml'
+    campaign.write_text(yaml.safe_dump({
+        'name': 'observers', 'scenario': {**OBSERVER_SCENARIO, 'duration': 3.0},
+        'grid': {'observer.design': ['certified', 'momentum'],
+                 'observer.momentum.K': [20.0, 50.0]}}))
+    r = _ftc_sim(env, 'campaign', str(campaign), '--out', str(tmp_path / 'out'),
+                 '--workers', '1')
+    assert r.returncode == 0, r.stdout + r.stderr
+    with open(tmp_path / 'out' / 'results.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(row['observer.design'] for row in rows) == ['certified', 'certified',
+                                                              'momentum', 'momentum']
+    assert all(row['bounded'] in ('True', 'true', '1') for row in rows), rows
+
+
+def test_its_parameters_are_checked_like_ours(env, tmp_path):
+    scenario = tmp_path / 'bad.yaml'
+    for observer, named in (({'design': 'momentum', 'momentum': {'K': -1.0}}, 'momentum.K'),
+                            ({'design': 'momentum', 'momentum': {'Kz': 1.0}}, 'momentum.Kz')):
+        scenario.write_text(yaml.safe_dump({**OBSERVER_SCENARIO, 'observer': observer}))
+        r = _ftc_sim(env, str(scenario))
+        assert r.returncode == 2 and named in r.stderr, r.stderr
+        assert 'Traceback' not in r.stderr
+    # the same from the command line, on a base file without the design's block
+    scenario.write_text(yaml.safe_dump(OBSERVER_SCENARIO))
+    r = _ftc_sim(env, str(scenario), '--set', 'observer.momentum.K=0.0')
+    assert r.returncode == 2 and 'momentum.K' in r.stderr, r.stderr
+
+
+def test_an_observer_that_raises_is_contained(env, tmp_path):
+    scenario = tmp_path / 'broken.yaml'
+    scenario.write_text(yaml.safe_dump({**OBSERVER_SCENARIO, 'duration': 1.0, 'name': 'broken',
+                                        'observer': {'design': 'broken_example'}}))
+    graph = _run(env, node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
+                 str(tmp_path / 'graph'), '--no-report')
+    assert graph.returncode == 0, graph.stdout + graph.stderr
+    bag = read_run(tmp_path / 'graph' / 'broken' / 'bag')
+    # each sample answered with the estimate held (0: it never had one); the loop ran to the
+    # end, and the failure is said with its reason
+    est, js = bag.get('/fault_observer/fault'), bag.get('/joint_states')
+    assert js.stamp[-1] == pytest.approx(0.995) and len(est.stamp) == len(js.stamp) - 40
+    assert np.all(est.effort[:, 0] == 0.0)
+    log = (tmp_path / 'graph' / 'broken' / 'logs' / 'fault_observer.log').read_text()
+    assert 'this example observer always fails' in log and 'Traceback' not in log, log[-2000:]

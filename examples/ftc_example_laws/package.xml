@@ -7,6 +7,8 @@
   <maintainer email="ftc@example.com">FTC team</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>fault_observer</exec_depend>
+  <exec_depend>ftc_common</exec_depend>
   <exec_depend>ftc_controller</exec_depend>
   <exec_depend>manip_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -14,13 +14,19 @@ setup(
     zip_safe=True,
     maintainer='FTC team',
     maintainer_email='ftc@example.com',
-    description='Computed-torque control with fault compensation, as a law of its own package.',
+    description='A control law (computed torque with fault compensation) and a fault observer '
+                '(generalized momentum) of their own package.',
     license='Apache-2.0',
     entry_points={
         # the controller node, ftc-sim, campaigns and the report find the law by this name
         'ftc_controller.laws': [
             'computed_torque = ftc_example_laws.computed_torque:ComputedTorque',
             'broken_example = ftc_example_laws.computed_torque:RaisingLaw',
+        ],
+        # the observer node, ftc-sim and campaigns find the design by this name
+        'fault_observer.designs': [
+            'momentum = ftc_example_laws.momentum_observer:MomentumObserver',
+            'broken_example = ftc_example_laws.momentum_observer:RaisingObserver',
         ],
     },
 )

@@ -37,6 +37,7 @@ class ObserverNode(Node):
         self._names = list(p['joint_names'])
         self.guard = CallbackGuard(self)
         self._warn_dropped = Throttled(self.get_logger().warn)
+        self._warn_design = Throttled(self.get_logger().error)
         self._watch = PeerWatch(self, '/joint_states_delayed')  # samples lost by DDS
         sub = self.create_subscription(JointState, '/joint_states_delayed',
                                        self.guard(self._on_sample), LOSSLESS_QOS,
@@ -55,7 +56,7 @@ class ObserverNode(Node):
 
     def _on_sample(self, msg: JointState) -> None:
         parsed = parse_joint_state(msg, self._names)
-        resets = self.observer.resets
+        resets, failed = self.observer.resets, self.counters['plugin_errors']
         reason = (self.runtime.drop(parsed) if isinstance(parsed, str) else
                   self.runtime.on_sample(*parsed, now=self.get_clock().now().nanoseconds * 1e-9))
         if reason:
@@ -63,6 +64,9 @@ class ObserverNode(Node):
             return
         if self.observer.resets != resets:
             self.get_logger().warn('observer state went non-finite: reset to the sample')
+        if self.counters['plugin_errors'] != failed:
+            self._warn_design(f"{self.counters['last_plugin_error']}; the estimate holds its "
+                              f"last value ({self.counters['plugin_errors']} samples so far)")
         f_hat, stamp = self.observer.f_hat, msg.header.stamp
         for pub, m, values in ((self._pub_est, self._msg_est, self.N @ f_hat),
                                (self._pub_f, self._msg_f, f_hat)):

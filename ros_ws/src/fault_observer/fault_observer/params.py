@@ -6,15 +6,14 @@ from ftc_common.model_arm import model_arm_params
 from ftc_common.paramspec import Param, Spec, of_length
 
 from .observer import ObserverGains
-
-DESIGNS = ('adaptive', 'certified')
+from .registry import DESIGNS, PLUGIN_PARAMS
 
 SPEC = Spec('fault_observer', (
     Param('design', 'adaptive',
           "'adaptive': the paper's observer (5) + (10), positions only, gains from "
           "gains_source; 'certified': the extended-state observer on the measured state, "
-          'certified to converge at certified_alpha for every q2 (fault_observer.certified)',
-          choices=DESIGNS),
+          'certified to converge at certified_alpha for every q2 (fault_observer.certified); '
+          "or a design of another package (fault_observer.registry)", choices=DESIGNS),
     Param('certified_alpha', 20.0, 'certified decay rate of [e; f - f_hat]', '1/s', 0.1, 1e3),
     Param('certified_bandwidth', 150.0, 'bandwidth of the certified design (> alpha)', '1/s',
           0.2, 1e4),
@@ -48,6 +47,7 @@ SPEC = Spec('fault_observer', (
     Param('joint_names', ['joint1', 'joint2'], 'joints', check=of_length(2)),
     *model_arm_params(),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
+    *PLUGIN_PARAMS,
 ))
 
 # scenario `observer:` key -> parameter (the rest keep their names)

@@ -13,6 +13,7 @@ from manip_model import ModelError, TwoLinkArm
 
 from .lmi import DesignError, LMIInputs, design
 from .observer import FAULT_DETECTED, SATURATED, FaultObserver, ObserverGains
+from .plugin import PluginError
 
 
 @functools.lru_cache(maxsize=8)
@@ -28,11 +29,18 @@ def _certified_design(arm: TwoLinkArm, N: tuple, alpha: float, bandwidth: float,
 
 def build_observer(p: dict, arm: TwoLinkArm | None = None):
     """The observer of a resolved parameter set (fault_observer.params): the paper's adaptive
-    observer (5) + (10), or the certified extended-state one."""
+    observer (5) + (10), the certified extended-state one, or a design of another package."""
+    from .registry import PLUGIN_DESIGNS
     arm = arm or TwoLinkArm()
     N = np.reshape(p['fault_distribution'], (2, -1))
     source, gamma_a = p['gains_source'], p['gamma_a']
     try:
+        if p['design'] in PLUGIN_DESIGNS:
+            cls = PLUGIN_DESIGNS[p['design']]
+            own = {q.name: p[f"{p['design']}.{q.name}"] for q in cls.PARAMS}
+            return cls(arm, N, fmax=p['fmax'], threshold=p['detection_threshold'],
+                       hold_time=p['detection_hold_time'], max_substep=p['max_substep'],
+                       input_step=p['input_step'], **own)
         if p['design'] == 'certified':
             from .certified import certify_gains
             from .certified_observer import CertifiedFaultObserver
@@ -68,7 +76,10 @@ class ObserverRuntime:
         self.observer = build_observer(p, model_arm(p))  # the model it holds
         self.N = self.observer.N
         self.certified = p['design'] == 'certified'
-        self.counters = {'samples': 0, 'dropped': 0, 'last_drop_reason': '', 'jumps': 0}
+        # update(t, q, u, dq): the measured velocity too (the paper's observer: positions only)
+        self._with_velocity = p['design'] != 'adaptive'
+        self.counters = {'samples': 0, 'dropped': 0, 'last_drop_reason': '', 'jumps': 0,
+                         'plugin_errors': 0, 'last_plugin_error': ''}
         self._last_stamp = -math.inf
         self.innovation = self.detector = None
         self._detection_args = None
@@ -136,12 +147,19 @@ class ObserverRuntime:
         if self.certified and np.shape(x) == (4,) and np.shape(u) == (2,):
             return self._on_certified(t, x, u)
         try:
-            if self.certified:
+            if self._with_velocity:
                 obs.update(t, x[:2], u, x[2:])
             else:
                 obs.update(t, x[:2], u)
             f_bar = (self.innovation.update(t, x[:2], x[2:], u)
                      if self.detector is not None else None)
+        except PluginError as exc:
+            # a design of another package failed on this sample: the estimate holds its last
+            # value and the sample is answered as any other (lockstep waits for its answer)
+            self.counters['plugin_errors'] += 1
+            self.counters['last_plugin_error'] = str(exc)
+            self.counters['samples'] += 1
+            return ''
         except ModelError:
             # the integration went non-finite inside the model (e.g. the plant restarted and
             # its state jumped): start over from this sample, counted, as for a non-finite
@@ -167,7 +185,7 @@ class ObserverRuntime:
     def health(self) -> tuple[int, str, dict]:
         o, det = self.observer, self.observer.detection
         level = 1 if det.status in (FAULT_DETECTED, SATURATED) or self.counters['dropped'] \
-            else 0
+            or self.counters['plugin_errors'] else 0
         return level, det.status, {
             **self.counters, 'status': det.status,
             'fault_onset': '' if det.onset is None else f'{det.onset:.6f}',

@@ -14,7 +14,7 @@ import sys
 
 import yaml
 
-from .metrics import run_summary
+from .metrics import PAPER_TABLE1, run_summary
 from .progress import Progress
 from .scenario import ScenarioError, from_dict, load
 from .sim import simulate
@@ -160,7 +160,6 @@ TABLE_RUNS = (
     ('PD+comp (printed)', 'pd_comp', 'printed', 0.5, 'predictor'),
     ('PDSMC', 'pdsmc', 'corrected', 0.5, 'predictor'),
 )
-PAPER_TABLE1 = {'pd_comp': (0.0351, 248.306), 'pdsmc': (0.0080, 59.827)}
 
 
 def cmd_table(args) -> int:
@@ -189,7 +188,7 @@ def cmd_table(args) -> int:
           f"{'RMS j1':>8s} {'RMS j2':>8s}  {'paper mean / norm':18s} result")
     for label, kind, td, comp, s in rows:
         tr, st = s['tracking'], s['stability']
-        paper = (f'{PAPER_TABLE1[kind][0]:.4f} / {PAPER_TABLE1[kind][1]:.3f}'
+        paper = (f"{PAPER_TABLE1[kind]['mean']:.4f} / {PAPER_TABLE1[kind]['norm']:.3f}"
                  if td == 0.0 else '')
         result = 'bounded' if st['bounded'] else f"diverged at {st['diverged_at']:.2f} s"
         print(f"{label:22s} {td:6g} {comp:12s} {tr['mean_abs_error']:8.4f} "

@@ -56,7 +56,10 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
         'drop_probability': _f(n['drop_probability']), 'seed': int(scn['seed']),
         'expected_rate': _f(r['publish']),
     }
-    o = dict(scn['observer'])
+    # a design's own parameters as `observer: {DESIGN: {NAME: value}}` (or `DESIGN.NAME`)
+    o = {}
+    for k, v in scn['observer'].items():
+        o.update({f'{k}.{kk}': vv for kk, vv in v.items()} if isinstance(v, dict) else {k: v})
     unknown = set(o) - set(SCENARIO_KEYS) - set(OBSERVER_SPEC.defaults())
     if unknown:
         raise ScenarioError(f'unknown observer keys {sorted(unknown)}')

@@ -455,7 +455,8 @@ class FastLoop:
             (self.source in SOURCES, f'fault estimate {self.source!r}'),
             (self.observer is None or (
                 isinstance(self.observer.observer, CertifiedFaultObserver)),
-             'an observer other than the certified one'),
+             f"the observer design {p['fault_observer']['design']!r}: only the certified one "
+             'is compiled (the interpreted loop runs the others)'),
             (sim._fault_data is not None, 'a fault profile other than section 5.1\'s'),
             (not sim._has_disturbance, 'a disturbance'),
             (sim.command_period in (0, 1, ctl_every), 'a command rate off the control grid'),

@@ -10,6 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 
+# Table 1 of the paper (fault case 3, td = 0): mean |e| and the 2-norm of all error samples
+# [rad], per law
+PAPER_TABLE1 = {'pd_comp': {'mean': 0.0351, 'norm': 248.306},
+                'pdsmc': {'mean': 0.0080, 'norm': 59.827}}
+
+
 def tracking_metrics(t: np.ndarray, q: np.ndarray, q_des: np.ndarray) -> dict:
     e = np.asarray(q_des, float) - np.asarray(q, float)
     rate = (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 else float('nan')

@@ -22,13 +22,10 @@ import yaml
 from manip_model import SinusoidalTrajectory
 
 from .bagdata import BagReadError, RunData, read_run
-from .metrics import (delay_statistics, estimation_metrics, fault_jumps, jump_recovery,
-                      tracking_metrics)
+from .metrics import (PAPER_TABLE1, delay_statistics, estimation_metrics, fault_jumps,
+                      jump_recovery, tracking_metrics)
 from .progress import Progress
 from .scenario import ScenarioError, from_dict
-
-PAPER_TABLE1 = {'pd_comp': {'mean': 0.0351, 'norm': 248.306},
-                'pdsmc': {'mean': 0.0080, 'norm': 59.827}}
 
 
 class ReportError(RuntimeError):

@@ -110,17 +110,21 @@ class Scenario:
     def with_changes(self, **changes) -> 'Scenario':
         """A copy with dotted keys replaced, e.g. with_changes(**{'network.delay': 0.2}).
         Under the open mappings (`observer`, `controller.gains`) a key the base does not
-        hold is added, as the file could have held it; the observer's or the controller's
-        parameter spec then says whether it is one."""
+        hold is added, as the file could have held it (`observer.DESIGN.NAME` too, a
+        design's own parameter); the observer's or the controller's parameter spec then
+        says whether it is one."""
         data = copy.deepcopy(self.data)
         for dotted, value in changes.items():
             node = data
             *parents, last = dotted.split('.')
-            for p in parents:
+            for i, p in enumerate(parents):
+                if isinstance(node, dict) and p not in node \
+                        and tuple(parents[:i]) == ('observer',):
+                    node[p] = {}  # a design's own parameters: observer.DESIGN.NAME
                 if not isinstance(node, dict) or p not in node:
                     raise ScenarioError(f'unknown key {dotted}')
                 node = node[p]
-            open_mapping = tuple(parents) in OPEN_MAPPINGS
+            open_mapping = tuple(parents) in OPEN_MAPPINGS or parents[:1] == ['observer']
             if not isinstance(node, dict) or (last not in node and not open_mapping):
                 raise ScenarioError(f'unknown key {dotted}')
             node[last] = value

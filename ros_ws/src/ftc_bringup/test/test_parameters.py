@@ -72,7 +72,7 @@ def test_live_parameters_take_effect_and_read_only_ones_refuse(kind):
                 r = node.set_parameters([Parameter(p.name, value=value)])[0]
                 assert r.successful, (p.name, r.reason)
                 if p.name == 'real_time_factor':
-                    assert node._rtf == value
+                    assert node.mode.real_time_factor == value
                 else:
                     assert getattr(target, p.live) == value, p.name
             ro = next(p for p in spec if p.read_only and isinstance(p.default, float))

@@ -5,10 +5,10 @@ lockstep and with `timed_commands` /ftc_controller/command_stamped (each applied
 its controller predicted from its stamp); publishes /joint_states, the true fault and
 disturbance torques for analysis, /diagnostics, and /clock when it is the sim-time source.
 
-Clock modes: wall clock (stepping follows the ROS clock, catching up after a stall); sim time
-(`sim_time: true`: the plant is the clock source and runs at `real_time_factor` x wall speed,
-0 = as fast as it can); lockstep (sim time, the owner of ftc_common.lockstep). Behaviour is in
-manip_plant.runtime, the physics in manip_plant.plant, parameters in manip_plant.params.
+Clock modes (manip_plant.clock_modes): wall clock, sim time at `real_time_factor` x wall
+speed (0 = as fast as it can) with the plant as the clock source, lockstep (the owner of
+ftc_common.lockstep). Behaviour is in manip_plant.runtime, the physics in manip_plant.plant,
+parameters in manip_plant.params.
 """
 from __future__ import annotations
 
@@ -34,6 +34,7 @@ from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from ftc_common.throttle import Throttled
 
+from .clock_modes import ClockMode
 from .params import SPEC
 from .runtime import PlantRuntime
 
@@ -52,10 +53,9 @@ class PlantNode(Node):
         self.sim = rt.sim
         self._warn_rejected = Throttled(self.get_logger().warn)
         self._warn_unexpected = Throttled(self.get_logger().warn)
-        self._sim_time, self._rtf, self._lockstep = (p['sim_time'], p['real_time_factor'],
-                                                     p['lockstep'])
-        if self._lockstep and not (self._sim_time and self._rtf == 0.0):
-            raise ValueError('lockstep needs sim_time: true and real_time_factor: 0.0')
+        self.mode = ClockMode(p['sim_time'], p['real_time_factor'], p['lockstep'],
+                              p['physics_rate'])
+        self._sim_time, self._lockstep = p['sim_time'], p['lockstep']
         self._status_file = p['run_status_file']
         self._progress_period = self._next_progress = p['progress_period']
         self._max_steps = max(1, int(p['physics_rate'] * 0.05))  # 50 ms of physics a callback
@@ -78,8 +78,7 @@ class PlantNode(Node):
         # The pacing clock: ROS time in wall mode, the steady clock when we are the time source.
         self._pace_clock = Clock(clock_type=ClockType.STEADY_TIME) if self._sim_time \
             else self.get_clock()
-        self._pace_start_ns = self._pace_clock.now().nanoseconds
-        self._pace_base_steps = 0
+        self.mode.start(self._pace_clock.now().nanoseconds)
         self.start_stamp_ns = 0 if self._sim_time else self.get_clock().now().nanoseconds
         # the plant's time origin, for a controller that (re)starts mid-run: latched, and
         # repeated every second (rclpy's EventsExecutor can miss a latched copy)
@@ -112,8 +111,7 @@ class PlantNode(Node):
                 JointState if timed else Float64MultiArray, command_topic,
                 self._on_timed_command if timed else self._on_command, LIVE_COMMAND_QOS,
                 event_callbacks=self._command_watch.callbacks)
-            period = 1.0 / p['physics_rate'] / (self._rtf if self._sim_time else 1.0) \
-                if self._rtf > 0.0 or not self._sim_time else 0.0
+            period = self.mode.timer_period()
             if p['wait_for_controller'] and not self._sim_time:
                 self._timer = self.create_timer(
                     0.02, lambda: self._await_controller(period),
@@ -125,8 +123,7 @@ class PlantNode(Node):
             f"plant: {p['physics_rate']:g} Hz physics, {p['publish_rate']:g} Hz joint_states, "
             f"fault case {p['fault_case']}"
             + (f" ({p['fault_case3_form']})" if p['fault_case'] == 3 else '')
-            + (', sim time, lockstep' if self._lockstep else
-               f", sim time x{self._rtf:g}" if self._sim_time else ', wall clock')
+            + f', {self.mode.describe()}'
             + (f", stops at t = {p['duration']:g} s" if p['duration'] > 0 else ''))
 
     def _publish_origin(self) -> None:
@@ -138,21 +135,16 @@ class PlantNode(Node):
     # -- parameters -----------------------------------------------------------------------
     def _check_rtf(self, params) -> SetParametersResult:
         for prm in params:
-            if prm.name == 'real_time_factor' and not self._sim_time:
-                return SetParametersResult(
-                    successful=False, reason='real_time_factor applies in sim_time mode only')
-            if prm.name == 'real_time_factor' and (prm.value == 0.0) != (self._rtf == 0.0):
-                return SetParametersResult(
-                    successful=False, reason='cannot switch between paced and as-fast-as-'
-                    'possible at run time')
+            reason = self.mode.refusal(prm.value) if prm.name == 'real_time_factor' else None
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _apply(self, name: str, value) -> None:
         if name == 'real_time_factor':
-            self._pace_start_ns = self._pace_clock.now().nanoseconds
-            self._pace_base_steps = self.sim.counters.steps
-            self._rtf = value
-            self._timer.timer_period_ns = int(1e9 * self.sim.h / value)
+            self.mode.set_real_time_factor(value, self._pace_clock.now().nanoseconds,
+                                           self.sim.counters.steps)
+            self._timer.timer_period_ns = int(1e9 * self.mode.timer_period())
         else:
             setattr(self.sim, SPEC[name].live, value)
 
@@ -181,12 +173,8 @@ class PlantNode(Node):
         if self.finished.done():
             return
         steps = self.sim.counters.steps
-        if self._sim_time and self._rtf == 0.0:
-            due = steps + self.runtime.decimation
-        else:
-            elapsed = (self._pace_clock.now().nanoseconds - self._pace_start_ns) * 1e-9
-            due = self.runtime.steps_due(elapsed, self._rtf if self._sim_time else 1.0,
-                                         self._pace_base_steps)
+        due = self.mode.steps_due(self._pace_clock.now().nanoseconds, steps,
+                                  self.runtime.decimation)
         self.runtime.max_lag_steps = max(self.runtime.max_lag_steps, due - steps - 1)
         for _ in range(min(due - steps, self._max_steps)):
             self._publish_due()
@@ -199,7 +187,8 @@ class PlantNode(Node):
             self.get_logger().info('waiting for a command publisher', throttle_duration_sec=5.0)
             return
         self._timer.cancel()
-        self.start_stamp_ns = self._pace_start_ns = self.get_clock().now().nanoseconds
+        self.start_stamp_ns = self.get_clock().now().nanoseconds
+        self.mode.start(self.start_stamp_ns)
         self._origin_msg.time_ref = ns_to_stamp(self.start_stamp_ns)
         self._origin_known = True
         self._publish_origin()

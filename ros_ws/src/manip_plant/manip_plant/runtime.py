@@ -185,12 +185,6 @@ class PlantRuntime:
                 return
 
     # -- pacing -------------------------------------------------------------------------
-    def steps_due(self, elapsed: float, speed: float, base_steps: int) -> int:
-        """How many physics steps should have been taken `elapsed` seconds (of the pacing
-        clock) after step `base_steps`, at `speed` times real time. +1: the step starting at
-        a sample time may be taken as soon as that time is reached."""
-        return base_steps + int(math.floor(elapsed * speed / self.sim.h + 1e-9)) + 1
-
     # -- status -------------------------------------------------------------------------
     def interrupt(self) -> None:
         if not self.finished:
