@@ -1,8 +1,8 @@
 """The generalized-momentum fault observer (De Luca and Mattone, ICRA 2003; a classic of robot
 collision and actuator-fault detection), as a design of its own package.
 
-With p = M(q) dq, the arm's momentum obeys p' = u + N f - beta(q, dq), beta = g(q) - C(q, dq)^T dq
-(Property 2.2: M' = C + C^T). The residual
+With p = M(q) dq, the arm's momentum obeys p' = u + N f - beta(q, dq), with
+beta = g(q) - C(q, dq)^T dq (Property 2.2: M' = C + C^T). The residual
 
     r(t) = K [ p(t) - p(t0) - int_t0^t (u + r - beta(q, dq)) ds ]
 
