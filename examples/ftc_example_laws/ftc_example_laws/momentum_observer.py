@@ -8,9 +8,9 @@ beta = g(q) - C(q, dq)^T dq (Property 2.2: M' = C + C^T). The residual
 
 then obeys r' = K (N f - r): a first-order filter of the fault torque with bandwidth K [1/s],
 from the measured q, dq and the torque alone (no acceleration, no model inversion). The
-estimate is f_hat = N^+ r; r is published as the observer's residual [N m]. On samples: the integral by the left point (beta and r of the
-earlier sample) and the torque as the plant applied it (the earlier sample's for input_step,
-then the later one's). The discrete filter needs K h < 2 for a sample period h (K = 50 1/s at
+estimate is f_hat = N^+ r; r is published as the observer's residual [N m]. On samples: the
+integral by the left point (beta and r of the earlier sample) and the torque as the plant
+applied it (the earlier sample's for input_step, then the later one's). The discrete filter needs K h < 2 for a sample period h (K = 50 1/s at
 5 ms: 0.25).
 """
 from __future__ import annotations
