@@ -57,7 +57,9 @@ def test_plant_and_relay_processes_sim_time():
         # the delay from the relay's own record of its releases (on /diagnostics): nothing went
         # out before its release time; how late the probe reads its own sim clock is no part
         # of the claim, only printed
-        assert spin_until(ex, lambda: int(relay_status.get('released', 0)) >= 1500, 10.0), \
+        # its /diagnostics come once a second of sim time: a liveness bound, as above (a
+        # starved plant, beside a wall-clock test and a CPU hog, once took over 10 s wall)
+        assert spin_until(ex, lambda: int(relay_status.get('released', 0)) >= 1500, 90.0), \
             relay_status
         assert float(relay_status['delay']) == 0.25
         assert float(relay_status['release_late_min_s']) >= -1e-9, relay_status

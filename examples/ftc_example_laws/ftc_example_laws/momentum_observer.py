@@ -10,8 +10,8 @@ then obeys r' = K (N f - r): a first-order filter of the fault torque with bandw
 from the measured q, dq and the torque alone (no acceleration, no model inversion). The
 estimate is f_hat = N^+ r; r is published as the observer's residual [N m]. On samples: the
 integral by the left point (beta and r of the earlier sample) and the torque as the plant
-applied it (the earlier sample's for input_step, then the later one's). The discrete filter needs K h < 2 for a sample period h (K = 50 1/s at
-5 ms: 0.25).
+applied it (the earlier sample's for input_step, then the later one's). The discrete filter
+needs K h < 2 for a sample period h (K = 50 1/s at 5 ms: 0.25).
 """
 from __future__ import annotations
 
