@@ -11,7 +11,8 @@ scheduler gives the timed processes whatever they ask for first, and the rest of
 remainder. The `wallclock` tests are also one unit of work for pytest-xdist (--dist loadfile),
 handed out first, so one worker runs them in sequence while the other takes the modules.
 
-Where it may not, the `wallclock` tests run alone: every test holds a shared lock on the
+The fault-injection tests (_ALONE_MODULES) run alone in any case, and so does every `wallclock`
+test where the priority may not be raised: every test holds a shared lock on the
 suite's lock file while it runs (setup, call and teardown) and a `wallclock` test holds it
 exclusively, so the other worker waits between two tests until it is done. A gate lock taken
 before the run lock keeps a waiting `wallclock` test from being starved by a worker that
@@ -157,6 +158,10 @@ def _nice(value: int):
 
 
 _PRIORITY = None  # whether _may_raise_priority(), asked once per worker
+# wall-clock tests that run alone even where the priority can be raised: the fault-injection
+# graph (five nodes, a flooder, kills and restarts) lost its timing beside another worker under
+# a CPU hog at nice -10 too
+_ALONE_MODULES = {'tests/test_fault_injection.py'}
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -171,13 +176,17 @@ def pytest_runtest_protocol(item, nextitem):
     if _PRIORITY is None:
         _PRIORITY = _may_raise_priority()
     gate, run, wallclock = d / 'gate', d / 'run', d / 'wallclock'
-    if _PRIORITY:
+    alone = exclusive and _ALONE_MODULES.intersection(item.nodeid.split('::')[:1])
+    if _PRIORITY and not alone:
         if exclusive:
             from ftc_bringup.system import CONTROL_PATH_NICE
             with _flock(wallclock, fcntl.LOCK_EX), _nice(CONTROL_PATH_NICE):
                 yield
         else:
-            yield
+            with _flock(gate, fcntl.LOCK_SH):
+                pass  # a test that runs alone waiting or running holds the gate
+            with _flock(run, fcntl.LOCK_SH):
+                yield
     elif exclusive:
         with _flock(gate, fcntl.LOCK_EX), _flock(run, fcntl.LOCK_EX):
             yield

@@ -16,19 +16,21 @@ from __future__ import annotations
 
 import math
 import signal
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-import _wallgraph as wg
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest.ini: --import-mode=importlib
+import _wallgraph as wg  # noqa: E402
 from ftc_analysis.bagdata import read_run
 from ftc_bringup.bag import recover
 from ftc_bringup.runner import Graph
 from manip_model import SinusoidalTrajectory
 
-pytestmark = pytest.mark.wallclock  # conftest.py: ahead of the CPU of any test beside it
+pytestmark = pytest.mark.wallclock  # conftest.py: with nothing beside it (_ALONE_MODULES)
 
 CONVERGED = 0.05      # [rad]: the loop is back on the trajectory
 RECONVERGE = 5.0      # [s] after a restart
