@@ -28,6 +28,7 @@ class MomentumObserver(PluginObserver):
 
     def restart(self) -> None:
         self._last = None  # (t, p, beta, u) of the previous sample
+        self._N_pinv = np.linalg.pinv(self.N)  # once, not at every sample
 
     def estimate(self, t, q, dq, u) -> np.ndarray:
         arm = self.arm
@@ -44,7 +45,7 @@ class MomentumObserver(PluginObserver):
             self._r = self.K * (p - self._p0 - self._integral)
         self._last = (t, p, beta, u)
         self.residual = self._r
-        return np.linalg.pinv(self.N) @ self._r
+        return self._N_pinv @ self._r
 
     def on_jump(self, delta) -> None:
         # the residual moved with the estimate, and p0 so that r = K (p - p0 - int) still holds
