@@ -58,3 +58,38 @@ def test_the_graph_computes_what_ftc_sim_computes_on_the_real_arm(run):
     # and the reading is a reading: within half a count of the truth, velocities noisy
     assert np.max(np.abs(js.position[:, :2] - sim.q)) <= math.pi / 2 ** 16 + 1e-12
     assert 0.005 < np.std(js.velocity[:, :2] - sim.dq) < 0.02
+
+
+# the loop that learns the arm: the observer identifies it and publishes it on
+# /fault_observer/model, which the controller's law and predictor take at each tick
+LEARNING = {**SCENARIO, 'name': 'real_arm_learning', 'model': {'learn': True},
+            'observer': {**SCENARIO['observer'], 'jump_window': 10}}
+
+
+@pytest.fixture(scope='module')
+def learning_run(tmp_path_factory):
+    return run_lockstep(LEARNING, tmp_path_factory.mktemp('real_arm_learning'))
+
+
+def test_the_learning_loop_through_the_graph_is_ftc_sims_to_the_bit(learning_run):
+    sim = simulate(from_dict(LEARNING))  # (the compiled loop does not run it)
+    status = json.loads((learning_run / 'run.json').read_text())
+    assert status['plant']['state'] == 'completed', status['plant']
+    data = read_run(learning_run / 'bag')
+    truth, model = data.get('/plant/true_joint_states'), data.get('/fault_observer/model')
+    assert np.array_equal(truth.position[:, :2], sim.q)
+    assert np.array_equal(data.get('/joint_states').effort[:, :2], sim.u)
+    # the learned model, sample by sample, and its standard deviations beside it
+    assert model is not None and np.array_equal(model.position, sim.extras['theta'])
+    assert np.allclose(model.stamp, sim.extras['estimate_t'], atol=1e-9)
+    assert model.velocity.shape == model.position.shape and np.all(model.velocity >= 0)
+    est = data.get('/fault_observer/fault')
+    assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
+    # and it learnt: the start is the paper's arm; before the payload (3 s) the true one
+    # within 4 % (measured 2.7 %, beside the fault from 2 s)
+    from manip_model import TwoLinkArm
+    from manip_model.identification import base_parameters
+    assert np.array_equal(model.position[0, :5], base_parameters(TwoLinkArm())[:5])
+    before = base_parameters(TwoLinkArm(m1=1.1, m2=0.9))
+    k = np.searchsorted(model.stamp, 2.9)
+    assert np.all(np.abs(model.position[k, :5] - before[:5]) < 0.04 * before[:5])

@@ -16,8 +16,10 @@ QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def test_plant_and_relay_processes_sim_time():
+    # a quarter of real time: the plant's clock does not wait for the probe, which a starved
+    # machine once let fall more than the writers' 5 s history behind at half
     with ros_context() as (ctx, ex), \
-            NodeProcess('manip_plant', 'plant_node', {'sim_time': True, 'real_time_factor': 0.5,
+            NodeProcess('manip_plant', 'plant_node', {'sim_time': True, 'real_time_factor': 0.25,
                                                       'initial_velocity': [0.2, 0.1]}) as plant, \
             NodeProcess('netdelay_relay', 'relay_node', {'use_sim_time': True, 'delay': 0.25,
                                                          'message_type':

@@ -8,6 +8,7 @@ fault_observer:
     gain_scale: 1.0
     jump_detection: false
     jump_min: 6.0
+    jump_window: 1
     gains_source: paper
     gamma_a: 1000.0
     fmax: 50.0
@@ -25,4 +26,18 @@ fault_observer:
     model_m1: 1.0
     model_m2: 1.0
     model_gravity: 9.81
+    model_coulomb_velocity: 0.01
+    model_viscous_friction: [0.0, 0.0]
+    model_coulomb_friction: [0.0, 0.0]
+    learn_model: false
+    identification.lam: 3.0
+    identification.theta_drift: 0.0003
+    identification.fault_drift: 0.1
+    identification.noise: 0.2
+    identification.max_relative_std: 1000.0
+    identification.excitation_window: 1.0
+    identification.prior: 0.5
+    identification.jump_gate: 25.0
+    identification.jump_std: 20.0
+    identification.jump_hold: 1.0
     diagnostics_period: 1.0

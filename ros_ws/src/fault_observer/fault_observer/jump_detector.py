@@ -45,6 +45,30 @@ at most; for an 18 N m step at 200 Hz, 10 ms after the step. The onset reported 
 sample of the run (the jump happened in the interval before it). Smaller jumps are left to
 the observer (the certified one converges in tens of ms anyway).
 
+Noisy sensors: the window and the noise floor
+---------------------------------------------
+f_bar differentiates the momentum over one sample, so white velocity noise of std s_v
+reaches it as about M s_v sqrt(2) / T: 7 N m rms at 200 Hz for s_v = 0.01 rad/s, far above
+kappa. Two things keep the rules above true on such data:
+
+- the noise floor: the detector learns the std of f_bar's one-step change (a plain mean of
+  |f_bar_k - f_bar_k-1| over its first SCALE_WARMUP changes, during which it raises nothing,
+  then a running mean over ~100 samples whose input is clipped at SCALE_CLIP times it, so
+  that a jump does not count as noise), and H is never below NOISE_FLOOR = 6 such stds (of
+  the window's mean, below): on Gaussian noise, no false alarm in about 1e9 samples.
+  Noiseless, the floor is far below jump_min / 2 and nothing changes;
+- the window (`window`, the observer's jump_window): the CUSUM watches the mean of the last
+  w samples of f_bar, whose noise is w times lower (the momentum difference over w samples),
+  with kappa = jump_min / (4 w) per sample (a jump of jump_min moves the mean by jump_min / w
+  on each of w samples). The event then waits until the window holds only samples after the
+  crossing: w samples. A window of 10 at 200 Hz reported case 3's 18 N m step 55 ms after it
+  on s_v = 0.01 rad/s (ftc-sim, docs/real_arm.md), where a window of one needs a jump of about
+  60 N m to clear its floor.
+
+The change point the event reports is where the crossing sum last left 0 (with noise, the
+sums are seldom both 0, so a run is counted per sum), and delta is against the reference
+there.
+
 How to use it (the observer node / the reference loop)
 -------------------------------------------------------
     inn = MomentumInnovation(arm, N, input_step)
@@ -74,30 +98,46 @@ from numba import njit
 from numba.extending import register_jitable
 
 from manip_model import ParameterError, TwoLinkArm, as_vector
-from manip_model.arm import coriolis_coefficient, gravity_terms, mass_terms
+from manip_model.arm import coriolis_coefficient, friction_terms, gravity_terms, mass_terms
 from manip_model.kernels import arm_params, source_key
 
 # -- on floats and small arrays: the one implementation, compiled into the kernels below ----
 # p = TwoLinkArm.params (manip_model.kernels.arm_params).
 #
-# MomentumInnovation's state S (11,): has_last, t, p (2), beta (2), u (2) of the last sample,
-# then consistency (2) and the gap count.
+# MomentumInnovation's state S (INN_SIZE,): has_last, t, p (2), beta (2), u (2) of the last
+# sample, then consistency (2), the gap count, and the last sample's q (2), dq (2).
 # JumpDetector's state: sums (2, m) (rows S+, S-), prev (m,) the last f_bar, run (1 + m,) the
 # alarm run's first sample time and its reference, flags int64 (4,): armed, has_prev, run
 # length, alarms.
 INN_HAS_LAST, INN_T, INN_P, INN_BETA, INN_U, INN_CONSISTENCY, INN_GAPS = 0, 1, 2, 4, 6, 8, 10
-ARMED, HAS_PREV, RUN_N, ALARMS = 0, 1, 2, 3
+INN_X, INN_SIZE = 11, 15  # the last sample's (q, dq), to re-express p and beta (remodel)
+ARMED, HAS_PREV, RUN_N, ALARMS, RING_POS, RING_N, SCALE_N, ARMED_BY, SINCE_ARMED = range(9)
+N_FLAGS = 9
+# JumpDetector's sums (WINDOW_ROW + window, m): rows S+, S-; the noise scale (a running mean
+# of |f_bar_k - f_bar_k-1|); per side (+, -) the time each sum last left 0 (its change
+# point), the reference then, and the samples since; then the ring of the last `window` f_bar
+SCALE_ROW, CHANGE_T, CHANGE_REF, CHANGE_N, WINDOW_ROW = 2, 3, 5, 7, 9
+SCALE_GAIN = 0.01     # the noise scale's running mean: over ~100 samples (0.5 s at 200 Hz)
+SCALE_WARMUP = 100    # samples it is learnt on before the first alarm (0.5 s at 200 Hz)
+SCALE_CLIP = 5.0      # to this many times the scale: a jump's own change is not noise
+# mean |d| -> std of d for Gaussian noise
+SCALE_TO_STD = math.sqrt(math.pi / 2.0)
+# the threshold's floor in stds of the change of the window's mean: no false alarm on
+# Gaussian noise in ~1e9 samples (a 6-sigma excursion)
+NOISE_FLOOR = 6.0
 
 
 @register_jitable
 def momentum_terms(p, q1, q2, dq1, dq2):
-    """(p1, p2, beta1, beta2): p = M(q) dq, beta = C(q, dq)' dq - g(q) from eq. (1)'s scalar
-    terms; C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]] (manip_model.arm)."""
+    """(p1, p2, beta1, beta2): p = M(q) dq, beta = C(q, dq)' dq - g(q) - F(dq) from eq. (1)'s
+    scalar terms; C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]] (manip_model.arm); F the model's
+    friction (0 for the paper's arm)."""
     m11, m12, m22 = mass_terms(p, math.cos(q2))
     h = coriolis_coefficient(p, math.sin(q2))
     g1, g2 = gravity_terms(p, q1, q2)
+    fr1, fr2 = friction_terms(p, dq1, dq2)
     return (m11 * dq1 + m12 * dq2, m12 * dq1 + m22 * dq2,
-            -h * dq2 * dq1 + h * dq1 * dq2 - g1, -h * (dq1 + dq2) * dq1 - g2)
+            -h * dq2 * dq1 + h * dq1 * dq2 - g1 - fr1, -h * (dq1 + dq2) * dq1 - g2 - fr2)
 
 
 @register_jitable
@@ -126,59 +166,122 @@ def innovation_update(p, N, pinv, input_step, max_step, S, t, q, dq, u, f_bar):
     S[INN_HAS_LAST], S[INN_T] = 1.0, t
     S[INN_P], S[INN_P + 1], S[INN_BETA], S[INN_BETA + 1] = p1, p2, b1, b2
     S[INN_U], S[INN_U + 1] = u[0], u[1]
+    S[INN_X], S[INN_X + 1], S[INN_X + 2], S[INN_X + 3] = q[0], q[1], dq[0], dq[1]
     return out
 
 
 @register_jitable
-def jump_restart(sums, flags):
-    sums[:] = 0.0
-    flags[ARMED] = 0
-    flags[RUN_N] = 0
+def innovation_remodel(p, S):
+    """The last sample's p and beta under the model p from now on (a learned model that
+    changed): the next interval's momentum balance then holds one model at both ends, so a
+    model that moves is not read as a jump of the fault."""
+    if S[INN_HAS_LAST] != 0.0:
+        p1, p2, b1, b2 = momentum_terms(p, S[INN_X], S[INN_X + 1], S[INN_X + 2], S[INN_X + 3])
+        S[INN_P], S[INN_P + 1], S[INN_BETA], S[INN_BETA + 1] = p1, p2, b1, b2
 
 
 @register_jitable
 def jump_update(kappa, threshold, use_estimate, sums, prev, run, flags, t, f_bar, f_hat_prior,
                 delta):
     """One sample of the CUSUM (JumpDetector.update; `use_estimate`: reference='estimate',
-    against f_hat_prior). Returns (samples, onset): the alarm run's length (0: no event) and
-    its first sample time [s]; with an event, delta (m,) = f_bar - the run's first reference
-    (the new level is f_bar itself)."""
+    against f_hat_prior). Returns (samples, onset): the alarm's length in samples from its
+    change point (0: no event) and the change point's sample time [s]; with an event, f_bar
+    (m,) is set to the new level (the window's mean) and delta (m,) to it minus the reference
+    at the change point."""
     m = f_bar.shape[0]
+    b = sums.shape[0] - WINDOW_ROW
+    pos, n = flags[RING_POS], flags[RING_N]
+    # the noise scale, from the raw measurement's one-step change: the plain mean over the
+    # first SCALE_WARMUP changes, then a running mean whose input is clipped (a jump's own
+    # change is not noise)
+    warm = flags[SCALE_N] >= SCALE_WARMUP
+    gain = SCALE_GAIN if warm else 1.0 / (flags[SCALE_N] + 1)
+    for j in range(m):
+        if n > 0:
+            d = abs(f_bar[j] - sums[WINDOW_ROW + (pos - 1) % b, j])
+            if warm:
+                d = min(d, SCALE_CLIP * sums[SCALE_ROW, j])
+            sums[SCALE_ROW, j] += gain * (d - sums[SCALE_ROW, j])
+        sums[WINDOW_ROW + pos, j] = f_bar[j]
+    if n > 0:
+        flags[SCALE_N] += 1
+    flags[RING_POS] = (pos + 1) % b
+    flags[RING_N] = min(n + 1, b)
+    if flags[RING_N] < b:
+        return 0, 0.0
+    y = np.empty(m)
+    for j in range(m):
+        acc = 0.0
+        for i in range(b):
+            acc += sums[WINDOW_ROW + i, j]
+        y[j] = acc / b if b > 1 else acc
     ref = np.empty(m)
     if use_estimate:
         ref[:] = f_hat_prior
     else:
         had = flags[HAS_PREV]
         ref[:] = prev
-        prev[:] = f_bar
+        prev[:] = y
         flags[HAS_PREV] = 1
         if not had:
             return 0, 0.0
-    quiet = True
-    top = 0.0
+    if not warm:
+        return 0, 0.0  # no alarm before the noise is known
+    H = threshold
     for j in range(m):
-        r = f_bar[j] - ref[j]
-        sums[0, j] = max(0.0, sums[0, j] + r - kappa)
-        sums[1, j] = max(0.0, sums[1, j] - r - kappa)
-        quiet = quiet and sums[0, j] == 0.0 and sums[1, j] == 0.0
-        top = max(top, sums[0, j], sums[1, j])
-    if not flags[ARMED] and quiet:
-        flags[RUN_N] = 0
-        return 0, 0.0
-    if flags[RUN_N] == 0:
-        run[0] = t
-        run[1:] = ref
-    flags[RUN_N] += 1
-    if top > threshold:
-        flags[ARMED] = 1
-    if not flags[ARMED] or flags[RUN_N] < 2:
-        return 0, 0.0
-    samples, onset = flags[RUN_N], run[0]
+        # the noise floor: NOISE_FLOOR std of the change of the window's mean between windows
+        H = max(H, NOISE_FLOOR * SCALE_TO_STD * sums[SCALE_ROW, j] / b)
     for j in range(m):
-        delta[j] = f_bar[j] - run[1 + j]
+        r = y[j] - ref[j]
+        for side in range(2):
+            s = max(0.0, sums[side, j] + (r if side == 0 else -r) - kappa)
+            if s > 0.0 and sums[side, j] == 0.0:
+                # the sum leaves 0: this sample is its change point
+                sums[CHANGE_T + side, j], sums[CHANGE_REF + side, j] = t, ref[j]
+                sums[CHANGE_N + side, j] = 0.0
+            sums[side, j] = s
+            if s > 0.0:
+                sums[CHANGE_N + side, j] += 1.0
+            if not flags[ARMED] and s > H:
+                flags[ARMED], flags[ARMED_BY] = 1, side * m + j
+                flags[RUN_N], flags[SINCE_ARMED] = int(sums[CHANGE_N + side, j]), -1
+    if not flags[ARMED]:
+        return 0, 0.0
+    flags[SINCE_ARMED] += 1
+    # the level once the window holds only samples after the change point (whose interval
+    # may hold the jump): one sample past it for a window of one, `window` past the crossing
+    # otherwise
+    if b == 1:
+        if flags[RUN_N] + flags[SINCE_ARMED] < 2:
+            return 0, 0.0
+    elif flags[SINCE_ARMED] < b:
+        return 0, 0.0
+    side, jj = flags[ARMED_BY] // m, flags[ARMED_BY] % m
+    onset = sums[CHANGE_T + side, jj]
+    for j in range(m):
+        # each component against its reference at its own change point in the direction of
+        # its larger sum (none: the reference now)
+        k = 0 if sums[0, j] >= sums[1, j] else 1
+        base = ref[j] if sums[k, j] == 0.0 else sums[CHANGE_REF + k, j]
+        if j == jj:
+            base = sums[CHANGE_REF + side, jj]
+        f_bar[j] = y[j]
+        delta[j] = y[j] - base
+    samples = flags[RUN_N] + flags[SINCE_ARMED]
+    run[0] = onset
     flags[ALARMS] += 1
     jump_restart(sums, flags)
     return samples, onset
+
+
+@register_jitable
+def jump_restart(sums, flags):
+    """The sums from 0 after an alarm (the window and the noise scale go on)."""
+    sums[0, :] = 0.0
+    sums[1, :] = 0.0
+    flags[ARMED] = 0
+    flags[RUN_N] = 0
+    flags[SINCE_ARMED] = 0
 
 
 def _build(key: int):
@@ -219,10 +322,10 @@ class MomentumInnovation:
         self._p = arm_params(self.arm)
         self.input_step = input_step
         self.max_step = max_step
-        self.S = np.zeros(11)
+        self.S = np.zeros(INN_SIZE)
         # compile (or load from numba's cache) now, on a scratch state
         z = np.zeros(2)
-        innovation_jit(self._p, self.N, self._pinv, input_step, max_step, np.zeros(11), 0.0,
+        innovation_jit(self._p, self.N, self._pinv, input_step, max_step, np.zeros(INN_SIZE), 0.0,
                        z, z, z, np.zeros(self.N.shape[1]))
 
     @property
@@ -233,8 +336,15 @@ class MomentumInnovation:
     def gaps(self) -> int:
         return int(self.S[INN_GAPS])
 
+    def remodel(self, arm: TwoLinkArm) -> None:
+        """The model from now on, the last sample's momentum re-expressed in it
+        (innovation_remodel)."""
+        self.arm = arm
+        self._p[:] = arm.params
+        innovation_remodel(self._p, self.S)
+
     def _momentum(self, q, dq):
-        """(p, beta) = (M(q) dq, C(q, dq)' dq - g(q)) (momentum_terms)."""
+        """(p, beta) = (M(q) dq, C(q, dq)' dq - g(q) - F(dq)) (momentum_terms)."""
         p1, p2, b1, b2 = momentum_terms(self._p, float(q[0]), float(q[1]), float(dq[0]),
                                         float(dq[1]))
         return np.array([p1, p2]), np.array([b1, b2])
@@ -252,7 +362,7 @@ class MomentumInnovation:
 class JumpEvent:
     t: float              # time of the sample the event is emitted at [s]
     onset: float          # first sample of the alarm run: the jump is in the interval before
-    level: np.ndarray     # the new fault level: f_bar of the event's sample [N m]
+    level: np.ndarray     # the new fault level: the window's mean f_bar at the event [N m]
     delta: np.ndarray     # level minus the reference before the run [N m]
     samples: int          # samples from onset to the event
 
@@ -265,24 +375,45 @@ class JumpDetector:
     jump_update on the state arrays."""
 
     def __init__(self, p: int = 1, jump_min: float = 6.0, threshold: float | None = None,
-                 reference: str = 'measurement') -> None:
+                 reference: str = 'measurement', window: int = 1) -> None:
         if not (math.isfinite(jump_min) and jump_min > 0):
             raise ParameterError(f'jump_min must be > 0, got {jump_min}')
+        if not (isinstance(window, int) and window >= 1):
+            raise ParameterError(f'window must be an integer >= 1, got {window!r}')
+        self.window = window
         if reference not in REFERENCES:
             raise ParameterError(f'reference must be one of {REFERENCES}, got {reference!r}')
         self.p = p
         self.reference = reference
-        self.kappa = 0.25 * jump_min
+        # per sample: a step of jump_min moves the window's mean by jump_min / window over
+        # `window` samples
+        self.kappa = 0.25 * jump_min / window
         self.threshold = 0.5 * jump_min if threshold is None else threshold
         if not (math.isfinite(self.threshold) and self.threshold > 0):
             raise ParameterError(f'threshold must be > 0, got {threshold}')
         self.events: list[JumpEvent] = []
-        self.sums, self.prev = np.zeros((2, p)), np.zeros(p)
-        self.run, self.flags = np.zeros(1 + p), np.zeros(4, np.int64)
+        self.sums, self.prev = np.zeros((WINDOW_ROW + window, p)), np.zeros(p)
+        self.run, self.flags = np.zeros(1 + p), np.zeros(N_FLAGS, np.int64)
         z = np.zeros(p)
         # compile (or load from numba's cache) now, on a scratch state
-        jump_jit(self.kappa, self.threshold, False, np.zeros((2, p)), z.copy(),
-                 np.zeros(1 + p), np.zeros(4, np.int64), 0.0, z, z, z.copy())
+        jump_jit(self.kappa, self.threshold, False, np.zeros((WINDOW_ROW + window, p)),
+                 z.copy(), np.zeros(1 + p), np.zeros(N_FLAGS, np.int64), 0.0, z.copy(), z,
+                 z.copy())
+
+    def hold(self) -> None:
+        """No alarm at the next sample, as in the warm-up (whose plain mean the noise scale
+        goes on with): called at every sample while a learned model is still settling."""
+        self.flags[SCALE_N] = min(self.flags[SCALE_N], SCALE_WARMUP - 1)
+
+    @property
+    def noise_std(self) -> np.ndarray:
+        """The std [N m] of the raw measurement's one-step change, as estimated."""
+        return SCALE_TO_STD * self.sums[SCALE_ROW].copy()
+
+    @property
+    def effective_threshold(self) -> float:
+        """H with its noise floor [N m], as the next sample would use it."""
+        return max(self.threshold, NOISE_FLOOR * float(np.max(self.noise_std)) / self.window)
 
     @property
     def s_pos(self) -> np.ndarray:
@@ -299,7 +430,7 @@ class JumpDetector:
     def update(self, t: float, f_bar, f_hat_prior=None) -> JumpEvent | None:
         """One sample of the measured fault f_bar (and, for reference='estimate', the
         observer's estimate before this sample); returns the event, else None."""
-        f_bar = as_vector(f_bar, self.p, 'f_bar')
+        f_bar = as_vector(f_bar, self.p, 'f_bar').copy()  # (set to the level at an event)
         estimate = self.reference == 'estimate'
         if estimate:
             if f_hat_prior is None:

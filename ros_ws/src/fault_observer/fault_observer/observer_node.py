@@ -5,6 +5,9 @@ refers to (the delayed frame):
   ~/fault_estimate  sensor_msgs/JointState: names joint1, joint2; effort = N f_hat [N m]
   ~/fault           sensor_msgs/JointState: names fault1..p; effort = f_hat itself
   ~/residual        sensor_msgs/JointState: names joint1, joint2; position = y - C x_hat [rad]
+  ~/model           (learn_model) sensor_msgs/JointState: names a1..c2, the arm's base
+                    parameters (manip_model.identification); position = theta, velocity =
+                    its std, in their units
 and the detection status on /diagnostics. Behaviour is in fault_observer.runtime (the math in
 fault_observer.observer), parameters in fault_observer.params.
 """
@@ -48,6 +51,11 @@ class ObserverNode(Node):
         self._msg_est = JointState(name=self._names)
         self._msg_f = JointState(name=[f'fault{i + 1}' for i in range(self.N.shape[1])])
         self._msg_res = JointState(name=self._names)
+        self._pub_model = self._msg_model = None
+        if self.runtime.identifier is not None:
+            from manip_model.identification import THETA_NAMES
+            self._pub_model = self.create_publisher(JointState, '~/model', OUTPUT_QOS)
+            self._msg_model = JointState(name=list(THETA_NAMES))
         if self.get_parameter('use_sim_time').value:
             lockstep.Participant(self, lambda: sub.get_publisher_count() >= 1)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
@@ -76,6 +84,12 @@ class ObserverNode(Node):
         self._msg_res.header.stamp = stamp
         self._msg_res.position = [float(v) for v in self.observer.residual]
         self._pub_res.publish(self._msg_res)
+        if self._pub_model is not None:
+            m = self._msg_model
+            m.header.stamp = stamp
+            m.position = [float(v) for v in self.runtime.theta]
+            m.velocity = [float(v) for v in self.runtime.identifier.theta_std]
+            self._pub_model.publish(m)
 
     def _diagnostics(self):
         level, message, values = self.runtime.health()

@@ -4,9 +4,44 @@ from __future__ import annotations
 
 from ftc_common.model_arm import model_arm_params
 from ftc_common.paramspec import Param, Spec, of_length
+from manip_model.identification import IdentifierSettings
 
 from .observer import ObserverGains
 from .registry import DESIGNS, PLUGIN_PARAMS
+
+#: the identification's settings (manip_model.identification.IdentifierSettings, whose
+#: defaults these are), declared as `identification.<name>`: (doc, unit, max)
+IDENTIFICATION = {
+    'lam': ('bandwidth of the filter on the momentum equation (no velocity is differentiated)',
+            '1/s', 1e3),
+    'theta_drift': ("how fast the arm's parameters may change: a relative random walk", '1/sqrt(s)',
+                    1.0),
+    'fault_drift': ("the fault's random walk beside them", 'N m/sqrt(s)', 1e3),
+    'noise': ('equation error of the filtered momentum equation (sensor noise through it)', 'N m',
+              1e3),
+    'max_relative_std': ("the parameters move only while the last excitation_window's samples "
+                         'alone determine them to this relative std', '', 1e9),
+    'excitation_window': ('the window of that excitation test', 's', 1e3),
+    'prior': ("relative std of the model's parameters before any sample", '', 1e3),
+    'jump_gate': ('an innovation beyond this (squared, normalised) is a fault that jumped: '
+                  "the fault takes it, the arm's parameters hold", '', 1e9),
+    'jump_std': ("the fault's std opened by such a jump", 'N m', 1e6),
+    'jump_hold': ("how long the arm's parameters hold after such a jump", 's', 1e3),
+    'settled_std': ("the inertial parameters' relative std below which the learned model is "
+                    'settled: until then the jump detector raises no alarm (what a moving '
+                    "model leaves unexplained is the model's)", '', 1.0),
+}
+
+
+def identification_params() -> tuple[Param, ...]:
+    d = IdentifierSettings()
+    return tuple(Param(f'identification.{name}', float(getattr(d, name)), doc, unit, 1e-12, top)
+                 for name, (doc, unit, top) in IDENTIFICATION.items())
+
+
+def identifier_settings(p: dict) -> IdentifierSettings:
+    return IdentifierSettings(**{name: p[f'identification.{name}'] for name in IDENTIFICATION})
+
 
 SPEC = Spec('fault_observer', (
     Param('design', 'adaptive',
@@ -23,6 +58,9 @@ SPEC = Spec('fault_observer', (
           'CUSUM on the momentum-balance fault measurement: on a detected jump the estimate '
           'moves to the new level at once (fault_observer.jump_detector)'),
     Param('jump_min', 6.0, 'smallest jump the detector is tuned for', 'N m', 1e-3, 1e6),
+    Param('jump_window', 1, 'samples the momentum measurement is averaged over before the '
+          'CUSUM: with noisy velocities, a window of w samples lowers its noise w times and '
+          'delays a jump by w samples (1: each sample alone)', '', 1, 1000),
     Param('gains_source', 'paper',
           "'paper' (L, Ra of section 5.1), 'lmi' (solve (9) at start-up), or the path of a "
           'design-gains YAML file'),
@@ -46,6 +84,11 @@ SPEC = Spec('fault_observer', (
     Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major'),
     Param('joint_names', ['joint1', 'joint2'], 'joints', check=of_length(2)),
     *model_arm_params(),
+    Param('learn_model', False,
+          "identify the arm online (manip_model.identification: its base parameters, friction "
+          'and the fault beside them) and run the observer on the learned model; published on '
+          '~/model for the controller (model_source observer)'),
+    *identification_params(),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
     *PLUGIN_PARAMS,
 ))

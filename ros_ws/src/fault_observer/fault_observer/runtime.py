@@ -11,6 +11,7 @@ import numpy as np
 from ftc_common.model_arm import model_arm
 from manip_model import ModelError, TwoLinkArm
 
+from .jump_detector import INN_SIZE, N_FLAGS, WINDOW_ROW
 from .lmi import DesignError, LMIInputs, design
 from .observer import FAULT_DETECTED, SATURATED, FaultObserver, ObserverGains
 from .plugin import PluginError
@@ -70,6 +71,14 @@ def build_observer(p: dict, arm: TwoLinkArm | None = None):
         raise ValueError(f'invalid observer parameter: {exc}') from exc
 
 
+def set_arm(holder, arm: TwoLinkArm) -> None:
+    """The model of an observer (or its innovation) from now on: its `arm`, and the params
+    array its compiled steps read (in place: the kernels' arguments are that array)."""
+    holder.arm = arm
+    if getattr(holder, '_p', None) is not None:
+        holder._p[:] = arm.params
+
+
 class ObserverRuntime:
     def __init__(self, p: dict) -> None:
         self.params = p
@@ -85,13 +94,25 @@ class ObserverRuntime:
         self._detection_args = None
         if p['jump_detection']:
             self.__init_detection()
+        self.identifier = self.theta = None
+        if p['learn_model']:
+            from manip_model.identification import Identifier, base_parameters
+
+            from .params import identifier_settings
+            arm = self.observer.arm
+            self.identifier = Identifier(base_parameters(arm), self.N, arm.g,
+                                         arm.coulomb_velocity, identifier_settings(p),
+                                         input_step=p['input_step'])
+            self.theta = self.identifier.theta
+            self.counters.update(models_refused=0, last_model_refused='')
 
     def __init_detection(self) -> None:
         from .jump_detector import JumpDetector, MomentumInnovation
         p = self.params
         self.innovation = MomentumInnovation(self.observer.arm, self.N,
                                              input_step=p['input_step'])
-        self.detector = JumpDetector(self.N.shape[1], jump_min=p['jump_min'])
+        self.detector = JumpDetector(self.N.shape[1], jump_min=p['jump_min'],
+                                     window=p['jump_window'])
         self._detection_args = None  # the detection's objects changed: _detection_arrays
 
     def _detection_arrays(self) -> tuple:
@@ -101,8 +122,9 @@ class ObserverRuntime:
             m = self.N.shape[1]
             inn, det = self.innovation, self.detector
             self._detection_args = (
-                (False, np.zeros((m, 2)), 0.0, 1.0, np.zeros(11), 1.0, 1.0,
-                 np.zeros((2, m)), np.zeros(m), np.zeros(1 + m), np.zeros(4, np.int64))
+                (False, np.zeros((m, 2)), 0.0, 1.0, np.zeros(INN_SIZE), 1.0, 1.0,
+                 np.zeros((WINDOW_ROW + 1, m)), np.zeros(m), np.zeros(1 + m),
+                 np.zeros(N_FLAGS, np.int64))
                 if det is None else
                 (True, inn._pinv, inn.input_step, inn.max_step, inn.S, det.kappa,
                  det.threshold, det.sums, det.prev, det.run, det.flags))
@@ -128,6 +150,27 @@ class ObserverRuntime:
         self.counters['samples'] += 1
         return ''
 
+    def _learn(self, t: float, x, u) -> None:
+        """The identification's sample, then the observer on the learned arm (from this
+        sample's interval on). A theta no arm has (manip_model.identification.arm_of) leaves
+        the model as it was, counted."""
+        from manip_model.identification import arm_of
+        theta, _ = self.identifier.update(t, x[:2], x[2:], u)
+        arm = self.observer.arm
+        try:
+            learned = arm_of(theta, arm.g, arm.coulomb_velocity)
+        except ModelError as exc:
+            self.counters['models_refused'] += 1
+            self.counters['last_model_refused'] = str(exc)
+            return
+        self.theta = theta
+        set_arm(self.observer, learned)
+        if self.innovation is not None:
+            # (the certified observer's compiled step reads the observer's params for it)
+            self.innovation.remodel(learned)
+        if self.detector is not None and not self.identifier.settled:
+            self.detector.hold()
+
     def drop(self, reason: str) -> str:
         self.counters['dropped'] += 1
         self.counters['last_drop_reason'] = reason
@@ -143,6 +186,8 @@ class ObserverRuntime:
         if t <= self._last_stamp:
             return self.drop('stamp not after the previous one')
         self._last_stamp = t
+        if self.identifier is not None and np.shape(x) == (4,) and np.shape(u) == (2,):
+            self._learn(t, x, u)
         obs = self.observer
         if self.certified and np.shape(x) == (4,) and np.shape(u) == (2,):
             return self._on_certified(t, x, u)
@@ -191,4 +236,9 @@ class ObserverRuntime:
             'fault_onset': '' if det.onset is None else f'{det.onset:.6f}',
             'f_hat': ' '.join(f'{v:.4f}' for v in o.f_hat),
             'residual': ' '.join(f'{v:.3e}' for v in o.residual),
-            'resets': o.resets, 'gaps': o.gaps, 'gains_source': self.params['gains_source']}
+            'resets': o.resets, 'gaps': o.gaps, 'gains_source': self.params['gains_source'],
+            **({} if self.identifier is None else {
+                'theta': ' '.join(f'{v:.5g}' for v in self.theta),
+                'identification_excited': self.identifier.excited,
+                'identification_settled': self.identifier.settled,
+                'identification_jumps': self.identifier.jumps})}

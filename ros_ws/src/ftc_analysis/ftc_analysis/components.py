@@ -71,9 +71,21 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
                           float(v) if isinstance(default, float) and not isinstance(v, bool)
                           else v)
     observer.setdefault('input_step', 1.0 / float(r['physics']))
-    # the arm the controller, its predictor and the observer hold
-    model = {f'model_{k}': _f(v) for k, v in scn['model']['arm'].items()}
+    # the arm the controller, its predictor and the observer hold; learned online, by the
+    # observer, with model.learn
+    mf = scn['model']['friction']
+    model = {**{f'model_{k}': _f(v) for k, v in scn['model']['arm'].items()},
+             'model_viscous_friction': _f(mf['viscous']),
+             'model_coulomb_friction': _f(mf['coulomb']),
+             'model_coulomb_velocity': _f(mf['coulomb_velocity'])}
     observer.update(model)
+    learn = scn['model']['learn']
+    observer['learn_model'] = learn
+    for k, v in scn['model']['identification'].items():
+        name = f'identification.{k}'
+        if name not in OBSERVER_SPEC.defaults():
+            raise ScenarioError(f'unknown key model.identification.{k}')
+        observer[name] = _f(v)
     controller = {
         'controller': c['type'], 'feedforward': c['feedforward'],
         'fault_compensation': bool(c['fault_compensation']),
@@ -88,6 +100,7 @@ def component_parameters(scn: Scenario) -> dict[str, dict]:
         'fault_rate_limit': _f(c['fault_rate_limit']),
         'divergence_threshold': _f(scn['divergence']['tracking_error']),
         'effort_limit': _f(p['effort_limit']),
+        'model_source': 'observer' if learn else 'parameters',
         **model,
     }
     for gain, value in c['gains'].items():

@@ -37,6 +37,7 @@ from numba.extending import register_jitable
 from fault_observer import certified_observer, certified_step, jump_detector
 from fault_observer.certified_observer import (JUMPED, RESTARTED, CertifiedFaultObserver,
                                                observe_sample)
+from fault_observer.jump_detector import ALARMS, INN_SIZE, N_FLAGS, WINDOW_ROW
 from fault_observer.observer import Detection
 from fault_observer.runtime import ObserverRuntime
 from ftc_common import command_grid
@@ -474,6 +475,9 @@ class FastLoop:
             (ctl.N.shape[1] == 1 or self.observer is None, 'a multi-column N'),
             (self.observer is None or self.observer.observer.arm == ctl.arm,
              'an observer holding another arm model than the controller'),
+            (not p['fault_observer']['learn_model'] and not ctl.learned,
+             'a learned model (model.learn): the identification is not compiled (the '
+             'interpreted loop runs it)'),
             (getattr(ctl.law, 'kind', None) is not None,
              f"the law {cp['controller']!r}: it has no compiled torque (a law of another "
              'package; the interpreted loop runs it)'),
@@ -575,15 +579,15 @@ class FastLoop:
                 CF[KAPPA], CF[JUMP_THRESHOLD] = det.kappa, det.threshold
                 sums, prev, run, flags = det.sums, det.prev, det.run, det.flags
             else:
-                inn_pinv, inn_S = np.zeros((m, 2)), np.zeros(11)
-                sums, prev = np.zeros((2, m)), np.zeros(m)
-                run, flags = np.zeros(1 + m), np.zeros(4, np.int64)
+                inn_pinv, inn_S = np.zeros((m, 2)), np.zeros(INN_SIZE)
+                sums, prev = np.zeros((WINDOW_ROW + 1, m)), np.zeros(m)
+                run, flags = np.zeros(1 + m), np.zeros(N_FLAGS, np.int64)
         else:
             OS, x_hat, obs_f, residual = np.zeros(12), np.zeros(4), np.zeros(m), np.zeros(4)
             N_obs, L_bar = np.ascontiguousarray(ctl.N), np.zeros((4 + m, 4))
-            inn_pinv, inn_S = np.zeros((m, 2)), np.zeros(11)
-            sums, prev = np.zeros((2, m)), np.zeros(m)
-            run, flags = np.zeros(1 + m), np.zeros(4, np.int64)
+            inn_pinv, inn_S = np.zeros((m, 2)), np.zeros(INN_SIZE)
+            sums, prev = np.zeros((WINDOW_ROW + 1, m)), np.zeros(m)
+            run, flags = np.zeros(1 + m), np.zeros(N_FLAGS, np.int64)
         traj = ctl.base_trajectory.rows
         args = (CF, CI, law._p, sim._params.copy(), sim.N, np.ascontiguousarray(ctl._N_pinv),
                 sim._fault_data[1], traj, law.gain_stack, law.D_dbar, stamps, releases,
@@ -629,6 +633,8 @@ class FastLoop:
                                  'estimate_t': est_t[:n_est].copy(),
                                  'estimate_f': est_f[:n_est].copy(),
                                  'fault_onset': onset,
+                                 'jumps': int(flags[ALARMS]) if obs_rt is not None
+                                 and obs_rt.detector is not None else 0,
                                  'predictions': (predictions[:n_cmd].copy()
                                                  if self.record_predictions and
                                                  CI[USE_PREDICTOR] else np.empty((0, 5))),

@@ -15,8 +15,11 @@
             payload: {mass: 0.0, time: 0.0},   # kg added to m2 from time [s] on
             sensors: {position_resolution: 0.0,   # rad, encoder quantization (0: exact)
                       velocity_noise: 0.0}}       # rad/s, std of white velocity noise
-    model: {arm: {l1: 1.0, l2: 0.8, m1: 1.0, m2: 1.0}}   # the arm the controller, predictor
-                                                         # and observer hold (no friction)
+    model: {arm: {l1: 1.0, l2: 0.8, m1: 1.0, m2: 1.0},   # the arm the controller, predictor
+                                                         # and observer hold
+           friction: {viscous: [0, 0], coulomb: [0, 0], coulomb_velocity: 0.01},  # (none)
+           learn: false,         # identify the arm online and feed it to all three
+           identification: {}}   # its settings (fault_observer identification.*)
     network: {delay: 0.5, jitter: 0.0, drop_probability: 0.0}
     controller: {type: pdsmc, feedforward: corrected, fault_compensation: true,
                  delay_compensation: predictor, predictor: incremental,
@@ -62,7 +65,10 @@ DEFAULTS: dict[str, Any] = {
                            'coulomb_velocity': TwoLinkArm().coulomb_velocity},
               'payload': {'mass': 0.0, 'time': 0.0},
               'sensors': {'position_resolution': 0.0, 'velocity_noise': 0.0}},
-    'model': {'arm': dict(ARM_DEFAULTS)},
+    'model': {'arm': dict(ARM_DEFAULTS),
+              'friction': {'viscous': [0.0, 0.0], 'coulomb': [0.0, 0.0],
+                           'coulomb_velocity': TwoLinkArm().coulomb_velocity},
+              'learn': False, 'identification': {}},
     'network': {'delay': 0.5, 'jitter': 0.0, 'drop_probability': 0.0},
     'controller': {'type': 'pdsmc', 'feedforward': 'corrected', 'fault_compensation': True,
                    'delay_compensation': 'predictor', 'predictor': 'incremental',
@@ -75,7 +81,7 @@ DEFAULTS: dict[str, Any] = {
 
 
 # mappings whose keys are the components' parameters, not the scenario's own
-OPEN_MAPPINGS = {('observer',), ('controller', 'gains')}
+OPEN_MAPPINGS = {('observer',), ('controller', 'gains'), ('model', 'identification')}
 
 
 class ScenarioError(ValueError):
@@ -186,14 +192,20 @@ def _validate(d: dict) -> None:
         section, _ = where.split('.')
         for k, v in d[section]['arm'].items():
             _positive(v, f'{where}.{k}')
-    fr = p['friction']
-    for k in ('viscous', 'coulomb'):
-        v = fr[k]
-        if not (isinstance(v, (list, tuple)) and len(v) == 2
-                and all(_non_negative(x) for x in v)):
-            raise ScenarioError(f'plant.friction.{k} must be two numbers >= 0 (one per '
-                                f'joint), got {v!r}')
-    _positive(fr['coulomb_velocity'], 'plant.friction.coulomb_velocity')
+    if not isinstance(d['model']['learn'], bool):
+        raise ScenarioError('model.learn must be true or false')
+    if d['model']['learn'] and d['fault_estimate'] != 'observer':
+        raise ScenarioError('model.learn needs fault_estimate: observer (the observer '
+                            'identifies the arm)')
+    for section in ('plant', 'model'):
+        fr = d[section]['friction']
+        for k in ('viscous', 'coulomb'):
+            v = fr[k]
+            if not (isinstance(v, (list, tuple)) and len(v) == 2
+                    and all(_non_negative(x) for x in v)):
+                raise ScenarioError(f'{section}.friction.{k} must be two numbers >= 0 (one '
+                                    f'per joint), got {v!r}')
+        _positive(fr['coulomb_velocity'], f'{section}.friction.coulomb_velocity')
     pl = p['payload']
     if not (isinstance(pl['mass'], (int, float)) and math.isfinite(pl['mass'])
             and p['arm']['m2'] + pl['mass'] > 0):

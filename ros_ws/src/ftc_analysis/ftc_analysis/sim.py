@@ -77,7 +77,7 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
     out_fhat = np.empty((n_out, N.shape[1]))
     # what /joint_states carried, when the sensors are not exact (q, dq are the truth)
     measured = None if plant.sensors.exact else np.empty((n_out, 4))
-    est_t, est_f, predictions, commands = [], [], [], []
+    est_t, est_f, predictions, commands, theta = [], [], [], [], []
     diverged_at = None
     next_progress = 0.05
     wall0 = time.perf_counter()
@@ -113,6 +113,9 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
                 ctl.on_fault_torque(s_ns, N @ f_hat)
                 est_t.append(s_ns * 1e-9)
                 est_f.append(f_hat.copy())
+                if observer.identifier is not None:
+                    ctl.on_model(s_ns, observer.theta)
+                    theta.append(observer.theta)
         command = None
         if k % ctl_every == 0:
             now = tick_ns * 1e-9
@@ -145,9 +148,12 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
                      extras={'reanchors': getattr(ctl.predictor, 'reanchors', 0),
                              'estimate_t': np.array(est_t),
                              'estimate_f': np.array(est_f).reshape(-1, N.shape[1]),
+                             'jumps': 0 if observer is None else observer.counters['jumps'],
                              'fault_onset': None if observer is None
                              else observer.observer.detection.first_onset,
                              'predictions': np.array(predictions).reshape(-1, 5),
                              'commands': np.array(commands).reshape(-1, 3),
                              'stopped': plant.reason,
+                             # the learned model at each estimate (model.learn)
+                             **({'theta': np.array(theta)} if theta else {}),
                              **({} if measured is None else {'measured': measured[sl]})})

@@ -50,6 +50,14 @@ CASES = {
             'arm': {'m1': 1.2, 'm2': 0.8}, 'payload': {'mass': 0.4, 'time': 2.0},
             'friction': {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]},
             'sensors': {'position_resolution': 2 * np.pi / 2 ** 16, 'velocity_noise': 0.01}}},
+    # a model holding friction (the law compensates it, the predictor and the observer
+    # integrate it) and the detector's window on noisy velocities (its noise floor)
+    'observer, a model with friction, windowed jump detection on noise': {
+        'rate': 200.0, 'observer': {'jump_window': 10},
+        'model': {'friction': {'viscous': [0.4, 0.6], 'coulomb': [0.8, 1.1]}},
+        'plant': {'friction': {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]},
+                  'sensors': {'position_resolution': 2 * np.pi / 2 ** 16,
+                              'velocity_noise': 0.01}}},
     'oracle, a model of other lengths, friction': {
         'source': 'oracle', 'rate': 200.0, 'model': {'arm': {'l1': 0.9, 'm2': 1.1}},
         'plant': {'friction': {'viscous': [0.2, 0.1], 'coulomb': [0.5, 0.3],
@@ -71,7 +79,7 @@ def test_the_compiled_loop_computes_the_interpreted_loops_run(name):
     for key in ('estimate_t', 'estimate_f', 'predictions', 'commands'):
         a, b = fast.extras[key], ref.extras[key]
         assert a.shape == b.shape and (a.size == 0 or np.max(np.abs(a - b)) <= 1e-9), key
-    for key in ('reanchors', 'fault_onset', 'stopped'):
+    for key in ('reanchors', 'fault_onset', 'stopped', 'jumps'):
         assert fast.extras[key] == ref.extras[key], key
     assert ('measured' in fast.extras) == ('measured' in ref.extras)
     if 'measured' in ref.extras:  # what /joint_states carried: the sensors' reading
@@ -100,3 +108,11 @@ def test_what_the_compiled_loop_does_not_run_falls_back_with_its_reason():
         simulate(scn, fast=True)
     auto, ref = simulate(scn), simulate(scn, fast=False)
     assert np.array_equal(auto.q, ref.q)
+
+
+def test_a_learned_model_is_refused_by_the_compiled_loop_and_run_by_the_interpreted_one():
+    scn = _scenario(duration=1.0, model={'learn': True})
+    with pytest.raises(ValueError, match='learned model'):
+        simulate(scn, fast=True)
+    r = simulate(scn)  # the default path falls back
+    assert r.extras['theta'].shape == (len(r.extras['estimate_t']), 9)

@@ -19,6 +19,7 @@ RECORDED_TOPICS = (
     '/joint_states', '/joint_states_delayed', '/plant/true_fault', '/plant/true_disturbance',
     '/fault_observer/fault', '/fault_observer/residual', '/ftc_controller/command_stamped',
     '/diagnostics', '/plant/true_joint_states',  # (only when the sensors are not exact)
+    '/fault_observer/model',  # (only when the observer learns the arm: model.learn)
 )
 # the recorder takes these types only (a stray publisher of another type is not recorded)
 TOPIC_TYPES = {t: 'diagnostic_msgs/msg/DiagnosticArray' if t == '/diagnostics'
@@ -65,7 +66,8 @@ def recorded_topics(scn: Scenario) -> list[str]:
     each of them before it joins)."""
     p = scn['plant']
     published = {'/plant/true_disturbance': p['disturbance_bound'] > 0.0,
-                 '/plant/true_joint_states': any(v > 0.0 for v in p['sensors'].values())}
+                 '/plant/true_joint_states': any(v > 0.0 for v in p['sensors'].values()),
+                 '/fault_observer/model': scn['model']['learn']}
     return [t for t in RECORDED_TOPICS if published.get(t, True)]
 
 

@@ -42,6 +42,10 @@ ftc_controller:
     model_m1: 1.0
     model_m2: 1.0
     model_gravity: 9.81
+    model_coulomb_velocity: 0.01
+    model_viscous_friction: [0.0, 0.0]
+    model_coulomb_friction: [0.0, 0.0]
+    model_source: parameters
     diagnostics_period: 1.0
     pd_comp.KP: [30.0, 30.0]
     pd_comp.KD: [20.0, 20.0]

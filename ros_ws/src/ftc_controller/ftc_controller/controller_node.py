@@ -1,7 +1,8 @@
 """controller_node: the fault-tolerant controller on the delayed joint states.
 
-Subscribes the delayed JointState (`input_topic`) and the fault estimate (the observer's, or
-the plant's true fault for oracle experiments); publishes /ftc_controller/commands
+Subscribes the delayed JointState (`input_topic`), the fault estimate (the observer's, or
+the plant's true fault for oracle experiments) and, with model_source observer, the learned
+model (/fault_observer/model); publishes /ftc_controller/commands
 (std_msgs/Float64MultiArray, 2 torques [N m]) at `control_rate`, and each tick's command once
 more with the tick time on /ftc_controller/command_stamped (sensor_msgs/JointState: effort = u
 [N m], position = q_des(t) [rad], velocity = dq_des(t) [rad/s] of the reference tracked at the
@@ -34,6 +35,8 @@ from ftc_common.throttle import Throttled
 from .params import SPEC
 from .runtime import ControllerRuntime
 
+#: the observer's learned model (fault_observer learn_model): position = theta
+MODEL_TOPIC = '/fault_observer/model'
 FAULT_TOPICS = {'oracle': '/plant/true_fault', 'delayed_oracle': '/plant/true_fault',
                 'observer': '/fault_observer/fault_estimate'}
 
@@ -61,6 +64,9 @@ class ControllerNode(Node):
             inputs.append(self.create_subscription(
                 JointState, topic, guard(self._on_fault_torque), LIVE_STATE_QOS,
                 event_callbacks=self._estimate_watch.callbacks))
+        if self.runtime.learned:
+            inputs.append(self.create_subscription(
+                JointState, MODEL_TOPIC, guard(self._on_model), LIVE_STATE_QOS))
         if p['time_origin'] < 0.0:
             self.create_subscription(TimeReference, '/plant/origin', guard(self._on_origin),
                                      lockstep.JOIN_QOS)
@@ -133,6 +139,14 @@ class ControllerNode(Node):
         if self.runtime.on_fault_torque(stamp_to_ns(msg.header.stamp), msg.effort,
                                         self._now()) and self._lockstep:
             self._try_tick()
+
+    def _on_model(self, msg: JointState) -> None:
+        if self.runtime.on_model(stamp_to_ns(msg.header.stamp), msg.position):
+            if self._lockstep:
+                self._try_tick()
+        else:
+            self._warn_dropped('dropped a learned model: wrong length, non-finite, out of '
+                               'order or no arm has it')
 
     # -- lockstep -----------------------------------------------------------------------
     def _on_ready(self, tick_ns: int, released_through_ns: int) -> None:

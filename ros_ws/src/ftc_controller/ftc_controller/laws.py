@@ -28,7 +28,7 @@ from numba import njit
 from numba.extending import register_jitable
 
 from manip_model import ModelError, ParameterError, ShapeError, TwoLinkArm, as_vector
-from manip_model.arm import coriolis_coefficient, gravity_terms, mass_terms
+from manip_model.arm import coriolis_coefficient, friction_terms, gravity_terms, mass_terms
 from manip_model.kernels import arm_params, source_key
 
 FEEDFORWARDS = ('corrected', 'printed')
@@ -65,8 +65,11 @@ def law_torque(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf)
         # M a_ff + C(q, dq) dq_des, C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]]
         u0 = (m11 * a0 + m12 * a1) + (-h * dq[1] * dq_des[0] - h * (dq[0] + dq[1]) * dq_des[1])
         u1 = (m12 * a0 + m22 * a1) + h * dq[0] * dq_des[0]
-        return (u0 + kp0 + kd0 - D_dbar[0] + g0 - nf[0] + kk0,
-                u1 + kp1 + kd1 - D_dbar[1] + g1 - nf[1] + kk1)
+        # the model's friction where the law takes its gravity: the reference's (0 for the
+        # paper's arm; a learned model's otherwise)
+        f0, f1 = friction_terms(p, dq_des[0], dq_des[1])
+        return (u0 + kp0 + kd0 - D_dbar[0] + g0 - nf[0] + kk0 + f0,
+                u1 + kp1 + kd1 - D_dbar[1] + g1 - nf[1] + kk1 + f1)
     c0, c1 = _mv(G[2], th0, th1)
     s0, s1 = kp0 + kd0 + td0 + c0, kp1 + kd1 + td1 + c1
     r0, r1 = _mv(G[0], td0, td1)
@@ -75,11 +78,13 @@ def law_torque(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf)
     v0, v1 = _mv(G[4], r0 + e0 + k0, r1 + e1 + k1)
     v0, v1 = v0 + ddq_des[0], v1 + ddq_des[1]
     g0, g1 = gravity_terms(p, q[0], q[1])
-    # M v - D dbar + C(q, dq) dq + g(q) - N f_hat
+    # M v - D dbar + C(q, dq) dq + g(q) + F(dq) - N f_hat (F: the model's friction, 0 for
+    # the paper's arm)
     cq0 = -h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1]
     cq1 = h * dq[0] * dq[0]
-    return ((m11 * v0 + m12 * v1) - D_dbar[0] + cq0 + g0 - nf[0],
-            (m12 * v0 + m22 * v1) - D_dbar[1] + cq1 + g1 - nf[1])
+    f0, f1 = friction_terms(p, dq[0], dq[1])
+    return ((m11 * v0 + m12 * v1) - D_dbar[0] + cq0 + g0 - nf[0] + f0,
+            (m12 * v0 + m22 * v1) - D_dbar[1] + cq1 + g1 - nf[1] + f1)
 
 
 def _build(key: int):
@@ -150,6 +155,13 @@ class FaultCompensation:
         q, dq, q_des, dq_des, ddq_des, f_hat = _check_inputs(q, dq, desired, f_hat,
                                                              self.N.shape[1])
         return self.torque_unchecked(q, dq, (q_des, dq_des, ddq_des), f_hat)
+
+    def set_arm(self, arm: TwoLinkArm) -> None:
+        """The model from the next torque on (a learned one), in place: the compiled law
+        reads this array."""
+        self.arm = arm
+        if getattr(self, '_p', None) is not None:
+            self._p[:] = arm.params
 
     def fault_term(self, f_hat: np.ndarray) -> np.ndarray:
         return self.N @ f_hat if self.compensate_fault else np.zeros(2)

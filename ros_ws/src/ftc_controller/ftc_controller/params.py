@@ -14,6 +14,7 @@ DELAY_COMPENSATIONS = ('none', 'predictor')
 FAULT_SOURCES = ('zero', 'oracle', 'observer', 'delayed_oracle')
 # sources whose estimate refers to the delayed sample's time (the delayed frame)
 DELAYED_FRAME_SOURCES = ('observer', 'delayed_oracle')
+MODEL_SOURCES = ('parameters', 'observer')
 BIG = 1e9
 
 SPEC = Spec('ftc_controller', (
@@ -121,6 +122,10 @@ SPEC = Spec('ftc_controller', (
           check=of_length(2)),
     Param('input_topic', '/joint_states_delayed', 'delayed joint states'),
     *model_arm_params(),
+    Param('model_source', 'parameters',
+          "the arm model of the law and the predictor: 'parameters' (the model_* ones, "
+          "fixed) or 'observer' (learned: /fault_observer/model, from the observer's "
+          'learn_model; the model_* ones until the first)', choices=MODEL_SOURCES),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
     *(Param(f'{law}.{g}', v, f'{g} of {law} (diagonal), used when controller is {law}',
             check=of_length(2))

@@ -396,6 +396,13 @@ class ExactPredictor:
         self.h = h
         self.history = CommandHistory(horizon)
 
+    def set_arm(self, arm: TwoLinkArm) -> None:
+        """The model from the next prediction on (a learned one), in place: the compiled
+        walks read this array. The incremental predictor's running trajectory moves onto it
+        as its shadow re-anchors."""
+        self.arm = arm
+        self._params[:] = arm.params
+
     def record(self, t_act: float, u, f_hat) -> None:
         """Command u [N m] acts from t_act [s]; the controller's fault estimate then: f_hat."""
         u = np.asarray(u, float)

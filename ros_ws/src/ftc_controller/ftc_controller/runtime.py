@@ -45,6 +45,8 @@ class ControllerCounters:
     estimates_dropped: int = 0
     stale_estimate_ticks: int = 0
     model_errors: int = 0
+    models: int = 0            # learned models taken (model_source observer)
+    models_dropped: int = 0
     origins_dropped: int = 0
     origin_wait_ticks: int = 0
     ticks_advanced: int = 0    # timed commands: ticks computed for the next period's instant
@@ -120,6 +122,8 @@ class ControllerRuntime:
         self.last_rx = None            # when it arrived [s, the node's clock]
         self.f_hat = np.zeros(self.N.shape[1])
         self.f_stamp_ns = -1
+        self.learned = p['model_source'] == 'observer'
+        self.model_stamp_ns = -1  # the learned model's (its sample's stamp)
         self.estimate_writer_dead = False  # the middleware says so (liveliness), node-set
         self.diverged_at = None
         self.commanding_since = None  # the tick [s] from which commands were computed
@@ -203,6 +207,26 @@ class ControllerRuntime:
             self._set_estimate(stamp_ns, f)
         return True
 
+    def on_model(self, stamp_ns: int, theta) -> bool:
+        """A learned model (model_source observer): the base parameters theta of
+        manip_model.identification, as of the sample stamped `stamp_ns`, for the law and the
+        predictor from the next tick on. Dropped and counted: a wrong length, a non-finite
+        value, a stamp before the previous model's, a theta no arm has (arm_of)."""
+        from manip_model.identification import N_THETA, arm_of
+        arm = self.arm
+        try:
+            if len(theta) != N_THETA or stamp_ns < self.model_stamp_ns:
+                raise ValueError('wrong length or stamp')
+            learned = arm_of(np.asarray(theta, float), arm.g, arm.coulomb_velocity)
+        except (ValueError, ModelError):
+            self.counters.models_dropped += 1
+            return False
+        self.law.set_arm(learned)
+        self.predictor.set_arm(learned)
+        self.model_stamp_ns = stamp_ns
+        self.counters.models += 1
+        return True
+
     def _set_estimate(self, stamp_ns: int, f: np.ndarray) -> None:
         self.f_hat = f
         self.f_stamp_ns = stamp_ns
@@ -222,6 +246,8 @@ class ControllerRuntime:
         if released_through_ns < 0:
             return True
         if self.last_stamp_ns < released_through_ns:
+            return False
+        if self.learned and self.model_stamp_ns < released_through_ns:
             return False
         return not self.delayed_frame or self.f_stamp_ns >= released_through_ns
 
@@ -365,6 +391,7 @@ class ControllerRuntime:
             'tick_cost_ms_mean': float(cost.mean()) if cost.size else float('nan'),
             'tick_cost_ms_max': float(cost.max()) if cost.size else float('nan'),
             'predictor_reanchors': getattr(self.predictor, 'reanchors', 0),
+            'model_source': self.params['model_source'],
             'diverged_at': self.diverged_at,
             'fault_rate': None if self.rate is None else self.rate.rate.tolist(),
         }

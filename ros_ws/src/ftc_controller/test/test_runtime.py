@@ -67,3 +67,30 @@ def test_a_sample_that_breaks_the_model_gives_no_command_and_the_next_one_works(
     assert rt.on_sample(5_000_000, X, U, 0.505) == ''
     out = rt.tick(0.505, 0.505)
     assert out.u is not None and np.all(np.isfinite(out.u))
+
+
+def test_a_learned_model_drives_the_law_and_the_predictor_and_bad_ones_are_dropped():
+    from manip_model import TwoLinkArm
+    from manip_model.identification import base_parameters
+    from ftc_controller.laws import make_law
+    learned_arm = TwoLinkArm(m1=0.8, m2=1.3, viscous=(0.5, 0.4), coulomb=(1.0, 0.9))
+    rt = ControllerRuntime.from_overrides(fault_estimate_source='observer',
+                                          model_source='observer')
+    theta = base_parameters(learned_arm)
+    # dropped, counted, the model unchanged: wrong length, non-finite, no arm has it
+    for bad in (theta[:5], np.r_[theta[:8], np.nan], np.r_[-1.0, theta[1:]]):
+        assert not rt.on_model(1_000, bad)
+    assert rt.counters.models_dropped == 3 and rt.law.arm == rt.arm
+    assert rt.on_model(2_000, theta) and rt.model_stamp_ns == 2_000
+    assert not rt.on_model(1_000, theta)  # older than the one it holds
+    # the law's torque is the torque of a law built on that arm, friction compensated
+    x, desired = np.array([0.3, -0.2, 0.7, -0.4]), rt.trajectory.sample(1.0)
+    ref = make_law('pdsmc', learned_arm, rt.N).torque(x[:2], x[2:], desired, np.zeros(1))
+    np.testing.assert_allclose(rt.law.torque(x[:2], x[2:], desired, np.zeros(1)), ref,
+                               rtol=1e-12, atol=1e-12)
+    assert np.allclose(rt.predictor._params, learned_arm.params)
+    # lockstep: a tick waits for the model of the newest released sample too
+    rt.on_sample(5_000_000, X, U, 5e-3)
+    rt.on_fault_torque(5_000_000, [0.0, 0.0])
+    assert not rt.lockstep_ready(5_000_000, 5_000_000)
+    assert rt.on_model(5_000_000, theta) and rt.lockstep_ready(5_000_000, 5_000_000)

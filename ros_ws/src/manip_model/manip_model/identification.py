@@ -151,10 +151,15 @@ class IdentifierSettings:
     max_relative_std: float = 1000.0
     excitation_window: float = 1.0
     prior: float = 0.5
+    jump_gate: float = 25.0
+    jump_std: float = 20.0
+    jump_hold: float = 1.0
+    settled_std: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ('lam', 'theta_drift', 'fault_drift', 'noise', 'max_relative_std',
-                     'excitation_window', 'prior'):
+                     'excitation_window', 'prior', 'jump_gate', 'jump_std', 'jump_hold',
+                     'settled_std'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ParameterError(f'{name} must be finite and > 0, got {v}')
@@ -185,6 +190,8 @@ class Identifier:
         self._t = None
         self.excited = False
         self.updates = 0
+        self.jumps = 0  # innovations taken as a jump of f (jump_gate)
+        self._hold_until = -math.inf
 
     @property
     def n(self) -> int:
@@ -199,6 +206,19 @@ class Identifier:
         theta[:5] = np.maximum(theta[:5], 1e-6)
         theta[5:] = np.maximum(theta[5:], 0.0)
         return theta
+
+    @property
+    def theta_std(self) -> np.ndarray:
+        """theta's standard deviations from the filter's covariance, in theta's units."""
+        return np.sqrt(np.maximum(np.diag(self.P)[:N_THETA], 0.0))
+
+    @property
+    def settled(self) -> bool:
+        """Whether the inertial parameters are known to settled_std (relative std, from the
+        covariance): until then the model is still moving, and what it leaves unexplained
+        is the model's, not a fault's."""
+        rel = self.theta_std[:5] / np.maximum(np.abs(self.estimate[:5]), 1e-9)
+        return bool(np.max(rel) <= self.s.settled_std)
 
     @property
     def fault(self) -> np.ndarray:
@@ -241,7 +261,17 @@ class Identifier:
         self._t, self._prev = t, (u, P, B)
         W = np.hstack([lam * (P - self._Pf) - self._Bf, -self._Nf])
         self._info = math.exp(-dt / self.s.excitation_window) * self._info + W.T @ W
-        self.excited = self.excitation() <= self.s.max_relative_std
+        innovation = self._uf - W @ self.estimate
+        S = W @ self.P @ W.T + self.s.noise ** 2 * np.eye(2)
+        if float(innovation @ np.linalg.solve(S, innovation)) > self.s.jump_gate:
+            # an innovation the random walks make improbable: a fault that jumped. It is f's
+            # to take (its variance opened), and theta holds still through the step's
+            # transient (jump_hold), which it would otherwise read as a payload
+            f = np.arange(N_THETA, self.n)
+            self.P[f, f] += self.s.jump_std ** 2
+            self._hold_until = t + self.s.jump_hold
+            self.jumps += 1
+        self.excited = t >= self._hold_until and self.excitation() <= self.s.max_relative_std
         # the random walks: f always, theta only while excited. Unexcited, theta's
         # covariance does not grow, so W (with no energy in those directions) moves it by
         # nothing: frozen, where a growing covariance would let noise drag it
@@ -249,7 +279,6 @@ class Identifier:
             (self.s.theta_drift * self._scale) ** 2 * (1.0 if self.excited else 0.0),
             np.full(self.n - N_THETA, self.s.fault_drift ** 2)]) * dt
         self.P[np.diag_indices(self.n)] += drift
-        innovation = self._uf - W @ self.estimate
         # unexcited, theta is frozen: the update is f's alone (noise in W along directions
         # the motion does not excite would otherwise drag theta through its prior's spread)
         S = W @ self.P @ W.T + self.s.noise ** 2 * np.eye(2)

@@ -40,8 +40,11 @@ def test_plant_through_relay_in_sim_time_delay_is_td_and_content_unchanged():
     what goes out is the plant's sample, stamp and content, in order, none lost. When a sink
     reads its clock is no part of the claim (one executor runs all four nodes here)."""
     with ros_context() as (ctx, ex):
+        # the plant's clock does not wait for the executor that runs all four nodes: at half
+        # of real time a starved machine let it run 5 s (its writers' history) ahead of the
+        # sinks once; a quarter leaves twice that margin
         plant = PlantNode(context=ctx, parameter_overrides=_params(
-            sim_time=True, real_time_factor=0.5, initial_velocity=[0.3, -0.2]))
+            sim_time=True, real_time_factor=0.25, initial_velocity=[0.3, -0.2]))
         relay = RelayNode(context=ctx, parameter_overrides=_params(
             use_sim_time=True, delay=0.5, message_type='sensor_msgs/msg/JointState'))
         raw = Sink(ctx, '/joint_states', name='raw', sim_time=True)

@@ -1,0 +1,94 @@
+"""The loop that learns the arm (model.learn): the observer identifies the base parameters
+beside the fault (manip_model.identification) and the law, the predictor and the observer run
+on the learned arm. Held against the fixed nominal model's loop, which a payload error throws
+at td = 0.5 s, and against the matched model's (the true arm known from the start): the
+limit a learning loop can reach on the same estimator."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ftc_analysis.scenario import from_dict
+from ftc_analysis.sim import simulate
+from manip_model import TwoLinkArm
+from manip_model.identification import base_parameters
+
+pytestmark = pytest.mark.slow  # (conftest.py) interpreted runs identified sample by sample
+
+NOISE = {'position_resolution': 2 * math.pi / 2 ** 16, 'velocity_noise': 0.01}
+FRICTION = {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]}
+
+
+def _scenario(duration, plant, model=None, learn=False, observer=None, source='observer'):
+    return from_dict({
+        'name': 'learning', 'duration': duration,
+        'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+        'plant': {'fault_case': 3, 'fault_case3_form': 'printed', **plant},
+        'network': {'delay': 0.5}, 'fault_estimate': source,
+        'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
+        'observer': {'design': 'certified', 'jump_detection': True, **(observer or {})},
+        'model': {**(model or {}), 'learn': learn}})
+
+
+def _rms(run, since=10.0):
+    late = run.t >= since
+    return np.sqrt(np.mean((run.q_des - run.q)[late] ** 2, axis=0))
+
+
+def _relative_error(run, true_arm):
+    truth = base_parameters(true_arm)
+    return np.abs(run.extras['theta'][:, :5] - truth[:5]) / truth[:5]
+
+
+def test_a_payload_error_the_fixed_model_loses_is_learnt_and_held():
+    """m2 20 % below the model's: the fixed model's loop diverges within 10 s (measured
+    7.1 s); learning, the loop stays bounded, its RMS from 10 s within 1.1x of the matched
+    model's (measured 1.00x), and theta within 2 % from 10 s on (measured 0.01 %)."""
+    plant = {'arm': {'m2': 0.8}}
+    fixed = simulate(_scenario(30.0, plant))
+    assert fixed.diverged_at is not None and fixed.diverged_at < 10.0
+    learnt = simulate(_scenario(30.0, plant, learn=True))
+    matched = simulate(_scenario(30.0, plant, model={'arm': {'m2': 0.8}}))
+    assert learnt.diverged_at is None and matched.diverged_at is None
+    assert np.all(_rms(learnt) <= 1.1 * _rms(matched)), (_rms(learnt), _rms(matched))
+    est_t = learnt.extras['estimate_t']
+    rel = _relative_error(learnt, TwoLinkArm(m2=0.8))
+    assert rel[est_t >= 10.0].max() < 0.02, rel[-1]
+
+
+def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_loop():
+    """m1 -20 %, m2 +30 %, viscous 0.5 N m s/rad and Coulomb 1 N m per joint, 2^16-count
+    encoders and 0.01 rad/s velocity noise, case 3 printed (its ramp, its 18 N m jump at 50 s):
+    from the nominal frictionless model, the learning loop's RMS from 10 s within 1.1x of the
+    matched model's on the same estimator (measured 1.01 / 1.00) and 1.3x of the matched
+    delayed oracle's (0.89 / 1.08; over [10, 56) s alone, the jump's transient weighs more:
+    0.85 / 1.45); inertial theta within 2 % by 10 s (0.6 %) and, under the fault, 3 %; friction
+    within 0.1; the detector's window finds the fault's two jumps (50 s and its end at 80 s),
+    and nothing else."""
+    plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE}
+    true_model = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION}
+    window = {'jump_window': 10}
+    learnt = simulate(_scenario(100.0, plant, learn=True, observer=window))
+    matched = simulate(_scenario(100.0, plant, model=true_model, observer=window))
+    oracle = simulate(_scenario(100.0, plant, model=true_model, source='delayed_oracle'))
+    for run in (learnt, matched, oracle):
+        assert run.diverged_at is None
+    assert np.all(_rms(learnt) <= 1.1 * _rms(matched)), (_rms(learnt), _rms(matched))
+    assert np.all(_rms(learnt) <= 1.3 * _rms(oracle)), (_rms(learnt), _rms(oracle))
+    true_arm = TwoLinkArm(m1=0.8, m2=1.3, viscous=(0.5, 0.5), coulomb=(1.0, 1.0))
+    est_t = learnt.extras['estimate_t']
+    rel = _relative_error(learnt, true_arm)
+    assert rel[(est_t >= 10.0) & (est_t < 20.0)].max() < 0.02, rel[est_t < 20.0][-1]
+    # under the fault (from 20 s), a2 = m2 l2^2 wanders: its filtered column is nearly the
+    # fault's (measured: up to 2.03 %, the others 0.6 %)
+    assert rel[est_t >= 20.0].max() < 0.03
+    friction = learnt.extras['theta'][est_t >= 10.0, 5:]
+    assert np.all(np.abs(friction - base_parameters(true_arm)[5:]) < 0.1)
+    # two alarms: case 3's jump at 50 s and its end at 80 s (the ramps are the observer's
+    # to follow; the learning's first second, held, raises none)
+    assert learnt.extras['jumps'] == 2
+    f = learnt.extras['estimate_f'][:, 0]
+    after = (est_t > 50.1) & (est_t < 50.5)
+    assert np.all(np.abs(f[after] - (3.0 - 0.7 * (est_t[after] - 50.0))) < 1.5)
