@@ -40,4 +40,5 @@ fault_observer:
     identification.jump_gate: 25.0
     identification.jump_std: 20.0
     identification.jump_hold: 1.0
+    identification.settled_std: 0.05
     diagnostics_period: 1.0

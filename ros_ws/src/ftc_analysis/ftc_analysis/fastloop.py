@@ -87,8 +87,9 @@ ZERO_SOURCE, ORACLE, OBSERVER = 0, 1, 2
 # 1 safety stop, 2 completed); controller: has a sample, commanding since (NaN: not),
 # diverged at (NaN), the sample's (t, x, u); the loop's diverged_at (NaN); observer: last stamp
 (HAS_CMD, CMD_TIME, IN_TIMEOUT, CMD, Q_HOLD, RUN_STATE, HAS_LATEST, COMMANDING_SINCE,
- CTL_DIVERGED_AT, LATEST_T, LATEST_X, LATEST_U, SIM_DIVERGED_AT, OBS_LAST_STAMP,
- N_LS) = (0, 1, 2, 3, 5, 7, 8, 9, 10, 11, 12, 16, 18, 19, 20)
+ CTL_DIVERGED_AT, LATEST_T, LATEST_X, LATEST_U, SIM_DIVERGED_AT, OBS_LAST_STAMP, LAST_U,
+ LAST_NF, HAS_LAST_U, N_LS) = (0, 1, 2, 3, 5, 7, 8, 9, 10, 11, 12, 16, 18, 19, 20, 22, 24, 25)
+# (the predictor's last recorded command u and fault torque N f, for ExactPredictor.fault_from)
 # int64 state `LI`: steps taken, samples out (j), next release to scan, estimates, commands,
 # last sample stamp, estimate stamp, counters
 (K, J, RELEASE_NEXT, N_EST, N_COMMANDS, LAST_STAMP_NS, F_STAMP_NS, TICKS, HORIZON_REJECTED,
@@ -128,6 +129,22 @@ def _on_fault_torque(CF, CI, LI, N_pinv, stamp_ns, effort, f_hat, RT, RF, RI, Rl
         return
     f = fault_from_torque(N_pinv, effort, np.empty(N_pinv.shape[0]))
     _set_estimate(CF, CI, LI, stamp_ns, f, f_hat, RT, RF, RI, Rline, rate)
+
+
+@register_jitable
+def _fault_from(CF, LS, N, HT, HU, HI, t, f):
+    """ExactPredictor.fault_from on the history arrays ('recorded': the oracle's)."""
+    n = HI[1]
+    if LS[HAS_LAST_U] == 0.0 or n == 0 or not t > HT[HI[0] + n - 1]:
+        return True
+    nf = np.empty(2)
+    _nf(N, f, nf)
+    if nf[0] == LS[LAST_NF] and nf[1] == LS[LAST_NF + 1]:
+        return True
+    tau = np.empty(2)
+    tau[0], tau[1] = LS[LAST_U] + nf[0], LS[LAST_U + 1] + nf[1]
+    LS[LAST_NF], LS[LAST_NF + 1] = nf[0], nf[1]
+    return history_record(HT, HU, HI, CF[MAX_HORIZON], t, tau)
 
 
 @register_jitable
@@ -253,6 +270,8 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
     else:
         _nf(N, f_use, nf)
         tau0, tau1 = u0 + nf[0], u1 + nf[1]
+        LS[LAST_U], LS[LAST_U + 1], LS[LAST_NF], LS[LAST_NF + 1] = u0, u1, nf[0], nf[1]
+        LS[HAS_LAST_U] = 1.0
     tau = np.empty(2)
     tau[0], tau[1] = tau0, tau1
     if not history_record(HT, HU, HI, CF[MAX_HORIZON], t_act, tau):
@@ -331,6 +350,9 @@ def _build(key: int):
                 if truth_due and CI[SOURCE] == ORACLE:
                     _on_fault_torque(CF, CI, LI, N_pinv, stamp_ns, eff, f_hat, RT, RF, RI,
                                      Rline, rate)
+                    if CI[USE_PREDICTOR] and not CI[LATEST] and \
+                            not _fault_from(CF, LS, N, HT, HU, HI, stamp_ns * 1e-9, f_hat):
+                        return -1
             # -- the delay line releases what is due by the step's time --------------------
             tick_ns = stamps[k]
             now = tick_ns * 1e-9

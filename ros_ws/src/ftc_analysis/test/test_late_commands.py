@@ -48,7 +48,9 @@ def test_on_the_grid_late_commands_leave_the_estimate_alone(on_time):
 
 
 def test_on_arrival_the_same_lateness_is_read_as_a_fault(on_time):
-    f_err, rms, r = _run(False, 4)
+    # (40 s: the jump detector's noise floor takes the off-grid switches for noise, so the
+    # estimate drifts off slowly instead of jumping: 0.16 N m at 12 s, saturated by 40 s)
+    f_err, rms, r = _run(False, 4, seconds=40.0)
     assert f_err > 5.0, f_err
     assert np.all(rms > 5 * on_time[1]), (rms, on_time[1])
 

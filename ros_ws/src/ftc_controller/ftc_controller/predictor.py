@@ -406,8 +406,30 @@ class ExactPredictor:
     def record(self, t_act: float, u, f_hat) -> None:
         """Command u [N m] acts from t_act [s]; the controller's fault estimate then: f_hat."""
         u = np.asarray(u, float)
-        self.history.record(t_act, u if self.fault_history == 'latest'
-                            else u + self.N @ np.asarray(f_hat, float))
+        if self.fault_history == 'latest':
+            self.history.record(t_act, u)
+            return
+        nf = self.N @ np.asarray(f_hat, float)
+        self.history.record(t_act, u + nf)
+        self._last_u, self._last_nf = u.copy(), nf
+
+    def fault_from(self, t: float, f) -> None:
+        """'recorded' history: the fault is f from t [s] on (a value stamped t, the oracle's).
+        The piece t falls in is split there, the command held with the new fault from t, so
+        that a jump is integrated from when it was seen, not from the next command on (one
+        command latency later: 0.02 rad of prediction after case 3's 18 N m jump at td =
+        0.5 s). Nothing when the history is empty, t is not after its last entry, or the
+        fault torque is the one held."""
+        last_nf = getattr(self, '_last_nf', None)
+        if self.fault_history != 'recorded' or last_nf is None:
+            return
+        hist = self.history
+        nf = self.N @ np.asarray(f, float)
+        if hist.I[1] == 0 or not t > hist.t[-1] or \
+                (nf[0] == last_nf[0] and nf[1] == last_nf[1]):
+            return
+        hist.record(t, self._last_u + nf)
+        self._last_nf = nf
 
     def _ext(self, f_hat, f_rate) -> tuple[np.ndarray, np.ndarray]:
         """(f0, slope) of the fault torque added to a recorded piece [a, b): with 'latest',
