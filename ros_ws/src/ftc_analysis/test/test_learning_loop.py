@@ -44,8 +44,8 @@ def _relative_error(run, true_arm):
 
 def test_a_payload_error_the_fixed_model_loses_is_learnt_and_held():
     """m2 20 % below the model's: the fixed model's loop diverges within 10 s (measured
-    7.1 s); learning, the loop stays bounded, its RMS from 10 s within 1.1x of the matched
-    model's (measured 1.00x), and theta within 2 % from 10 s on (measured 0.01 %)."""
+    7.0 s); learning, the loop stays bounded, its RMS from 10 s within 1.1x of the matched
+    model's (measured 1.06x / 1.04x), and theta within 2 % from 10 s on."""
     plant = {'arm': {'m2': 0.8}}
     fixed = simulate(_scenario(30.0, plant))
     assert fixed.diverged_at is not None and fixed.diverged_at < 10.0
