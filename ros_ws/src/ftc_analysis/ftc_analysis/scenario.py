@@ -93,7 +93,7 @@ def _merge(base: dict, over: dict, path: str) -> dict:
     for key, value in over.items():
         if key not in base:
             raise ScenarioError(f'unknown key {path}{key}')
-        if isinstance(base[key], dict) and key not in ('gains', 'observer'):
+        if isinstance(base[key], dict) and tuple(f'{path}{key}'.split('.')) not in OPEN_MAPPINGS:
             if not isinstance(value, dict):
                 raise ScenarioError(f'{path}{key} must be a mapping')
             out[key] = _merge(base[key], value, f'{path}{key}.')

@@ -67,3 +67,31 @@ def test_the_real_arm_keys_reach_the_plant_and_the_model_keys_the_others():
 def test_a_non_physical_arm_or_sensor_is_refused_with_its_key(changes, match):
     with pytest.raises(ScenarioError, match=match):
         from_dict({}).with_changes(**changes)
+
+
+def test_the_learning_keys_reach_the_observer_and_the_controller_from_a_file_or_set():
+    raw = {'fault_estimate': 'observer',
+           'model': {'learn': True, 'identification': {'lam': 2.0, 'settled_std': 0.1},
+                     'friction': {'viscous': [0.2, 0.3]}}}
+    p = component_parameters(from_dict(raw))
+    o, c = p['fault_observer'], p['ftc_controller']
+    assert o['learn_model'] is True and c['model_source'] == 'observer'
+    assert o['identification.lam'] == 2.0 and o['identification.settled_std'] == 0.1
+    assert o['model_viscous_friction'] == c['model_viscous_friction'] == [0.2, 0.3]
+    by_set = from_dict({'fault_estimate': 'observer'}).with_changes(**{
+        'model.learn': True, 'model.identification.lam': 2.0,
+        'model.identification.settled_std': 0.1, 'model.friction.viscous': [0.2, 0.3]})
+    assert component_parameters(by_set) == p
+
+
+@pytest.mark.parametrize('raw,match', [
+    ({'model': {'learn': True}}, 'model.learn needs fault_estimate: observer'),
+    ({'model': {'friction': {'coulomb': [-1.0, 0.0]}}}, 'model.friction.coulomb must be two'),
+    ({'fault_estimate': 'observer', 'model': {'learn': True, 'identification': {'lamb': 2}}},
+     'unknown key model.identification.lamb'),
+    ({'fault_estimate': 'observer', 'model': {'learn': True, 'identification': {'lam': -2}}},
+     'identification.lam'),
+])
+def test_a_bad_learning_key_is_refused_with_its_name(raw, match):
+    with pytest.raises(ScenarioError, match=match):
+        component_parameters(from_dict(raw))
