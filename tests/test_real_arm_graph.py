@@ -85,11 +85,32 @@ def test_the_learning_loop_through_the_graph_is_ftc_sims_to_the_bit(learning_run
     assert model.velocity.shape == model.position.shape and np.all(model.velocity >= 0)
     est = data.get('/fault_observer/fault')
     assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
-    # and it learnt: the start is the paper's arm; before the payload (3 s) the true one
-    # within 4 % (measured 2.7 %, beside the fault from 2 s)
+    # and it learnt: the start is the paper's arm; 1.5 s of motion later, before the fault
+    # (2 s), the true one within 5 % (measured: a2 3.7 %, the others 2 %; the fault's step
+    # then holds it for 1 s, and the payload at 3 s is not followed within the run)
     from manip_model import TwoLinkArm
     from manip_model.identification import base_parameters
     assert np.array_equal(model.position[0, :5], base_parameters(TwoLinkArm())[:5])
     before = base_parameters(TwoLinkArm(m1=1.1, m2=0.9))
-    k = np.searchsorted(model.stamp, 2.9)
-    assert np.all(np.abs(model.position[k, :5] - before[:5]) < 0.04 * before[:5])
+    k = np.searchsorted(model.stamp, 1.995)
+    assert np.all(np.abs(model.position[k, :5] - before[:5]) < 0.05 * before[:5])
+
+
+def test_the_report_holds_the_model_against_the_true_arm(run, learning_run, tmp_path):
+    from ftc_analysis.report import build
+    from manip_model import TwoLinkArm
+    from manip_model.identification import base_parameters
+    fixed = build(run, tmp_path / 'fixed')['runs'][0]['model']
+    held = base_parameters(TwoLinkArm())[:5]
+    for when, m2 in (('start', 0.9), ('end', 1.2)):  # the payload of 0.3 kg from 3 s
+        true = base_parameters(TwoLinkArm(m1=1.1, m2=m2))[:5]
+        assert fixed[f'relative_error_{when}'] == pytest.approx(
+            np.max(np.abs(held - true) / true), rel=1e-12)
+    assert not fixed['learnt'] and fixed['within_tolerance_from'] is None
+    learnt = build(learning_run, tmp_path / 'learnt')
+    m = learnt['runs'][0]['model']
+    # learnt to within 5 % before the fault (above), then the payload not followed by the
+    # end of this 4 s run (a step is not a slow drift): the report says so
+    assert m['learnt'] and m['relative_error_start'] == pytest.approx(fixed['relative_error_start'])
+    assert m['relative_error_end'] > 0.1 and m['within_tolerance_from'] is None
+    assert 'The arm model' in (tmp_path / 'learnt' / 'report.md').read_text()

@@ -29,7 +29,8 @@ when the sine of case 2 stops at t = 75 s; with 'estimate' that is an alarm).
 The detector
 ------------
 Two-sided CUSUM per fault component, with the drift kappa = jump_min / 4 and the threshold
-H = jump_min / 2 [N m x samples]:
+H = jump_min / 2 [N m x samples] (a window of one sample and noiseless data; the window and
+the noise floor below generalise both):
 
     S+_k = max(0, S+_{k-1} + r_k - kappa),   S-_k = max(0, S-_{k-1} - r_k - kappa),
     alarm when S+ or S- > H.
@@ -41,8 +42,9 @@ at the default jump_min = 6 N m). A jump Delta crosses H at once if |Delta| - ka
 |Delta| - 2 kappa > H (|Delta| > jump_min): every jump of at least jump_min is flagged. The
 new level is f_bar of the first sample after the crossing that is not the run's first (that
 one may hold a jump inside its interval): so the event comes one sample after the crossing
-at most; for an 18 N m step at 200 Hz, 10 ms after the step. The onset reported is the first
-sample of the run (the jump happened in the interval before it). Smaller jumps are left to
+at most; for an 18 N m step at 200 Hz, 10 ms after the step. The onset reported is the change
+point, the sample at which the crossing sum last left 0 (the jump happened in the interval
+before it). Smaller jumps are left to
 the observer (the certified one converges in tens of ms anyway).
 
 Noisy sensors: the window and the noise floor
@@ -106,9 +108,9 @@ from manip_model.kernels import arm_params, source_key
 #
 # MomentumInnovation's state S (INN_SIZE,): has_last, t, p (2), beta (2), u (2) of the last
 # sample, then consistency (2), the gap count, and the last sample's q (2), dq (2).
-# JumpDetector's state: sums (2, m) (rows S+, S-), prev (m,) the last f_bar, run (1 + m,) the
-# alarm run's first sample time and its reference, flags int64 (4,): armed, has_prev, run
-# length, alarms.
+# JumpDetector's state: sums (WINDOW_ROW + window, m) (below), prev (m,) the last window
+# mean, run (1 + m,) the armed alarm's change point and each component's reference there,
+# flags int64 (N_FLAGS,) (below).
 INN_HAS_LAST, INN_T, INN_P, INN_BETA, INN_U, INN_CONSISTENCY, INN_GAPS = 0, 1, 2, 4, 6, 8, 10
 INN_X, INN_SIZE = 11, 15  # the last sample's (q, dq), to re-express p and beta (remodel)
 ARMED, HAS_PREV, RUN_N, ALARMS, RING_POS, RING_N, SCALE_N, ARMED_BY, SINCE_ARMED = range(9)
@@ -245,30 +247,33 @@ def jump_update(kappa, threshold, use_estimate, sums, prev, run, flags, t, f_bar
             if not flags[ARMED] and s > H:
                 flags[ARMED], flags[ARMED_BY] = 1, side * m + j
                 flags[RUN_N], flags[SINCE_ARMED] = int(sums[CHANGE_N + side, j]), -1
+    if flags[ARMED] and flags[SINCE_ARMED] == -1:
+        # armed at this sample: the change point and the references there, kept until the
+        # event (the sums may leave 0 again while it waits)
+        side, jj = flags[ARMED_BY] // m, flags[ARMED_BY] % m
+        run[0] = sums[CHANGE_T + side, jj]
+        for j in range(m):
+            k = 0 if sums[0, j] >= sums[1, j] else 1
+            run[1 + j] = ref[j] if sums[k, j] == 0.0 else sums[CHANGE_REF + k, j]
+        run[1 + jj] = sums[CHANGE_REF + side, jj]
     if not flags[ARMED]:
         return 0, 0.0
     flags[SINCE_ARMED] += 1
-    # the level once the window holds only samples after the change point (whose interval
-    # may hold the jump): one sample past it for a window of one, `window` past the crossing
-    # otherwise
+    # the level once the window holds only samples after the jump: for a window of one,
+    # one sample past the change point (whose interval may hold the jump), so at the crossing
+    # unless it is the change point itself; for a window of w, w samples past the crossing
     if b == 1:
         if flags[RUN_N] + flags[SINCE_ARMED] < 2:
             return 0, 0.0
     elif flags[SINCE_ARMED] < b:
         return 0, 0.0
-    side, jj = flags[ARMED_BY] // m, flags[ARMED_BY] % m
-    onset = sums[CHANGE_T + side, jj]
+    onset = run[0]
     for j in range(m):
-        # each component against its reference at its own change point in the direction of
-        # its larger sum (none: the reference now)
-        k = 0 if sums[0, j] >= sums[1, j] else 1
-        base = ref[j] if sums[k, j] == 0.0 else sums[CHANGE_REF + k, j]
-        if j == jj:
-            base = sums[CHANGE_REF + side, jj]
+        # each component against its reference at the change point (the arming one's), or
+        # at its own in the direction of its larger sum (none: the reference then)
         f_bar[j] = y[j]
-        delta[j] = y[j] - base
+        delta[j] = y[j] - run[1 + j]
     samples = flags[RUN_N] + flags[SINCE_ARMED]
-    run[0] = onset
     flags[ALARMS] += 1
     jump_restart(sums, flags)
     return samples, onset
@@ -361,7 +366,7 @@ class MomentumInnovation:
 @dataclass
 class JumpEvent:
     t: float              # time of the sample the event is emitted at [s]
-    onset: float          # first sample of the alarm run: the jump is in the interval before
+    onset: float          # the change point (the crossing sum left 0): the jump is just before
     level: np.ndarray     # the new fault level: the window's mean f_bar at the event [N m]
     delta: np.ndarray     # level minus the reference before the run [N m]
     samples: int          # samples from onset to the event

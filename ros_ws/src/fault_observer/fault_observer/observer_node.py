@@ -88,7 +88,7 @@ class ObserverNode(Node):
             m = self._msg_model
             m.header.stamp = stamp
             m.position = [float(v) for v in self.runtime.theta]
-            m.velocity = [float(v) for v in self.runtime.identifier.theta_std]
+            m.velocity = [float(v) for v in self.runtime.theta_std]
             self._pub_model.publish(m)
 
     def _diagnostics(self):

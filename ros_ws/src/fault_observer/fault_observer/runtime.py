@@ -103,7 +103,8 @@ class ObserverRuntime:
             self.identifier = Identifier(base_parameters(arm), self.N, arm.g,
                                          arm.coulomb_velocity, identifier_settings(p),
                                          input_step=p['input_step'])
-            self.theta = self.identifier.theta
+            self.theta, self.theta_std = self.identifier.theta, self.identifier.theta_std
+            self._model = arm  # the model the learned arm must stay near (arm_near)
             self.counters.update(models_refused=0, last_model_refused='')
 
     def __init_detection(self) -> None:
@@ -154,22 +155,21 @@ class ObserverRuntime:
         """The identification's sample, then the observer on the learned arm (from this
         sample's interval on). A theta no arm has (manip_model.identification.arm_of) leaves
         the model as it was, counted."""
-        from manip_model.identification import arm_of
-        theta, _ = self.identifier.update(t, x[:2], x[2:], u)
-        arm = self.observer.arm
+        from manip_model.identification import arm_near
         try:
-            learned = arm_of(theta, arm.g, arm.coulomb_velocity)
-        except ModelError as exc:
+            theta, _ = self.identifier.update(t, x[:2], x[2:], u)
+            if self.detector is not None and not self.identifier.settled:
+                self.detector.hold()
+            learned = arm_near(theta, self._model)
+        except (ModelError, np.linalg.LinAlgError) as exc:
             self.counters['models_refused'] += 1
             self.counters['last_model_refused'] = str(exc)
             return
-        self.theta = theta
+        self.theta, self.theta_std = theta, self.identifier.theta_std
         set_arm(self.observer, learned)
         if self.innovation is not None:
             # (the certified observer's compiled step reads the observer's params for it)
             self.innovation.remodel(learned)
-        if self.detector is not None and not self.identifier.settled:
-            self.detector.hold()
 
     def drop(self, reason: str) -> str:
         self.counters['dropped'] += 1
@@ -186,7 +186,8 @@ class ObserverRuntime:
         if t <= self._last_stamp:
             return self.drop('stamp not after the previous one')
         self._last_stamp = t
-        if self.identifier is not None and np.shape(x) == (4,) and np.shape(u) == (2,):
+        if self.identifier is not None and np.shape(x) == (4,) and np.shape(u) == (2,) \
+                and np.all(np.isfinite(x)) and np.all(np.isfinite(u)):
             self._learn(t, x, u)
         obs = self.observer
         if self.certified and np.shape(x) == (4,) and np.shape(u) == (2,):

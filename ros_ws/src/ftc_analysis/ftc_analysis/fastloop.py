@@ -37,7 +37,7 @@ from numba.extending import register_jitable
 from fault_observer import certified_observer, certified_step, jump_detector
 from fault_observer.certified_observer import (JUMPED, RESTARTED, CertifiedFaultObserver,
                                                observe_sample)
-from fault_observer.jump_detector import ALARMS, INN_SIZE, N_FLAGS, WINDOW_ROW
+from fault_observer.jump_detector import INN_SIZE, N_FLAGS, WINDOW_ROW
 from fault_observer.observer import Detection
 from fault_observer.runtime import ObserverRuntime
 from ftc_common import command_grid
@@ -123,12 +123,13 @@ def _on_fault_torque(CF, CI, LI, N_pinv, stamp_ns, effort, f_hat, RT, RF, RI, Rl
     for i in range(2):
         if not (math.isfinite(effort[i]) and abs(effort[i]) <= CF[PLAUSIBLE_LIMIT]):
             LI[ESTIMATES_DROPPED] += 1
-            return
+            return False
     if stamp_ns < LI[F_STAMP_NS]:
         LI[ESTIMATES_DROPPED] += 1
-        return
+        return False
     f = fault_from_torque(N_pinv, effort, np.empty(N_pinv.shape[0]))
     _set_estimate(CF, CI, LI, stamp_ns, f, f_hat, RT, RF, RI, Rline, rate)
+    return True
 
 
 @register_jitable
@@ -348,9 +349,9 @@ def _build(key: int):
                     if math.isnan(LS[SIM_DIVERGED_AT]) and not err <= CF[SIM_DIV_THRESHOLD]:
                         LS[SIM_DIVERGED_AT] = t
                 if truth_due and CI[SOURCE] == ORACLE:
-                    _on_fault_torque(CF, CI, LI, N_pinv, stamp_ns, eff, f_hat, RT, RF, RI,
-                                     Rline, rate)
-                    if CI[USE_PREDICTOR] and not CI[LATEST] and \
+                    taken = _on_fault_torque(CF, CI, LI, N_pinv, stamp_ns, eff, f_hat, RT,
+                                             RF, RI, Rline, rate)
+                    if taken and CI[USE_PREDICTOR] and not CI[LATEST] and \
                             not _fault_from(CF, LS, N, HT, HU, HI, stamp_ns * 1e-9, f_hat):
                         return -1
             # -- the delay line releases what is due by the step's time --------------------
@@ -581,7 +582,8 @@ class FastLoop:
         RT, RF = np.empty(2 * cap), np.empty((2 * cap, m))
         RI, Rline, rate = np.zeros(4, np.int64), np.zeros(1 + 2 * m), np.zeros(m)
         # the command history and the predictor's trajectories, likewise
-        hist_cap = 2 * (int(CF[MAX_HORIZON] * rates['control']) + 200)
+        # (an oracle's fault adds an entry per truth sample it changes at: fault_from)
+        hist_cap = 2 * (int(CF[MAX_HORIZON] * (rates['control'] + rates['publish'])) + 200)
         HT, HU, HI = np.empty(hist_cap), np.empty((hist_cap, 2)), np.zeros(2, np.int64)
         traj_cap = 2 * hist_cap + 600
         MT, MX = np.empty(traj_cap), np.empty((traj_cap, 4))
@@ -655,8 +657,7 @@ class FastLoop:
                                  'estimate_t': est_t[:n_est].copy(),
                                  'estimate_f': est_f[:n_est].copy(),
                                  'fault_onset': onset,
-                                 'jumps': int(flags[ALARMS]) if obs_rt is not None
-                                 and obs_rt.detector is not None else 0,
+                                 'jumps': int(LI[OBS_JUMPS]),
                                  'predictions': (predictions[:n_cmd].copy()
                                                  if self.record_predictions and
                                                  CI[USE_PREDICTOR] else np.empty((0, 5))),

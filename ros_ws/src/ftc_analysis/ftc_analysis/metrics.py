@@ -118,6 +118,26 @@ def jump_recovery(t: np.ndarray, q: np.ndarray, q_des: np.ndarray, jumps: list[f
     return out
 
 
+def model_metrics(t: np.ndarray, theta: np.ndarray, truth: np.ndarray,
+                  tolerance: float = 0.02) -> dict:
+    """The arm model a run held (or learnt) against the true arm: t (n,) sample times [s],
+    theta (n, 9) the model's base parameters at those times (manip_model.identification:
+    a1..a5 inertial, then friction), truth (n, 9) the true arm's. Inertial parameters: the
+    largest relative error at the start and at the end, from when all are within
+    `tolerance` for good (None: not by the end) and the largest after; friction: the largest
+    absolute error at the end [N m s/rad, N m]."""
+    theta, truth = np.asarray(theta, float), np.asarray(truth, float)
+    rel = np.max(np.abs(theta[:, :5] - truth[:, :5]) / np.abs(truth[:, :5]), axis=1)
+    out_of = np.nonzero(~(rel <= tolerance))[0]
+    first = 0 if not len(out_of) else out_of[-1] + 1
+    settled = first < len(rel)
+    return {'relative_error_start': float(rel[0]), 'relative_error_end': float(rel[-1]),
+            'tolerance': tolerance,
+            'within_tolerance_from': float(t[first]) if settled else None,
+            'max_relative_error_after': float(rel[first:].max()) if settled else None,
+            'friction_error_end': float(np.max(np.abs(theta[-1, 5:] - truth[-1, 5:])))}
+
+
 def delay_statistics(stamp: np.ndarray, log: np.ndarray) -> dict:
     """Receive time - sample stamp of a delayed topic [s]: what the relay imposed (plus the
     hop, and the recorder's clock resolution in sim time)."""

@@ -23,9 +23,9 @@ from manip_model import SinusoidalTrajectory
 
 from .bagdata import BagReadError, RunData, read_run
 from .metrics import (PAPER_TABLE1, delay_statistics, estimation_metrics, fault_jumps,
-                      jump_recovery, tracking_metrics)
+                      jump_recovery, model_metrics, tracking_metrics)
 from .progress import Progress
-from .scenario import ScenarioError, from_dict
+from .scenario import ScenarioError, from_dict, model_theta, true_theta
 
 
 class ReportError(RuntimeError):
@@ -90,6 +90,17 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
         # the observer estimates f; the truth topic carries N f (N = [1, 1]^T by default)
         out['estimation'] = estimation_metrics(est.stamp, est.effort[:, 0], truth.stamp,
                                                truth.effort[:, 0])
+    if scn is not None and js is not None and len(js.stamp) > 1:
+        # the model the run held (or learnt, on /fault_observer/model) against the true arm
+        learnt = data.get('/fault_observer/model')
+        if learnt is not None and len(learnt.stamp) and learnt.position is not None \
+                and learnt.position.shape[1] == 9:
+            out['model'] = {'learnt': True, **model_metrics(
+                learnt.stamp, learnt.position, true_theta(scn, learnt.stamp))}
+        else:
+            t = js.stamp[[0, -1]]
+            out['model'] = {'learnt': False, **model_metrics(
+                t, np.tile(model_theta(scn), (2, 1)), true_theta(scn, t))}
     delayed = data.get('/joint_states_delayed')
     if delayed is not None and len(delayed.stamp):
         out['relay_delay'] = delay_statistics(delayed.stamp, delayed.log)
@@ -277,8 +288,28 @@ def report_blocks(metrics: dict, figures: dict) -> list[tuple]:
                           'detection delay [s]', 'max error after convergence [N m]'], rows),
                ('p', 'Times are sample times (the observer runs in the delayed frame: add td '
                      'for when the estimate exists). Max error after convergence excludes 3 s '
-                     'after the onset and after each jump of the true fault.'),
-               ('h2', 'Runs')]
+                     'after the onset and after each jump of the true fault.')]
+    rows = []
+    for m in runs:
+        md = m.get('model')
+        if not md or (not md['learnt'] and md['relative_error_end'] == 0.0
+                      and md['relative_error_start'] == 0.0):
+            continue  # the model is the true arm: nothing to say
+        rows.append([m['name'], 'learnt' if md['learnt'] else 'fixed',
+                     f"{100 * md['relative_error_start']:.1f}",
+                     f"{100 * md['relative_error_end']:.2f}",
+                     _fmt(md['within_tolerance_from'], '.2f'),
+                     _fmt(md['friction_error_end'], '.3f')])
+    if rows:
+        blocks += [('h2', 'The arm model'),
+                   ('table', ['run', 'model', 'inertial error at the start [%]',
+                              'at the end [%]', 'within 2 % from [s]',
+                              'friction error at the end'], rows),
+                   ('p', "The model's base parameters (manip_model.identification) against the "
+                         "true arm's, payload included: the largest relative error of the "
+                         'inertial ones; friction in N m s/rad and N m. A fixed model is '
+                         "within 2 % only if it is the true arm.")]
+    blocks.append(('h2', 'Runs'))
     rows = []
     for m in runs:
         r, d, lp = m.get('run', {}), m.get('relay_delay', {}), m.get('loop', {})

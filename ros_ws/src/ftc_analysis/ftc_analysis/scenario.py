@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import yaml
 
 from ftc_controller.laws import FEEDFORWARDS
@@ -135,6 +136,31 @@ class Scenario:
                 raise ScenarioError(f'unknown key {dotted}')
             node[last] = value
         return from_dict(data)
+
+
+def true_theta(scn: Scenario, t) -> np.ndarray:
+    """(len(t), 9): the true arm's base parameters (manip_model.identification) at the
+    plant times t [s]: plant.arm with its friction, the payload from its time on."""
+    from manip_model.identification import base_parameters
+    p = scn['plant']
+    arm = TwoLinkArm(**p['arm'], viscous=tuple(p['friction']['viscous']),
+                     coulomb=tuple(p['friction']['coulomb']))
+    t = np.asarray(t, float)
+    out = np.tile(base_parameters(arm), (len(t), 1))
+    if p['payload']['mass'] != 0.0:
+        loaded = TwoLinkArm(**{**p['arm'], 'm2': p['arm']['m2'] + p['payload']['mass']},
+                            viscous=arm.viscous, coulomb=arm.coulomb)
+        out[t >= p['payload']['time']] = base_parameters(loaded)
+    return out
+
+
+def model_theta(scn: Scenario) -> np.ndarray:
+    """(9,): the base parameters of the model the components hold (model.arm,
+    model.friction), where a learning loop starts."""
+    from manip_model.identification import base_parameters
+    m = scn['model']
+    return base_parameters(TwoLinkArm(**m['arm'], viscous=tuple(m['friction']['viscous']),
+                                      coulomb=tuple(m['friction']['coulomb'])))
 
 
 def from_dict(raw: dict | None) -> Scenario:

@@ -62,11 +62,10 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
     """m1 -20 %, m2 +30 %, viscous 0.5 N m s/rad and Coulomb 1 N m per joint, 2^16-count
     encoders and 0.01 rad/s velocity noise, case 3 printed (its ramp, its 18 N m jump at 50 s):
     from the nominal frictionless model, the learning loop's RMS from 10 s within 1.1x of the
-    matched model's on the same estimator (measured 1.01 / 1.00) and 1.3x of the matched
-    delayed oracle's (0.89 / 1.08; over [10, 56) s alone, the jump's transient weighs more:
-    0.85 / 1.45); inertial theta within 2 % by 10 s (0.6 %) and, under the fault, 3 %; friction
-    within 0.1; the detector's window finds the fault's two jumps (50 s and its end at 80 s),
-    and nothing else."""
+    matched model's on the same estimator (measured 1.05 / 1.00) and 1.3x of the matched
+    delayed oracle's (0.90 / 1.11); inertial theta within 2 % over [10, 20) s (0.4 % at 10 s)
+    and, under the fault, 3 % (2.2 %); friction within 0.1 (0.06); two jump alarms, as many
+    as the fault has steps (50 s and its end at 80 s)."""
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE}
     true_model = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION}
     window = {'jump_window': 10}
@@ -82,7 +81,7 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
     rel = _relative_error(learnt, true_arm)
     assert rel[(est_t >= 10.0) & (est_t < 20.0)].max() < 0.02, rel[est_t < 20.0][-1]
     # under the fault (from 20 s), a2 = m2 l2^2 wanders: its filtered column is nearly the
-    # fault's (measured: up to 2.03 %, the others 0.6 %)
+    # fault's (measured: up to 2.2 %)
     assert rel[est_t >= 20.0].max() < 0.03
     friction = learnt.extras['theta'][est_t >= 10.0, 5:]
     assert np.all(np.abs(friction - base_parameters(true_arm)[5:]) < 0.1)

@@ -211,13 +211,13 @@ class ControllerRuntime:
         """A learned model (model_source observer): the base parameters theta of
         manip_model.identification, as of the sample stamped `stamp_ns`, for the law and the
         predictor from the next tick on. Dropped and counted: a wrong length, a non-finite
-        value, a stamp before the previous model's, a theta no arm has (arm_of)."""
-        from manip_model.identification import N_THETA, arm_of
-        arm = self.arm
+        value, a stamp before the previous model's, a theta no arm near the model's has
+        (manip_model.identification.arm_near)."""
+        from manip_model.identification import N_THETA, arm_near
         try:
             if len(theta) != N_THETA or stamp_ns < self.model_stamp_ns:
                 raise ValueError('wrong length or stamp')
-            learned = arm_of(np.asarray(theta, float), arm.g, arm.coulomb_velocity)
+            learned = arm_near(np.asarray(theta, float), self.arm)
         except (ValueError, ModelError):
             self.counters.models_dropped += 1
             return False

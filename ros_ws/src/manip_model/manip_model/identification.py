@@ -92,6 +92,20 @@ def arm_of(theta, g: float = 9.81, coulomb_velocity: float = 0.01) -> TwoLinkArm
                       coulomb_velocity=coulomb_velocity)
 
 
+def arm_near(theta, model: TwoLinkArm, factor: float = 5.0) -> TwoLinkArm:
+    """arm_of(theta) with the model's g and Coulomb velocity, refused (ParameterError) unless
+    every length and mass is within `factor` of the model's: an estimate beyond that is no
+    payload or friction the loop should take on trust (a nearly massless link makes M nearly
+    singular in the predictor and the observer)."""
+    arm = arm_of(theta, model.g, model.coulomb_velocity)
+    for name in ('l1', 'l2', 'm1', 'm2'):
+        ratio = getattr(arm, name) / getattr(model, name)
+        if not 1.0 / factor <= ratio <= factor:
+            raise ParameterError(f'learned {name} = {getattr(arm, name):.4g} is {ratio:.3g} '
+                                 f"times the model's (within {factor:g}x only)")
+    return arm
+
+
 def regressor(q, dq, ddq, g: float = 9.81, coulomb_velocity: float = 0.01) -> np.ndarray:
     """Y (2 x 9): tau = Y theta for eq. (1) with friction."""
     c2, s2 = math.cos(q[1]), math.sin(q[1])
@@ -237,8 +251,11 @@ class Identifier:
     def update(self, t: float, q, dq, u) -> tuple[np.ndarray, np.ndarray]:
         """One sample: the state (as measured) and the torque applied from it on (the
         sample's effort); returns (theta, f)."""
-        P, B = momentum_regressors(q, dq, self.g, self.vs)
         u = np.asarray(u, float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq)) and np.all(np.isfinite(u))
+                and math.isfinite(t)):
+            return self.theta, self.fault  # nothing integrated (the caller counts the drop)
+        P, B = momentum_regressors(q, dq, self.g, self.vs)
         if self._t is None:
             self._t, self._Pf, self._Bf = t, P.copy(), np.zeros_like(B)
             self._uf, self._Nf = np.zeros(2), np.zeros_like(self.N)
