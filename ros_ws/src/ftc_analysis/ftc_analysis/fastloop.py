@@ -229,6 +229,13 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
             slope[:] = 0.0
             _nf(N, f_use, nf)
             before[0], before[1] = u_s[0] + nf[0], u_s[1] + nf[1]
+        if not latest:
+            # ExactPredictor.fault_from (DelayCompensatedLaw.command): the fault from the tick
+            f_now = np.empty(m)
+            for i in range(m):
+                f_now[i] = f_use[i] + f_rate[i] * (t - f_time) if has_f_time else f_use[i]
+            if not _fault_from(CF, LS, N, HT, HU, HI, t, f_now):
+                return NO_ROOM_TICK
         hist_t, hist_u = HT[HI[0]:HI[0] + HI[1]], HU[HI[0]:HI[0] + HI[1]]
         if CI[INCREMENTAL]:
             status = incremental_predict(P, hist_t, hist_u, CF[PRED_H], CI[CHUNK], CF[REFRESH],
@@ -349,11 +356,8 @@ def _build(key: int):
                     if math.isnan(LS[SIM_DIVERGED_AT]) and not err <= CF[SIM_DIV_THRESHOLD]:
                         LS[SIM_DIVERGED_AT] = t
                 if truth_due and CI[SOURCE] == ORACLE:
-                    taken = _on_fault_torque(CF, CI, LI, N_pinv, stamp_ns, eff, f_hat, RT,
-                                             RF, RI, Rline, rate)
-                    if taken and CI[USE_PREDICTOR] and not CI[LATEST] and \
-                            not _fault_from(CF, LS, N, HT, HU, HI, stamp_ns * 1e-9, f_hat):
-                        return -1
+                    _on_fault_torque(CF, CI, LI, N_pinv, stamp_ns, eff, f_hat, RT, RF, RI,
+                                     Rline, rate)
             # -- the delay line releases what is due by the step's time --------------------
             tick_ns = stamps[k]
             now = tick_ns * 1e-9
@@ -582,8 +586,8 @@ class FastLoop:
         RT, RF = np.empty(2 * cap), np.empty((2 * cap, m))
         RI, Rline, rate = np.zeros(4, np.int64), np.zeros(1 + 2 * m), np.zeros(m)
         # the command history and the predictor's trajectories, likewise
-        # (an oracle's fault adds an entry per truth sample it changes at: fault_from)
-        hist_cap = 2 * (int(CF[MAX_HORIZON] * (rates['control'] + rates['publish'])) + 200)
+        # (an oracle's fault adds an entry at each tick it changed by: fault_from)
+        hist_cap = 4 * (int(CF[MAX_HORIZON] * rates['control']) + 200)
         HT, HU, HI = np.empty(hist_cap), np.empty((hist_cap, 2)), np.zeros(2, np.int64)
         traj_cap = 2 * hist_cap + 600
         MT, MX = np.empty(traj_cap), np.empty((traj_cap, 4))

@@ -49,6 +49,11 @@ class DelayCompensatedLaw:
         with the predictor, the estimate is then carried to when the command acts."""
         t_act = self.act_time(t)
         if self.use_predictor:
+            # the fault from this tick on, as known now (carried by its slope from its stamp):
+            # what a 'recorded' history (the oracle's) holds from here (fault_from)
+            f_now = f_hat if f_rate is None or f_time is None else \
+                np.asarray(f_hat, float) + np.asarray(f_rate, float) * (t - f_time)
+            self.predictor.fault_from(t, f_now)
             x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat, f_rate)
             desired, horizon = self.trajectory.sample(t_act), t_act - t_sample
             if f_rate is not None:

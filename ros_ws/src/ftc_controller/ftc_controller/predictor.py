@@ -414,12 +414,12 @@ class ExactPredictor:
         self._last_u, self._last_nf = u.copy(), nf
 
     def fault_from(self, t: float, f) -> None:
-        """'recorded' history: the fault is f from t [s] on (a value stamped t, the oracle's).
-        The piece t falls in is split there, the command held with the new fault from t, so
-        that a jump is integrated from when it was seen, not from the next command on (one
-        command latency later: 0.02 rad of prediction after case 3's 18 N m jump at td =
-        0.5 s). Nothing when the history is empty, t is not after its last entry, or the
-        fault torque is the one held."""
+        """'recorded' history: the fault is f from t [s] on (the tick's: the oracle's value
+        carried to it). The piece t falls in is split there, the command held with the new
+        fault from t, so that a jump is integrated from the tick that saw it, not from the
+        command's instant on (one command latency later: 0.02 rad of prediction after case
+        3's 18 N m jump at td = 0.5 s). Nothing when the history is empty, t is not after
+        its last entry, or the fault torque is the one held."""
         last_nf = getattr(self, '_last_nf', None)
         if self.fault_history != 'recorded' or last_nf is None:
             return

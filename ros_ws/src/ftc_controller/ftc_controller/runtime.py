@@ -232,9 +232,7 @@ class ControllerRuntime:
         self.f_stamp_ns = stamp_ns
         if self.rate is not None:
             self.rate.update(stamp_ns * 1e-9, f)
-        if self.fault_source == 'oracle' and self.loop.use_predictor:
-            # the true fault from its stamp on, in the predictor's history
-            self.predictor.fault_from(self._plant_time(stamp_ns * 1e-9, stamp_ns), f)
+
 
     # -- lockstep -----------------------------------------------------------------------
     def lockstep_ready(self, tick_ns: int, released_through_ns: int | None) -> bool:

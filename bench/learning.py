@@ -1,0 +1,119 @@
+"""The loop that learns the arm (model.learn) against the fixed model, the matched model and
+the matched delayed oracle, and the predictor's loss with the true fault.
+
+    python bench/learning.py [--quick]
+
+Fault case 3 (printed), PDSMC + predictor, td = 0.5 s, 200 Hz, on the loop's own certified
+observer (ftc-sim runs, which the lockstep graph reproduces to the bit):
+
+- the real arm: m1 -20 %, m2 +30 %, viscous 0.5 N m s/rad and Coulomb 1 N m per joint,
+  encoders of 2^16 counts and velocity noise 0.01 rad/s, the jump detector's window 10, 100 s:
+  RMS from 10 s of the fixed paper model, the learnt one, the matched model (the true arm
+  known) and the matched delayed oracle, with the ratios; the learnt parameters' error at 5 s
+  and 10 s, under the fault, and the friction's; the jump alarms;
+- m2 -20 % alone, 30 s: fixed, learnt and matched;
+- with the exact model and the true fault, td = 0.5 s against td = 0 (RMS from 5 s), for both
+  predictors (docs/fault_tolerance.md). --quick: the first part only.
+The learning runs in the interpreted loop: about a minute on this machine.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from ftc_analysis.scenario import from_dict, true_theta
+from ftc_analysis.sim import simulate
+
+NOISE = {'position_resolution': 2 * math.pi / 2 ** 16, 'velocity_noise': 0.01}
+FRICTION = {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]}
+
+
+def scenario(duration: float, plant: dict, model: dict | None = None, learn: bool = False,
+             observer: dict | None = None, source: str = 'observer', td: float = 0.5,
+             **controller) -> dict:
+    return {'name': 'learning', 'duration': duration,
+            'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
+            'plant': {'fault_case': 3, 'fault_case3_form': 'printed', **plant},
+            'network': {'delay': td}, 'fault_estimate': source,
+            'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor', **controller},
+            'observer': {'design': 'certified', 'jump_detection': True, **(observer or {})},
+            'model': {**(model or {}), 'learn': learn}}
+
+
+def rms(run, since: float) -> np.ndarray:
+    late = run.t >= since
+    return np.sqrt(np.mean((run.q_des - run.q)[late] ** 2, axis=0))
+
+
+def row(label: str, run, since: float = 10.0) -> np.ndarray | None:
+    if run.diverged_at is not None:
+        print(f'{label:36s} diverged at {run.diverged_at:.2f} s', flush=True)
+        return None
+    r = rms(run, since)
+    print(f'{label:36s} RMS from {since:g} s {r[0]:.4f} / {r[1]:.4f} rad', flush=True)
+    return r
+
+
+def real_arm() -> None:
+    plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE}
+    true_model = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION}
+    window = {'jump_window': 10}
+    print('the real arm (m1 -20 %, m2 +30 %, friction, noisy sensors), 100 s:')
+    row('fixed paper model', simulate(from_dict(scenario(100.0, plant, observer=window))))
+    learnt_scn = from_dict(scenario(100.0, plant, learn=True, observer=window))
+    learnt = simulate(learnt_scn)
+    a = row('learnt', learnt)
+    b = row('matched model', simulate(from_dict(scenario(100.0, plant, model=true_model,
+                                                         observer=window))))
+    c = row('matched model, delayed oracle', simulate(from_dict(
+        scenario(100.0, plant, model=true_model, source='delayed_oracle'))))
+    if a is not None and b is not None and c is not None:
+        print(f'   learnt / matched {a[0] / b[0]:.3f} / {a[1] / b[1]:.3f}x, learnt / matched '
+              f'delayed oracle {a[0] / c[0]:.3f} / {a[1] / c[1]:.3f}x')
+    t, theta = learnt.extras['estimate_t'], learnt.extras['theta']
+    truth = true_theta(learnt_scn, t)
+    rel = np.max(np.abs(theta[:, :5] - truth[:, :5]) / truth[:, :5], axis=1)
+    at = {s: rel[min(np.searchsorted(t, s), len(t) - 1)] for s in (5.0, 10.0)}
+    friction = np.abs(theta[:, 5:] - truth[:, 5:])[min(np.searchsorted(t, 10.0), len(t) - 1)]
+    print(f'   inertial parameters: {100 * at[5.0]:.2f} % off at 5 s, {100 * at[10.0]:.2f} % at '
+          f'10 s, at most {100 * rel[t >= 20.0].max():.2f} % under the fault (from 20 s); '
+          f'friction at 10 s within {friction.max():.3f}; jump alarms '
+          f"{learnt.extras['jumps']}")
+
+
+def payload_error() -> None:
+    print('m2 -20 %, 30 s:')
+    plant = {'arm': {'m2': 0.8}}
+    row('fixed paper model', simulate(from_dict(scenario(30.0, plant))))
+    a = row('learnt', simulate(from_dict(scenario(30.0, plant, learn=True))))
+    b = row('matched model', simulate(from_dict(scenario(30.0, plant,
+                                                         model={'arm': {'m2': 0.8}}))))
+    if a is not None and b is not None:
+        print(f'   learnt / matched {a[0] / b[0]:.3f} / {a[1] / b[1]:.3f}x')
+
+
+def predictor_loss() -> None:
+    print('the exact model and the true fault: td = 0.5 s against td = 0, RMS from 5 s:')
+    for predictor in ('incremental', 'exact'):
+        runs = [simulate(from_dict(scenario(100.0, {}, source='oracle', td=td,
+                                            predictor=predictor))) for td in (0.0, 0.5)]
+        r0, r5 = rms(runs[0], 5.0), rms(runs[1], 5.0)
+        print(f'   {predictor:12s} {r5[0] / r0[0]:.2f}x / {r5[1] / r0[1]:.2f}x '
+              f'({r5[0]:.5f} / {r5[1]:.5f} against {r0[0]:.5f} / {r0[1]:.5f} rad)')
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--quick', action='store_true')
+    args = ap.parse_args()
+    real_arm()
+    if not args.quick:
+        payload_error()
+        predictor_loss()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
