@@ -19,14 +19,18 @@ a reader that falls behind applies back-pressure to the writer (its samples stay
 until taken) instead of losing the oldest.
 
 Liveliness: every writer of OUTPUT_QOS offers an AUTOMATIC liveliness lease of
-LIVELINESS_LEASE seconds (DDS asserts it for the process, at no cost to the node), and the
-readers that must notice a dead peer (the plant of its commands, the controller of its samples
-and estimate) request it with LIVE_STATE_QOS: a writer's death is then reported to them by
-the middleware within the lease (ftc_common.liveliness). In Fast DDS the reader's requested
-lease is what it checks, so it is the bound. A writer must offer a lease no longer than a
-reader requests to match it: writers to those topics from outside the graph need
-LIVE_WRITER_QOS (the default QoS, an infinite lease, is refused with an incompatible-QoS
-warning naming LIVELINESS).
+LIVELINESS_LEASE seconds (DDS asserts it for the process, at no cost to the node). The readers
+of the control path (the plant's commands, the controller's samples and estimate) request no
+lease (STATE_QOS, COMMAND_QOS), so that any reliable writer of the right type is heard,
+ROS's default QoS included. Beside each, a watcher (ftc_common.liveliness.PeerWatch.watch,
+WATCH_QOS: best effort, depth 1, raw, requesting the lease) matches the writers that offer a
+lease and reports their deaths within it: in Fast DDS a reader's liveliness events come from
+the lease it requests, and a reader requesting none gets no event at all (measured). A writer
+without a lease is refused by the watcher only (its process logs one incompatible-QoS warning
+naming LIVELINESS, and its messages still arrive); its death is noticed by the staleness rules
+of the reader (the controller's stale_timeout and estimate_timeout, the plant's
+command_timeout). LIVE_WRITER_QOS is what a writer from outside the graph offers to have its
+death seen within the lease.
 """
 from __future__ import annotations
 
@@ -40,11 +44,11 @@ LIVELINESS_LEASE = 0.75  # [s]: a dead writer is visible to its readers within t
 _LEASE = {'liveliness': LivelinessPolicy.AUTOMATIC,
           'liveliness_lease_duration': Duration(seconds=LIVELINESS_LEASE)}
 STATE_QOS = QoSProfile(depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-LIVE_STATE_QOS = QoSProfile(depth=STATE_DEPTH, reliability=ReliabilityPolicy.RELIABLE, **_LEASE)
 COMMAND_DEPTH = 2000
-LIVE_COMMAND_QOS = QoSProfile(depth=COMMAND_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
-                              **_LEASE)
+COMMAND_QOS = QoSProfile(depth=COMMAND_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 OUTPUT_QOS = QoSProfile(depth=OUTPUT_DEPTH, reliability=ReliabilityPolicy.RELIABLE, **_LEASE)
 LIVE_WRITER_QOS = OUTPUT_QOS
+# best effort: it matches reliable and best-effort writers alike, and acknowledges nothing
+WATCH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, **_LEASE)
 LOSSLESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
                           reliability=ReliabilityPolicy.RELIABLE)

@@ -27,7 +27,7 @@ from ftc_common.guard import CallbackGuard
 from ftc_common.joint_state import parse_joint_state
 from ftc_common.params import declare_spec
 from ftc_common.liveliness import PeerWatch
-from ftc_common.qos import LIVE_STATE_QOS, OUTPUT_QOS
+from ftc_common.qos import OUTPUT_QOS, STATE_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, stamp_to_ns
 from ftc_common.throttle import Throttled
@@ -54,19 +54,21 @@ class ControllerNode(Node):
         # dead writers of the samples or of the estimate are seen within the liveliness
         # lease (ftc_common.qos); a dead estimate writer makes the estimate stale at once
         self._sample_watch = PeerWatch(self, p['input_topic'])
+        self._sample_watch.watch(JointState)
         self._estimate_watch = None
         inputs = [self.create_subscription(JointState, p['input_topic'],
-                                           guard(self._on_sample), LIVE_STATE_QOS,
+                                           guard(self._on_sample), STATE_QOS,
                                            event_callbacks=self._sample_watch.callbacks)]
         if self.runtime.fault_source in FAULT_TOPICS:
             topic = FAULT_TOPICS[self.runtime.fault_source]
             self._estimate_watch = PeerWatch(self, topic, guard(self._on_estimate_liveliness))
+            self._estimate_watch.watch(JointState)
             inputs.append(self.create_subscription(
-                JointState, topic, guard(self._on_fault_torque), LIVE_STATE_QOS,
+                JointState, topic, guard(self._on_fault_torque), STATE_QOS,
                 event_callbacks=self._estimate_watch.callbacks))
         if self.runtime.learned:
             inputs.append(self.create_subscription(
-                JointState, MODEL_TOPIC, guard(self._on_model), LIVE_STATE_QOS))
+                JointState, MODEL_TOPIC, guard(self._on_model), STATE_QOS))
         if p['time_origin'] < 0.0:
             self.create_subscription(TimeReference, '/plant/origin', guard(self._on_origin),
                                      lockstep.JOIN_QOS)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -19,14 +20,14 @@ from ftc_controller.controller_node import ControllerNode
 
 
 class Rig(Node):
-    def __init__(self, context):
+    def __init__(self, context, sample_qos=LIVE_WRITER_QOS):
         super().__init__('rig', context=context)
         self.cmds: list[list[float]] = []
         self.diag: list[DiagnosticArray] = []
         self.create_subscription(Float64MultiArray, '/ftc_controller/commands',
                                  lambda m: self.cmds.append(list(m.data)), 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
-        self.pub = self.create_publisher(JointState, '/joint_states_delayed', LIVE_WRITER_QOS)
+        self.pub = self.create_publisher(JointState, '/joint_states_delayed', sample_qos)
 
     def sample(self, t_ns, q, dq, effort=(0.0, 0.0), names=('joint1', 'joint2')):
         msg = JointState(name=list(names), position=list(q), velocity=list(dq),
@@ -49,11 +50,15 @@ def test_no_sample_no_command_and_says_so():
 
 
 @pytest.mark.wallclock  # stale_timeout is wall time (conftest.py)
-def test_commands_follow_samples_and_stop_when_they_go_stale():
+@pytest.mark.parametrize('sample_qos', [LIVE_WRITER_QOS, QoSProfile(depth=10)],
+                         ids=['leased', 'default_qos'])
+def test_commands_follow_samples_and_stop_when_they_go_stale(sample_qos):
+    # a writer with ROS's default QoS (no lease) is heard as the graph's own; its silence is
+    # stale_timeout's
     with ros_context() as (ctx, ex):
         ctl = ControllerNode(context=ctx, parameter_overrides=_params(
             delay_compensation='none', time_origin=-1.0, stale_timeout=0.05))
-        rig = Rig(ctx)
+        rig = Rig(ctx, sample_qos)
         ex.add_node(ctl)
         ex.add_node(rig)
         assert spin_until(ex, lambda: rig.pub.get_subscription_count() > 0
@@ -69,6 +74,36 @@ def test_commands_follow_samples_and_stop_when_they_go_stale():
         n = len(rig.cmds)
         spin_until(ex, lambda: False, 0.3)
         assert len(rig.cmds) == n, 'still commanding on a stale sample'
+        assert ctl._sample_watch.unleased == (0 if sample_qos is LIVE_WRITER_QOS else 1)
+
+
+def test_an_estimate_from_a_default_qos_writer_is_taken():
+    """The estimate input matches ROS's default QoS too; a best-effort writer (the sensor-data
+    profile) is not matched: the control path's readers are reliable (lockstep needs every
+    message), and rclpy reports the mismatch in the writer's process."""
+    with ros_context() as (ctx, ex):
+        ctl = ControllerNode(context=ctx, parameter_overrides=_params(
+            fault_estimate_source='observer', max_stamp_offset=1e10, max_future_stamp=1e10))
+        rig = Rig(ctx)
+        plain = rig.create_publisher(JointState, '/fault_observer/fault_estimate',
+                                     QoSProfile(depth=10))
+        sensor = rig.create_publisher(JointState, '/fault_observer/fault_estimate',
+                                      qos_profile_sensor_data)
+        ex.add_node(ctl)
+        ex.add_node(rig)
+        assert spin_until(ex, lambda: plain.get_subscription_count() > 0, 10.0)
+        msg = JointState(name=['joint1', 'joint2'], effort=[2.5, -1.0])
+        msg.header.stamp = ns_to_stamp(1_000_000_000)
+        plain.publish(msg)
+        assert spin_until(ex, lambda: ctl.runtime.f_stamp_ns == 1_000_000_000, 5.0)
+        taken = ctl.runtime.f_hat.copy()
+        msg.effort = [7.0, 7.0]
+        msg.header.stamp = ns_to_stamp(2_000_000_000)
+        sensor.publish(msg)
+        spin_until(ex, lambda: False, 0.3)
+        assert ctl.runtime.f_stamp_ns == 1_000_000_000
+        assert np.array_equal(ctl.runtime.f_hat, taken) and np.any(taken != 0.0)
+        assert sensor.get_subscription_count() == 0
 
 
 def test_bad_samples_dropped_and_counted():

@@ -29,7 +29,7 @@ from ftc_common import lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare_spec
 from ftc_common.liveliness import PeerWatch
-from ftc_common.qos import LIVE_COMMAND_QOS, OUTPUT_QOS
+from ftc_common.qos import COMMAND_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from ftc_common.throttle import Throttled
@@ -98,9 +98,10 @@ class PlantNode(Node):
         command_topic = ('/ftc_controller/command_stamped' if self._lockstep or timed
                          else '/ftc_controller/commands')
         self._command_watch = PeerWatch(self, command_topic)
+        self._command_watch.watch(JointState if self._lockstep or timed else Float64MultiArray)
         if self._lockstep:
             self._sub_command = self.create_subscription(
-                JointState, command_topic, self._on_stamped_command, LIVE_COMMAND_QOS,
+                JointState, command_topic, self._on_stamped_command, COMMAND_QOS,
                 event_callbacks=self._command_watch.callbacks)
             self._barrier = lockstep.Barrier(self, p['lockstep_participants'])
             self._settle, self._ready_since = p['lockstep_settle'], None
@@ -109,7 +110,7 @@ class PlantNode(Node):
         else:
             self._sub_command = self.create_subscription(
                 JointState if timed else Float64MultiArray, command_topic,
-                self._on_timed_command if timed else self._on_command, LIVE_COMMAND_QOS,
+                self._on_timed_command if timed else self._on_command, COMMAND_QOS,
                 event_callbacks=self._command_watch.callbacks)
             period = self.mode.timer_period()
             if p['wait_for_controller'] and not self._sim_time:

@@ -8,6 +8,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -25,7 +26,7 @@ from manip_plant.plant_node import PlantNode
 class Probe(Node):
     """Collects joint_states, true fault, /clock and /diagnostics; sends commands."""
 
-    def __init__(self, context, qos=STATE_QOS):
+    def __init__(self, context, qos=STATE_QOS, command_qos=LIVE_WRITER_QOS):
         super().__init__('probe', context=context)
         self.states: list[JointState] = []
         self.faults: list[JointState] = []
@@ -37,7 +38,7 @@ class Probe(Node):
             stamp_to_ns(m.clock)), 100)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
         self.cmd = self.create_publisher(Float64MultiArray, '/ftc_controller/commands',
-                                         LIVE_WRITER_QOS)
+                                         command_qos)
 
     def send(self, values):
         self.cmd.publish(Float64MultiArray(data=list(values)))
@@ -118,11 +119,16 @@ def test_bad_commands_dropped_counted_and_reported():
 
 
 @pytest.mark.wallclock  # command_timeout is wall time (conftest.py)
-def test_timeout_policy_holds_the_arm_before_and_after_commands():
+# a writer offering the lease (the graph's), and one with ROS's default QoS (no lease), heard
+# alike; the silence of either is the timeout policy's
+@pytest.mark.parametrize('command_qos', [LIVE_WRITER_QOS, QoSProfile(depth=10)],
+                         ids=['leased', 'default_qos'])
+def test_timeout_policy_holds_the_arm_before_and_after_commands(command_qos):
     with ros_context() as (ctx, ex):
         plant = PlantNode(context=ctx, parameter_overrides=_params(
-            initial_position=[0.4, 0.3], initial_velocity=[1.0, -0.5], command_timeout=0.05))
-        probe = Probe(ctx)
+            initial_position=[0.4, 0.3], initial_velocity=[1.0, -0.5], command_timeout=0.05,
+            diagnostics_period=0.2))
+        probe = Probe(ctx, command_qos=command_qos)
         ex.add_node(plant)
         ex.add_node(probe)
         assert spin_until(ex, lambda: len(probe.states) > 200, 10.0)
@@ -145,6 +151,12 @@ def test_timeout_policy_holds_the_arm_before_and_after_commands():
         assert len(after) >= 50, len(after)
         assert all(np.allclose(m.effort, arm.gravity(np.array(m.position))
                                - 5.0 * np.array(m.velocity), atol=1e-9) for m in after)
+        # the plant says which of its command writers offer no lease
+        unleased = '0' if command_qos is LIVE_WRITER_QOS else '1'
+        probe.diag.clear()
+        assert spin_until(ex, lambda: any(
+            kv.key == 'command_writers_unleased' and kv.value == unleased
+            for d in probe.diag for s in d.status for kv in s.values), 5.0)
 
 
 def test_sim_time_clock_source_runs_to_duration():
