@@ -23,6 +23,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -166,6 +167,17 @@ _ALONE_MODULES = {'tests/test_fault_injection.py'}
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
+    # FTC_TEST_TIMELINE=FILE: one line per test (worker, start, end [s since the epoch], id),
+    # to see where the workers wait
+    timeline = os.environ.get('FTC_TEST_TIMELINE')
+    start = time.time()
+    yield from _protocol(item)
+    if timeline:
+        with open(timeline, 'a') as f:
+            f.write(f'{_WORKER or "-"} {start:.3f} {time.time():.3f} {item.nodeid}\n')
+
+
+def _protocol(item):
     global _PRIORITY
     if not _WORKER:  # one process: nothing runs beside anything
         yield

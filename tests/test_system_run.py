@@ -111,8 +111,7 @@ def test_graph_agrees_with_the_reference_simulation(runs):
         assert r == pytest.approx(s, rel=0.02)
 
 
-@pytest.mark.parametrize('pacing', [[], ['--wait-for-all-acked', '1000']],
-                         ids=['keep_all', 'acked'])
+@pytest.mark.parametrize('pacing', [[]], ids=['keep_all'])  # acked: ftc-replay --diagnose
 def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs, pacing):
     # x10: every sample must reach the observer although it cannot keep up with the replay
     # (its input history is KEEP_ALL); with acknowledgement pacing the replay waits for it
@@ -143,6 +142,41 @@ def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs, pacing):
     assert np.allclose(stamps, recorded.stamp, atol=1e-9)
     # the observer is a function of the sample sequence: the same numbers, not just close
     assert np.max(np.abs(f_hat - recorded.effort[:, 0])) < 1e-9
+
+
+def _diagnose(bag: Path, out: Path, *args: str) -> tuple[subprocess.CompletedProcess, dict]:
+    r = subprocess.run([shutil.which('ftc-replay') or node_executable('ftc_bringup', 'ftc-replay'),
+                        str(bag), '--diagnose', '--rate', '10', '--out', str(out), *args],
+                       capture_output=True, text=True, timeout=300)
+    report = out / 'diagnosis.json'
+    return r, json.loads(report.read_text()) if report.exists() else {}
+
+
+def test_one_command_diagnoses_the_run_again_with_other_parameters(runs, tmp_path):
+    """ftc-replay BAG --diagnose at x10 (acknowledgement pacing): a fresh observer answers
+    every sample, its estimates equal to the bit those of the same observer re-run here on the
+    same samples (lockstep) and, with the run's own parameters, the recorded ones; with another
+    Gamma_a, other estimates, still equal to their re-run. A bad --set is refused before
+    anything starts, naming the parameter."""
+    bag = runs[0] / 'short_case1' / 'bag'
+    r, same = _diagnose(bag, tmp_path / 'same')
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert same['estimates'] == same['samples'] > 1000, same
+    assert same['equal_to_lockstep_rerun'], same['against_lockstep_rerun']
+    assert same['against_recorded']['samples'] == same['samples']
+    assert max(same['against_recorded']['max']) < 1e-9, same['against_recorded']
+    assert same['against_truth']['samples'] == same['samples']  # the run recorded the truth
+    assert 'equal, to the bit' in r.stdout and 'Traceback' not in r.stderr
+    new = read_run(tmp_path / 'same' / 'bag').get('/fault_observer/fault_estimate')
+    assert len(new.stamp) == same['samples']
+    r, other = _diagnose(bag, tmp_path / 'other', '--set', 'gamma_a=3.0')
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert other['estimates'] == other['samples'] and other['equal_to_lockstep_rerun']
+    assert max(other['against_recorded']['max']) > 1e-3, other['against_recorded']
+    r, _ = _diagnose(bag, tmp_path / 'bad', '--set', 'gamma_a=-1.0')
+    assert r.returncode == 2 and 'gamma_a' in r.stderr and len(r.stderr.splitlines()) == 1, \
+        r.stderr
+    assert not (tmp_path / 'bad').exists()
 
 
 def test_runner_refuses_what_lockstep_cannot_run(tmp_path):

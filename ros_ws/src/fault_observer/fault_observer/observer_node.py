@@ -41,6 +41,7 @@ class ObserverNode(Node):
         self.guard = CallbackGuard(self)
         self._warn_dropped = Throttled(self.get_logger().warn)
         self._warn_design = Throttled(self.get_logger().error)
+        self._said_all_dropped = False
         self._watch = PeerWatch(self, '/joint_states_delayed')  # samples lost by DDS
         sub = self.create_subscription(JointState, '/joint_states_delayed',
                                        self.guard(self._on_sample), LOSSLESS_QOS,
@@ -69,6 +70,9 @@ class ObserverNode(Node):
                   self.runtime.on_sample(*parsed, now=self.get_clock().now().nanoseconds * 1e-9))
         if reason:
             self._warn_dropped(f'dropped sample: {reason}')
+            if not self._said_all_dropped and (nothing := self.runtime.all_dropped()):
+                self._said_all_dropped = True
+                self.get_logger().error(nothing)
             return
         if self.observer.resets != resets:
             self.get_logger().warn('observer state went non-finite: reset to the sample')

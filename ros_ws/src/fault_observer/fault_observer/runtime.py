@@ -16,6 +16,9 @@ from .lmi import DesignError, LMIInputs, design
 from .observer import FAULT_DETECTED, SATURATED, FaultObserver, ObserverGains
 from .plugin import PluginError
 
+# samples dropped with none taken, after which the observer says why, once, as an error
+ALL_DROPPED_AFTER = 20
+
 
 @functools.lru_cache(maxsize=8)
 def _certified_design(arm: TwoLinkArm, N: tuple, alpha: float, bandwidth: float,
@@ -171,6 +174,19 @@ class ObserverRuntime:
             # (the certified observer's compiled step reads the observer's params for it)
             self.innovation.remodel(learned)
 
+    def all_dropped(self) -> str | None:
+        """When every sample so far (ALL_DROPPED_AFTER at least) was dropped: why, with the fix
+        when it is the stamp bound (a replayed bag's stamps are as old as the recording)."""
+        c = self.counters
+        if c['samples'] or c['dropped'] < ALL_DROPPED_AFTER:
+            return None
+        reason = c['last_drop_reason']
+        fix = (' Replaying a recorded run? Its stamps are as old as the recording: use '
+               '`ftc-replay BAG --diagnose`, or set max_stamp_offset and max_future_stamp to 0 '
+               '(off), or replay with --clock into use_sim_time.'
+               if reason.startswith('stamp') else '')
+        return f"every sample so far ({c['dropped']}) was dropped: {reason}.{fix}"
+
     def drop(self, reason: str) -> str:
         self.counters['dropped'] += 1
         self.counters['last_drop_reason'] = reason
@@ -232,7 +248,8 @@ class ObserverRuntime:
         o, det = self.observer, self.observer.detection
         level = 1 if det.status in (FAULT_DETECTED, SATURATED) or self.counters['dropped'] \
             or self.counters['plugin_errors'] else 0
-        return level, det.status, {
+        nothing = self.all_dropped()
+        return (2 if nothing else level), nothing or det.status, {
             **self.counters, 'status': det.status,
             'fault_onset': '' if det.onset is None else f'{det.onset:.6f}',
             'f_hat': ' '.join(f'{v:.4f}' for v in o.f_hat),

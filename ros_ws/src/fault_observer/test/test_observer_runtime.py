@@ -11,7 +11,7 @@ import pytest
 from fault_observer.jump_detector import JumpDetector, MomentumInnovation
 from fault_observer.openloop import run_open_loop
 from fault_observer.params import SPEC
-from fault_observer.runtime import ObserverRuntime, build_observer
+from fault_observer.runtime import ALL_DROPPED_AFTER, ObserverRuntime, build_observer
 from manip_plant.faults import fault_case
 
 
@@ -68,3 +68,20 @@ def test_a_non_finite_sample_restarts_the_observer_and_its_detection(samples):
     assert rt.counters['samples'] == len(t) and o.resets == 1
     assert np.all(np.isfinite(o.f_hat)) and np.all(np.isfinite(o.x_hat))
     assert rt.detector.alarms == 0
+
+
+def test_an_observer_that_drops_every_sample_says_why_and_the_fix():
+    rt = ObserverRuntime(SPEC.resolve({}))
+    x, u = np.zeros(4), np.zeros(2)
+    now = 2000.0  # the clock; the samples are a recording's, stamped near 0
+    for k in range(ALL_DROPPED_AFTER - 1):
+        assert rt.on_sample(0.005 * (k + 1), x, u, now=now).startswith('stamp')
+        assert rt.all_dropped() is None  # not yet: a few bad samples are not "every sample"
+    rt.on_sample(0.2, x, u, now=now)
+    said = rt.all_dropped()
+    assert said.startswith(f'every sample so far ({ALL_DROPPED_AFTER}) was dropped: stamp')
+    assert 'ftc-replay BAG --diagnose' in said and 'max_stamp_offset' in said
+    level, message, _ = rt.health()
+    assert level == 2 and message == said
+    assert rt.on_sample(now, x, u, now=now) == ''  # one taken: no longer "every sample"
+    assert rt.all_dropped() is None and rt.health()[0] < 2

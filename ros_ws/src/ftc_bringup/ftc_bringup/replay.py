@@ -3,6 +3,10 @@
 
     ftc-replay BAG [--rate R] [--topics T ...] [--start-offset S] [--loop] [--clock [HZ]]
                    [--wait-for-subscribers N] [--delay S] [--wait-for-all-acked MS]
+    ftc-replay RUN/bag --diagnose [--set NAME=VALUE ...] [--params FILE] [--rate R] [--out DIR]
+
+--diagnose: the run's delayed samples through a fresh fault_observer, its estimates recorded
+to a new bag and compared (ftc_bringup.diagnose).
 
 Timing follows the log times (receive times) scaled by 1/rate, on the steady clock, with one
 timer re-armed to the next message (no sleep loop). Publishers use the QoS the bag recorded
@@ -185,12 +189,32 @@ def main(argv=None) -> int:
     ap.add_argument('--wait-for-all-acked', type=float, metavar='MS',
                     help='after each message, wait up to MS milliseconds until every '
                          'reliable subscriber acknowledged it')
+    diag = ap.add_argument_group('fault analysis (--diagnose)')
+    diag.add_argument('--diagnose', action='store_true',
+                      help="replay the run's /joint_states_delayed into a fresh fault_observer "
+                           'and compare its estimates (ftc_bringup.diagnose)')
+    diag.add_argument('--set', action='append', metavar='NAME=VALUE',
+                      help='a fault_observer parameter for the fresh observer (repeatable)')
+    diag.add_argument('--params', metavar='FILE',
+                      help='the observer parameters (default: RUN/params/fault_observer.yaml)')
+    diag.add_argument('--out', metavar='DIR', help='where the new bag and the report go '
+                                                   '(default: RUN/diagnosis)')
     args, ros_args = ap.parse_known_args(argv)
     if not args.rate > 0:
         print('ftc-replay: --rate must be > 0', file=sys.stderr)
         return 2
     if args.wait_for_all_acked is not None and not args.wait_for_all_acked > 0:
         print('ftc-replay: --wait-for-all-acked must be > 0 [ms]', file=sys.stderr)
+        return 2
+    if args.diagnose:
+        from .diagnose import DiagnoseError, run
+        try:
+            return run(args)
+        except DiagnoseError as exc:
+            print(f'ftc-replay: {exc}', file=sys.stderr)
+            return exc.status
+    if args.set or args.params or args.out:
+        print('ftc-replay: --set, --params and --out go with --diagnose', file=sys.stderr)
         return 2
     try:
         reader, connections = open_replay_bag(args.bag, args.topics)
