@@ -34,9 +34,9 @@ pytestmark = pytest.mark.wallclock  # conftest.py: with nothing beside it (_ALON
 
 CONVERGED = 0.05      # [rad]: the loop is back on the trajectory
 RECONVERGE = 5.0      # [s] after a restart
-# [s] after the observer's: it starts again from f_hat = 0 while the fault is on, so the
-# compensation drops by the fault's size when its first estimate arrives (a take-over without
-# that jump is not built yet); re-converged 0.0 s after it unloaded, 6.0 s once under a hog
+# [s] after the observer's: it starts again from f_hat = 0 while the fault is on; the
+# controller blends it in from the held estimate (estimate_takeover_time), and the loop
+# re-converged 0.0 s after it unloaded, 6.0 s once under a hog (before the blend)
 RECONVERGE_AFTER = {'fault_observer': 8.0}
 LIVELINESS = 1.0      # [s]: a death is visible to the others within this
 SLACK = 0.02          # [s] beyond command_timeout for the timeout policy to engage

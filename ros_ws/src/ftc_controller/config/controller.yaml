@@ -29,6 +29,10 @@ ftc_controller:
     max_future_stamp: 0.1
     estimate_timeout: 0.5
     stale_estimate_policy: hold
+    stale_carry_bound: 5.0
+    stale_hold_time: 30.0
+    stale_decay_time: 30.0
+    estimate_takeover_time: 2.0
     stale_timeout: 0.1
     fault_estimate_source: zero
     time_origin: 0.0

@@ -99,10 +99,23 @@ SPEC = Spec('ftc_controller', (
           'dead) is stale: the law then applies stale_estimate_policy and says so on '
           '/diagnostics (WARN)', 's', 1e-3, 1e6, read_only=False, live='estimate_timeout'),
     Param('stale_estimate_policy', 'hold',
-          'with a stale estimate: hold = compensate the last estimate, without extrapolating '
-          'its slope (a fault persists: uncompensated, PDSMC lost 5 rad to the 13.5 N m fault '
-          'of case 1 here); zero = compensate nothing', choices=('hold', 'zero'),
+          'with a stale estimate: hold = compensate the last estimate carried by its slope '
+          '(within stale_carry_bound; decaying after stale_hold_time), and let a returning '
+          'one take over along estimate_takeover_time (a fault persists: with its observer '
+          "killed on case 3's ramp, compensating nothing lost 6.1 rad); zero = compensate "
+          'nothing (ftc_controller.estimate_hold)', choices=('hold', 'zero'),
           read_only=False, live='stale_estimate_policy'),
+    Param('stale_carry_bound', 5.0,
+          'hold: the largest change of a stale estimate carried by its slope', 'N m', 0.0,
+          1e6),
+    Param('stale_hold_time', 30.0,
+          'hold: a stale estimate older than this decays towards zero', 's', 0.0, 1e6),
+    Param('stale_decay_time', 30.0, 'hold: the time constant of that decay', 's', 1e-3,
+          1e9),
+    Param('estimate_takeover_time', 2.0,
+          'hold: a returning estimate takes over from the held one along a smoothstep of '
+          'this length (a restarted observer starts from f_hat = 0: no step in the command); '
+          '0 = at once', 's', 0.0, 3600.0),
     Param('stale_timeout', 0.1, 'no delayed sample for this long -> publish nothing', 's',
           1e-4, 3600.0, read_only=False, live='stale_timeout'),
     Param('fault_estimate_source', 'zero',

@@ -16,6 +16,7 @@ from numba.extending import register_jitable
 from ftc_common.model_arm import model_arm
 from manip_model import PLAUSIBLE, ModelError, RejoinedTrajectory, SinusoidalTrajectory
 
+from .estimate_hold import EstimateHold
 from .fault_rate import FaultRateEstimator
 from .laws import make_law
 from .loop import ControlTick, DelayCompensatedLaw
@@ -44,6 +45,7 @@ class ControllerCounters:
     lockstep_stalls: int = 0
     estimates_dropped: int = 0
     stale_estimate_ticks: int = 0
+    takeover_ticks: int = 0     # ticks a returning estimate was blended in from a held one
     model_errors: int = 0
     models: int = 0            # learned models taken (model_source observer)
     models_dropped: int = 0
@@ -81,6 +83,8 @@ class ControllerRuntime:
         self.max_future_stamp = p['max_future_stamp']
         self.estimate_timeout = p['estimate_timeout']
         self.stale_estimate_policy = p['stale_estimate_policy']
+        self.hold = EstimateHold(p['stale_carry_bound'], p['stale_hold_time'],
+                                 p['stale_decay_time'], p['estimate_takeover_time'])
         self.divergence_threshold = p['divergence_threshold']
         self.origin = p['time_origin']
         self.origin_ns: int | None = None  # the announced origin, exactly (set_origin)
@@ -292,12 +296,21 @@ class ControllerRuntime:
                                          'rad; no more commands')
         f_hat, f_rate = self.f_hat, None if self.rate is None else self.rate.rate
         if self.estimate_stale():
-            # the documented fallback (stale_estimate_policy): the last estimate held, or none;
-            # never an old slope carried forward
+            # the documented fallback (stale_estimate_policy, ftc_controller.estimate_hold):
+            # the last estimate carried by its slope within a bound, or none; the slope is
+            # in the held value, not extrapolated again by the loop
             c.stale_estimate_ticks += 1
-            f_rate = None
             if self.stale_estimate_policy == 'zero':
                 f_hat = np.zeros_like(self.f_hat)
+            else:
+                f_hat = self.hold.stale(self.last_stamp_ns * 1e-9, self.f_hat,
+                                        self.f_stamp_ns * 1e-9, f_rate)
+            f_rate = None
+        elif self.hold.held is not None:
+            f_hat, taking_over = self.hold.live(self.last_stamp_ns * 1e-9, self.f_hat)
+            if taking_over:
+                c.takeover_ticks += 1
+                f_rate = None
         f_time = None  # the time f_hat refers to: the sample's (delayed frame), or its stamp
         if not self.delayed_frame and f_rate is not None:
             f_time = self._plant_time(self.f_stamp_ns * 1e-9, self.f_stamp_ns)

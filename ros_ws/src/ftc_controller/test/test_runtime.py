@@ -94,3 +94,64 @@ def test_a_learned_model_drives_the_law_and_the_predictor_and_bad_ones_are_dropp
     rt.on_fault_torque(5_000_000, [0.0, 0.0])
     assert not rt.lockstep_ready(5_000_000, 5_000_000)
     assert rt.on_model(5_000_000, theta) and rt.lockstep_ready(5_000_000, 5_000_000)
+
+
+def _compensated(rt, u, t) -> float:
+    """The f the law compensated in command u at time t (the laws are affine in f)."""
+    law, desired = _runtime(controller='pd_comp').law, rt.trajectory.sample(t)
+    u0 = law.torque(X[:2], X[2:], desired, np.zeros(1))
+    d = law.torque(X[:2], X[2:], desired, np.ones(1)) - u0
+    return float(np.dot(u - u0, d) / np.dot(d, d))
+
+
+@pytest.mark.parametrize('takeover', [2.0, 0.0])
+def test_a_killed_observer_is_carried_by_its_slope_and_a_restarted_one_takes_over_smoothly(
+        takeover):
+    """A ramp f = 0.35 t estimated every 5 ms up to 2 s; the observer dead for 3 s, then
+    restarted: its estimate starts from 0 and converges to the ramp (time constant 0.2 s).
+    While dead, the compensated f follows the slope (bounded by stale_carry_bound); the
+    restarted estimate takes over along a 2 s smoothstep without a step, where taking it at
+    once (takeover 0) steps by the whole held value."""
+    rt = _runtime(controller='pd_comp', estimate_timeout=0.1, stale_carry_bound=0.5,
+                  estimate_takeover_time=takeover)
+    N = rt.N[:, 0]
+    f_used, ts = [], []
+    for k in range(1400):  # 7 s of samples at 200 Hz
+        t_ns = k * 5_000_000
+        t = t_ns * 1e-9
+        if t < 2.0:
+            f = 0.35 * t
+        elif t >= 5.0:
+            f = 0.35 * t * (1.0 - np.exp(-(t - 5.0) / 0.2))
+        else:
+            f = None  # dead
+        assert rt.on_sample(t_ns, X, U, t) == ''
+        if f is not None:
+            assert rt.on_fault_torque(t_ns, list(N * f), t)
+        out = rt.tick(t, t)
+        f_used.append(_compensated(rt, out.u, t))
+        ts.append(t)
+    f_used, ts = np.array(f_used), np.array(ts)
+    dead = (ts >= 2.2) & (ts < 5.0)
+    # carried by the slope from 0.7 N m at 2 s, the carried change capped at 0.5 N m
+    expected = 0.35 * (2.0 - 0.005) + np.minimum(0.35 * (ts[dead] - 1.995), 0.5)
+    assert np.allclose(f_used[dead], expected, atol=1e-6)
+    assert rt.counters.stale_estimate_ticks > 0
+    steps = np.abs(np.diff(f_used))[ts[1:] >= 4.9]
+    if takeover:
+        assert steps.max() < 0.02, steps.max()  # about 1.2 N m / s at most
+        assert rt.counters.takeover_ticks == 400
+        late = ts >= 7.0 - 0.005
+        assert np.allclose(f_used[late], 0.35 * ts[late] * (1 - np.exp(-(ts[late] - 5) / 0.2)))
+    else:
+        assert steps.max() > 1.0  # the held 1.2 N m dropped to the restarted observer's 0
+        assert rt.counters.takeover_ticks == 0
+
+
+def test_a_stale_estimate_decays_only_when_old():
+    from ftc_controller.estimate_hold import EstimateHold
+    hold = EstimateHold(carry_bound=1.0, hold_time=10.0, decay_time=5.0, takeover_time=1.0)
+    f = np.array([4.0])
+    assert hold.stale(10.0, f, 0.0, np.array([0.5]))[0] == pytest.approx(5.0)  # capped at +1
+    assert hold.stale(15.0, f, 0.0, np.array([0.5]))[0] == pytest.approx(5.0 * np.exp(-1.0))
+    assert hold.stale(5.0, f, 0.0, None)[0] == 4.0  # no slope known: held as it was
