@@ -29,6 +29,7 @@ from ftc_analysis.bagdata import read_run
 from ftc_bringup.bag import recover
 from ftc_bringup.runner import Graph
 from manip_model import SinusoidalTrajectory
+from manip_plant.faults import fault_case
 
 pytestmark = pytest.mark.wallclock  # conftest.py: with nothing beside it (_ALONE_MODULES)
 
@@ -155,9 +156,14 @@ def test_every_node_killed_and_restarted(tmp_path):
 
     # the loop re-converges within RECONVERGE of each node's return
     stamps, error = _tracking_error([bag0, bag1], [start, new_start])
+    # each window ends at the next death, or at the fault's end (its own transient, which the
+    # loop rides out as any step: not a return's)
+    f = wg.SCENARIO['plant']
+    fault_end = start + fault_case(f['fault_case'], time_shift=f['fault_time_shift']).t_off
     ends = {'ftc_controller': kills['relay'], 'relay': kills['fault_observer'],
             'fault_observer': kills['recorder'], 'recorder': kills['plant'],
             'plant': stamps[-1]}
+    ends = {n: (min(e, fault_end) if back[n] < fault_end else e) for n, e in ends.items()}
     took = {n: _reconverged_after(stamps, error, back[n], ends[n]) for n in ends}
     print(f'\ntimeout policy engaged {onset} s after the kill; deaths seen after {seen} s; '
           f'back {({n: round(back[n] - restarts[n], 2) for n in back})} s after the restart; '
@@ -167,8 +173,9 @@ def test_every_node_killed_and_restarted(tmp_path):
     # the samples while it is dead); its return may disturb it: a reader of every topic
     # joining (seen once: 0.12 rad for ~0.5 s as its subscriptions matched), from which the
     # loop re-converges as from any other node's (asserted above)
-    assert _reconverged_after(stamps, error, back['fault_observer'] + took['fault_observer'],
-                              restarts['recorder']) <= 0.0
+    calm = back['fault_observer'] + took['fault_observer']
+    assert _reconverged_after(stamps, error, calm, min(restarts['recorder'], fault_end)
+                              if calm < fault_end else restarts['recorder']) <= 0.0
 
 
 # -- floods (tests/_wallgraph.py) -----------------------------------------------------------

@@ -61,6 +61,29 @@ def _ftc_sim(env, *args) -> subprocess.CompletedProcess:
                 'import sys; from ftc_analysis.cli import sim_main; sys.exit(sim_main())', *args)
 
 
+# then, in the same process, the compiled loop on the same scenario: its refusal on stderr
+_THEN_COMPILED = (
+    'import sys\nfrom ftc_analysis.cli import sim_main\nrc = sim_main()\n'
+    'from ftc_analysis.scenario import load\nfrom ftc_analysis.sim import simulate\n'
+    'try:\n    simulate(load(sys.argv[1]), fast=True)\n'
+    'except ValueError as exc:\n    print(f"compiled: {exc}", file=sys.stderr)\n'
+    'else:\n    print("compiled: ran", file=sys.stderr)\nsys.exit(rc)\n')
+
+
+def _ftc_sim_many(env, *argvs) -> list[tuple[int, str]]:
+    """ftc-sim on each argv in turn, in one process: (exit status, stderr) of each."""
+    code = ('import contextlib, io, json, sys\nfrom ftc_analysis.cli import sim_main\n'
+            'out = []\nfor argv in json.loads(sys.argv[1]):\n'
+            '    sys.argv = ["ftc-sim", *argv]\n    err = io.StringIO()\n'
+            '    with contextlib.redirect_stderr(err):\n'
+            '        try:\n            rc = sim_main()\n'
+            '        except SystemExit as exc:\n            rc = exc.code\n'
+            '    out.append([rc, err.getvalue()])\nprint(json.dumps(out))\n')
+    r = _run(env, sys.executable, '-c', code, json.dumps([list(a) for a in argvs]))
+    assert r.returncode == 0, r.stderr
+    return [tuple(x) for x in json.loads(r.stdout.strip().splitlines()[-1])]
+
+
 def test_the_law_is_found_by_its_entry_point(env):
     code = ('from ftc_controller.registry import CONTROLLERS; '
             'from ftc_controller.params import SPEC; print(CONTROLLERS); '
@@ -83,14 +106,11 @@ def test_through_the_graph_and_ftc_sim_to_the_bit(env, tmp_path):
     graph = _run(env, node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
                  str(tmp_path / 'graph'), '--no-report')
     assert graph.returncode == 0, graph.stdout + graph.stderr
-    sim = _ftc_sim(env, str(scenario), '--out',
+    sim = _run(env, sys.executable, '-c', _THEN_COMPILED, str(scenario), '--out',
                str(tmp_path / 'sim'))
     assert sim.returncode == 0, sim.stdout + sim.stderr
     # the compiled loop does not run it, and says why; the interpreted loop did
-    why = _run(env, sys.executable, '-c', 'import sys; from ftc_analysis.scenario import load; '
-               'from ftc_analysis.sim import simulate; simulate(load(sys.argv[1]), fast=True)',
-               str(scenario))
-    assert why.returncode != 0 and 'no compiled torque' in why.stderr, why.stderr[-500:]
+    assert 'compiled: ' in sim.stderr and 'no compiled torque' in sim.stderr, sim.stderr[-500:]
     ref = np.load(tmp_path / 'sim' / 'timeseries.npz')
     js = read_run(tmp_path / 'graph' / 'computed_torque' / 'bag').get('/joint_states')
     assert np.allclose(js.stamp, ref['t'], atol=1e-9)
@@ -119,16 +139,16 @@ def test_in_a_campaign_beside_the_papers_laws(env, tmp_path):
 
 
 def test_its_gains_are_checked_like_ours(env, tmp_path):
-    scenario = tmp_path / 'bad.yaml'
-    scenario.write_text(yaml.safe_dump({**SCENARIO, 'controller': {
-        'type': 'computed_torque', 'gains': {'KP': [1.0, 2.0, 3.0]}}}))
-    r = _ftc_sim(env, str(scenario))
-    assert r.returncode == 2 and 'computed_torque.KP' in r.stderr, r.stderr
-    assert 'Traceback' not in r.stderr
-    scenario.write_text(yaml.safe_dump({**SCENARIO, 'controller': {
-        'type': 'computed_torque', 'gains': {'Kz': [1.0, 2.0]}}}))
-    r = _ftc_sim(env, str(scenario))
-    assert r.returncode == 2 and 'computed_torque.Kz' in r.stderr, r.stderr
+    files = []
+    for name, gains in (('KP', {'KP': [1.0, 2.0, 3.0]}), ('Kz', {'Kz': [1.0, 2.0]})):
+        scenario = tmp_path / f'bad_{name}.yaml'
+        scenario.write_text(yaml.safe_dump({**SCENARIO, 'controller': {
+            'type': 'computed_torque', 'gains': gains}}))
+        files.append((name, scenario))
+    results = _ftc_sim_many(env, *[[str(f)] for _, f in files])
+    for (name, _), (rc, err) in zip(files, results):
+        assert rc == 2 and f'computed_torque.{name}' in err, err
+        assert 'Traceback' not in err
 
 
 def test_a_law_that_raises_is_contained(env, tmp_path):
@@ -149,12 +169,15 @@ def test_a_law_that_raises_is_contained(env, tmp_path):
 OBSERVER_SCENARIO = {**SCENARIO, 'name': 'momentum',
                      'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
                      'observer': {'design': 'momentum'}}
-# ftc-sim's estimates (the observer's, at each delayed sample) beside its time series
+# ftc-sim's estimates (the observer's, at each delayed sample) beside its time series; then the
+# compiled loop on the same scenario, its refusal on stderr
 _SIM_ESTIMATES = (
-    'import sys, numpy as np; from ftc_analysis.scenario import load; '
-    'from ftc_analysis.sim import simulate; r = simulate(load(sys.argv[1])); '
+    'import sys, numpy as np\nfrom ftc_analysis.scenario import load\n'
+    'from ftc_analysis.sim import simulate\nr = simulate(load(sys.argv[1]))\n'
     "np.savez(sys.argv[2], t=r.t, q=r.q, u=r.u, est_t=r.extras['estimate_t'], "
-    "est_f=r.extras['estimate_f'])")
+    "est_f=r.extras['estimate_f'])\n"
+    'try:\n    simulate(load(sys.argv[1]), fast=True)\n'
+    'except ValueError as exc:\n    print(f"compiled: {exc}", file=sys.stderr)\n')
 
 
 def test_the_observer_is_found_by_its_entry_point(env):
@@ -175,10 +198,7 @@ def test_the_observer_through_the_graph_and_ftc_sim_to_the_bit(env, tmp_path):
     sim = _run(env, sys.executable, '-c', _SIM_ESTIMATES, str(scenario),
                str(tmp_path / 'sim.npz'))
     assert sim.returncode == 0, sim.stdout + sim.stderr
-    why = _run(env, sys.executable, '-c', 'import sys; from ftc_analysis.scenario import load; '
-               'from ftc_analysis.sim import simulate; simulate(load(sys.argv[1]), fast=True)',
-               str(scenario))
-    assert why.returncode != 0 and "design 'momentum'" in why.stderr, why.stderr[-500:]
+    assert 'compiled: ' in sim.stderr and "design 'momentum'" in sim.stderr, sim.stderr[-500:]
     ref = np.load(tmp_path / 'sim.npz')
     bag = read_run(tmp_path / 'graph' / 'momentum' / 'bag')
     js, est = bag.get('/joint_states'), bag.get('/fault_observer/fault')
@@ -212,17 +232,22 @@ def test_the_observer_in_a_campaign_beside_the_papers(env, tmp_path):
 
 
 def test_its_parameters_are_checked_like_ours(env, tmp_path):
-    scenario = tmp_path / 'bad.yaml'
-    for observer, named in (({'design': 'momentum', 'momentum': {'K': -1.0}}, 'momentum.K'),
-                            ({'design': 'momentum', 'momentum': {'Kz': 1.0}}, 'momentum.Kz')):
+    argvs, named = [], []
+    for i, (observer, name) in enumerate((
+            ({'design': 'momentum', 'momentum': {'K': -1.0}}, 'momentum.K'),
+            ({'design': 'momentum', 'momentum': {'Kz': 1.0}}, 'momentum.Kz'))):
+        scenario = tmp_path / f'bad{i}.yaml'
         scenario.write_text(yaml.safe_dump({**OBSERVER_SCENARIO, 'observer': observer}))
-        r = _ftc_sim(env, str(scenario))
-        assert r.returncode == 2 and named in r.stderr, r.stderr
-        assert 'Traceback' not in r.stderr
+        argvs.append([str(scenario)])
+        named.append(name)
     # the same from the command line, on a base file without the design's block
-    scenario.write_text(yaml.safe_dump(OBSERVER_SCENARIO))
-    r = _ftc_sim(env, str(scenario), '--set', 'observer.momentum.K=0.0')
-    assert r.returncode == 2 and 'momentum.K' in r.stderr, r.stderr
+    base = tmp_path / 'base.yaml'
+    base.write_text(yaml.safe_dump(OBSERVER_SCENARIO))
+    argvs.append([str(base), '--set', 'observer.momentum.K=0.0'])
+    named.append('momentum.K')
+    for name, (rc, err) in zip(named, _ftc_sim_many(env, *argvs)):
+        assert rc == 2 and name in err, err
+        assert 'Traceback' not in err
 
 
 def test_an_observer_that_raises_is_contained(env, tmp_path):

@@ -32,6 +32,8 @@ ftc_controller:
     stale_carry_bound: 5.0
     stale_hold_time: 30.0
     stale_decay_time: 30.0
+    estimate_takeover_tolerance: 1.0
+    estimate_takeover_wait: 5.0
     estimate_takeover_time: 2.0
     stale_timeout: 0.1
     fault_estimate_source: zero

@@ -112,10 +112,13 @@ SPEC = Spec('ftc_controller', (
           'hold: a stale estimate older than this decays towards zero', 's', 0.0, 1e6),
     Param('stale_decay_time', 30.0, 'hold: the time constant of that decay', 's', 1e-3,
           1e9),
+    Param('estimate_takeover_tolerance', 1.0,
+          'hold: a returning estimate is taken once within this of the held one (a restarted '
+          'observer starts from f_hat = 0 and converges) ...', 'N m', 0.0, 1e6),
+    Param('estimate_takeover_wait', 5.0, '... or after this long at most', 's', 0.0, 3600.0),
     Param('estimate_takeover_time', 2.0,
-          'hold: a returning estimate takes over from the held one along a smoothstep of '
-          'this length (a restarted observer starts from f_hat = 0: no step in the command); '
-          '0 = at once', 's', 0.0, 3600.0),
+          'hold: then it takes over from the held one along a smoothstep of this length (no '
+          'step in the command); 0 = at once', 's', 0.0, 3600.0),
     Param('stale_timeout', 0.1, 'no delayed sample for this long -> publish nothing', 's',
           1e-4, 3600.0, read_only=False, live='stale_timeout'),
     Param('fault_estimate_source', 'zero',

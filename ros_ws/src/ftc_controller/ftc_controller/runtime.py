@@ -84,7 +84,8 @@ class ControllerRuntime:
         self.estimate_timeout = p['estimate_timeout']
         self.stale_estimate_policy = p['stale_estimate_policy']
         self.hold = EstimateHold(p['stale_carry_bound'], p['stale_hold_time'],
-                                 p['stale_decay_time'], p['estimate_takeover_time'])
+                                 p['stale_decay_time'], p['estimate_takeover_time'],
+                                 p['estimate_takeover_tolerance'], p['estimate_takeover_wait'])
         self.divergence_threshold = p['divergence_threshold']
         self.origin = p['time_origin']
         self.origin_ns: int | None = None  # the announced origin, exactly (set_origin)
@@ -297,15 +298,16 @@ class ControllerRuntime:
         f_hat, f_rate = self.f_hat, None if self.rate is None else self.rate.rate
         if self.estimate_stale():
             # the documented fallback (stale_estimate_policy, ftc_controller.estimate_hold):
-            # the last estimate carried by its slope within a bound, or none; the slope is
-            # in the held value, not extrapolated again by the loop
+            # the last estimate carried by its slope within a bound to the sample's time, and
+            # across the delay by the loop as a live one is (the reference simulation of a
+            # dead observer on case 3's ramp: 0.60 rad without that, 0.28 rad with it), or
+            # none
             c.stale_estimate_ticks += 1
             if self.stale_estimate_policy == 'zero':
-                f_hat = np.zeros_like(self.f_hat)
+                f_hat, f_rate = np.zeros_like(self.f_hat), None
             else:
                 f_hat = self.hold.stale(self.last_stamp_ns * 1e-9, self.f_hat,
                                         self.f_stamp_ns * 1e-9, f_rate)
-            f_rate = None
         elif self.hold.held is not None:
             f_hat, taking_over = self.hold.live(self.last_stamp_ns * 1e-9, self.f_hat)
             if taking_over:

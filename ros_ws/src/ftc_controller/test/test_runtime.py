@@ -111,12 +111,14 @@ def test_a_killed_observer_is_carried_by_its_slope_and_a_restarted_one_takes_ove
     restarted: its estimate starts from 0 and converges to the ramp (time constant 0.2 s).
     While dead, the compensated f follows the slope (bounded by stale_carry_bound); the
     restarted estimate takes over along a 2 s smoothstep without a step, where taking it at
-    once (takeover 0) steps by the whole held value."""
+    once (takeover 0) steps by the whole held value. The take-over waits until the live
+    estimate is within estimate_takeover_tolerance (0.1 N m) of the held one."""
     rt = _runtime(controller='pd_comp', estimate_timeout=0.1, stale_carry_bound=0.5,
-                  estimate_takeover_time=takeover)
+                  estimate_takeover_time=takeover,
+                  estimate_takeover_tolerance=0.1 if takeover else 1e6)
     N = rt.N[:, 0]
     f_used, ts = [], []
-    for k in range(1400):  # 7 s of samples at 200 Hz
+    for k in range(1600):  # 8 s of samples at 200 Hz
         t_ns = k * 5_000_000
         t = t_ns * 1e-9
         if t < 2.0:
@@ -140,8 +142,15 @@ def test_a_killed_observer_is_carried_by_its_slope_and_a_restarted_one_takes_ove
     steps = np.abs(np.diff(f_used))[ts[1:] >= 4.9]
     if takeover:
         assert steps.max() < 0.02, steps.max()  # about 1.2 N m / s at most
-        assert rt.counters.takeover_ticks == 400
-        late = ts >= 7.0 - 0.005
+        # held (and carried) until the live estimate is within 0.1 N m of it
+        held_value = 0.35 * 1.995 + 0.5
+        restarted = 0.35 * ts * (1 - np.exp(-(ts - 5.0) / 0.2))
+        within = np.flatnonzero((ts >= 5.0) & (np.abs(restarted - held_value) <= 0.1))[0]
+        waited = rt.counters.takeover_ticks - 400
+        assert waited == within - np.flatnonzero(ts >= 5.0)[0], waited
+        held = (ts >= 5.0) & (ts < 5.0 + waited * 0.005)
+        assert np.allclose(f_used[held], held_value)
+        late = ts >= 7.5  # taken over by then
         assert np.allclose(f_used[late], 0.35 * ts[late] * (1 - np.exp(-(ts[late] - 5) / 0.2)))
     else:
         assert steps.max() > 1.0  # the held 1.2 N m dropped to the restarted observer's 0
