@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -16,6 +17,7 @@ from ftc_common.testing import params as _params
 from ftc_common.testing import ros_context, spin_until
 from ftc_common.qos import LIVE_WRITER_QOS
 from ftc_controller.controller_node import ControllerNode
+from ftc_controller.params import SPEC
 
 
 
@@ -184,3 +186,113 @@ def test_a_restarted_controller_joins_the_plant_time_not_its_first_sample():
         ex.add_node(ctl)
         assert spin_until(ex, lambda: ctl.runtime.origin_announced, 5.0)
         assert ctl.runtime.origin == plant.start_stamp_ns * 1e-9
+
+
+# -- every live parameter, at each end of its range -------------------------------------------
+LIVE = {p.name for p in SPEC if not p.read_only}
+
+
+def _live_rig(ctx, ex, **overrides):
+    ctl = ControllerNode(context=ctx, parameter_overrides=_params(
+        delay_compensation='none', time_origin=-1.0, origin_wait=0.0, **overrides))
+    rig = Rig(ctx)
+    ex.add_node(ctl)
+    ex.add_node(rig)
+    assert spin_until(ex, lambda: rig.pub.get_subscription_count() > 0
+                      and ctl._pub.get_subscription_count() > 0, 10.0)
+    return ctl, rig
+
+
+def _set(ctl, name, value):
+    result = ctl.set_parameters([Parameter(name, value=value)])[0]
+    assert result.successful, (name, value, result.reason)
+    assert getattr(ctl.runtime, SPEC[name].live) == value  # handed to the runtime
+
+
+def _now_ns(rig) -> int:
+    return rig.get_clock().now().nanoseconds
+
+
+def _feeding(rig, ex, seconds, offset_ns=0):
+    """Samples at 200 Hz stamped with the clock (+ offset_ns) for `seconds`."""
+    timer = rig.create_timer(0.005, lambda: rig.sample(_now_ns(rig) + offset_ns, (0.1, 0.2),
+                                                       (0.0, 0.0)))
+    spin_until(ex, lambda: False, seconds)
+    timer.cancel()
+    rig.destroy_timer(timer)
+
+
+@pytest.mark.wallclock  # staleness is wall time (conftest.py)
+def test_every_live_parameter_takes_effect_at_each_end_of_its_range_or_is_refused():
+    """Each live parameter set at run time to each end of its documented range changes what
+    the node does with the next messages (samples dropped or taken, ticks stale, the
+    command); beyond its range, or for a read-only parameter, the change is refused with the
+    reason and nothing changes."""
+    assert LIVE == {'max_stamp_offset', 'max_future_stamp', 'estimate_timeout',
+                    'stale_estimate_policy', 'stale_timeout'}, LIVE  # walk a new one here
+    with ros_context() as (ctx, ex):
+        ctl, rig = _live_rig(ctx, ex, max_future_stamp=1e10)
+        c = ctl.runtime.counters
+        # max_stamp_offset: 1e10 takes a sample stamped 1000 s after the epoch; 1e-3 drops
+        # one 0.5 s old
+        _set(ctl, 'max_stamp_offset', SPEC['max_stamp_offset'].max)
+        rig.sample(1000 * 10**9, (0.1, 0.2), (0.0, 0.0))
+        assert spin_until(ex, lambda: c.samples == 1, 5.0)
+        _set(ctl, 'max_stamp_offset', SPEC['max_stamp_offset'].min)
+        rig.sample(_now_ns(rig) - 500_000_000, (0.1, 0.2), (0.0, 0.0))
+        assert spin_until(ex, lambda: c.samples_dropped == 1, 5.0) and c.samples == 1
+        # max_future_stamp: 1e-6 drops a sample 50 ms ahead; 1e10 takes one 1000 s ahead
+        _set(ctl, 'max_stamp_offset', SPEC['max_stamp_offset'].max)
+        _set(ctl, 'max_future_stamp', SPEC['max_future_stamp'].min)
+        rig.sample(_now_ns(rig) + 50_000_000, (0.1, 0.2), (0.0, 0.0))
+        assert spin_until(ex, lambda: c.samples_dropped == 2, 5.0) and c.samples == 1
+        _set(ctl, 'max_future_stamp', SPEC['max_future_stamp'].max)
+        rig.sample(_now_ns(rig) + 1000 * 10**9, (0.1, 0.2), (0.0, 0.0))
+        assert spin_until(ex, lambda: c.samples == 2, 5.0)
+        # beyond the range, and a read-only parameter: refused, with the reason
+        for name in sorted(LIVE - {'stale_estimate_policy'}):
+            result = ctl.set_parameters([Parameter(name, value=SPEC[name].max * 10)])[0]
+            assert not result.successful and result.reason, name
+        result = ctl.set_parameters([Parameter('stale_estimate_policy', value='forget')])[0]
+        assert not result.successful and 'hold' in result.reason, result.reason
+        result = ctl.set_parameters([Parameter('control_rate', value=10.0)])[0]
+        assert not result.successful and ctl.runtime.params['control_rate'] == 1000.0
+    with ros_context() as (ctx, ex):
+        ctl, rig = _live_rig(ctx, ex, fault_estimate_source='observer', controller='pd_comp',
+                             trajectory_amplitude=[0.0, 0.0])
+        c = ctl.runtime.counters
+        estimate = rig.create_publisher(JointState, '/fault_observer/fault_estimate',
+                                        LIVE_WRITER_QOS)
+        # the controller's reader and its liveliness watcher (ftc_common.liveliness)
+        assert spin_until(ex, lambda: estimate.get_subscription_count() >= 2, 10.0)
+        msg = JointState(name=['joint1', 'joint2'], effort=[13.5, 13.5])
+        msg.header.stamp = ns_to_stamp(_now_ns(rig))
+        estimate.publish(msg)
+        assert spin_until(ex, lambda: ctl.runtime.f_stamp_ns > 0, 5.0)
+        # estimate_timeout: at its largest, an estimate never again is never stale
+        _set(ctl, 'estimate_timeout', SPEC['estimate_timeout'].max)
+        _feeding(rig, ex, 0.4)
+        assert c.commands > 20 and c.stale_estimate_ticks == 0
+        # at its smallest it is stale at once; the policy then decides what is compensated
+        _set(ctl, 'estimate_timeout', SPEC['estimate_timeout'].min)
+        _set(ctl, 'stale_estimate_policy', 'hold')
+        stale = c.stale_estimate_ticks
+        _feeding(rig, ex, 0.3)
+        assert c.stale_estimate_ticks > stale + 20
+        # a reference at rest and the same sample throughout: the commands under the two
+        # policies differ by N f exactly (PD + comp is affine in f)
+        hold = np.array(rig.cmds[-1])
+        _set(ctl, 'stale_estimate_policy', 'zero')
+        _feeding(rig, ex, 0.3)
+        step = np.array(rig.cmds[-1]) - hold
+        assert np.allclose(np.abs(step), [13.5, 13.5], atol=1e-6), step
+        # stale_timeout: at its largest, commands go on after the samples stop; at its
+        # smallest (0.1 ms, below the sample period) nearly every tick is stale
+        _set(ctl, 'stale_timeout', SPEC['stale_timeout'].max)
+        n = len(rig.cmds)
+        spin_until(ex, lambda: False, 0.3)
+        assert len(rig.cmds) > n + 50
+        _set(ctl, 'stale_timeout', SPEC['stale_timeout'].min)
+        stale = c.stale_ticks
+        _feeding(rig, ex, 0.3)
+        assert c.stale_ticks > stale + 100
