@@ -203,3 +203,96 @@ def test_runtime_parameter_change_validated():
         assert ok.successful and plant.sim.effort_limit == 50.0
         ro = plant.set_parameters([Parameter('physics_rate', value=10.0)])[0]
         assert not ro.successful
+
+
+@pytest.mark.wallclock  # command_timeout is wall time (conftest.py)
+def test_every_live_parameter_takes_effect_at_each_end_of_its_range_or_is_refused():
+    """Each live parameter set at run time to each end of its documented range changes the
+    torque the plant applies from the next sample on (as its /joint_states report it); beyond
+    its range, or real_time_factor on a wall-clock plant, the change is refused with the
+    reason."""
+    from manip_plant.params import SPEC
+    live = {p.name for p in SPEC if not p.read_only}
+    assert live == {'effort_limit', 'command_limit', 'command_timeout', 'timeout_policy',
+                    'timeout_damping', 'timeout_stiffness', 'real_time_factor'}, live
+    with ros_context() as (ctx, ex):
+        plant = PlantNode(context=ctx, parameter_overrides=_params(
+            initial_position=[0.4, 0.3], initial_velocity=[1.0, -0.5]))
+        probe = Probe(ctx)
+        ex.add_node(plant)
+        ex.add_node(probe)
+        _wait_connected(ex, probe, plant)
+        assert spin_until(ex, lambda: len(probe.states) > 100, 10.0)  # running
+        arm, c = plant.sim.arm, plant.sim.counters
+
+        def set_(name, value, ok=True):
+            r = plant.set_parameters([Parameter(name, value=value)])[0]
+            assert r.successful == ok, (name, value, r.reason)
+            return plant.get_clock().now().nanoseconds  # what follows is stamped after it
+
+        def after(t_ns, n=60):
+            """The first n samples stamped from 2 ms after t_ns (samples reach the probe
+            some way behind the plant on this one-thread executor: waited for, not timed)."""
+            got, seen = [], [0]
+
+            def enough() -> bool:
+                for m in probe.states[seen[0]:]:
+                    if stamp_to_ns(m.header.stamp) > t_ns + 2_000_000:
+                        got.append(m)
+                seen[0] = len(probe.states)
+                return len(got) >= n
+            assert spin_until(ex, enough, 20.0), len(got)
+            return got[:n]
+
+        def policy_torque(m, K=0.0, D=5.0, q_hold=None):
+            q, dq = np.array(m.position), np.array(m.velocity)
+            hold = 0.0 if q_hold is None else K * (q_hold - q)
+            return np.clip(arm.gravity(q) + hold - D * dq, -300.0, 300.0)
+
+        # command_timeout at its largest: a command is held however long no other comes
+        set_('command_timeout', SPEC['command_timeout'].max)
+        probe.send((4.0, 1.0))
+        assert spin_until(ex, lambda: c.commands_accepted == 1, 5.0)
+        t = set_('effort_limit', SPEC['effort_limit'].max)
+        assert all(list(m.effort) == [4.0, 1.0] for m in after(t, 300))
+        # effort_limit at its smallest: the same command saturated
+        t = set_('effort_limit', SPEC['effort_limit'].min)
+        assert all(list(m.effort) == [1e-6, 1e-6] for m in after(t))
+        set_('effort_limit', 300.0)
+        # command_limit at its smallest: a 4 N m command refused; at its largest, taken
+        set_('command_limit', SPEC['command_limit'].min)
+        probe.send((4.0, 1.0))
+        assert spin_until(ex, lambda: c.commands_rejected == 1, 5.0)
+        set_('command_limit', SPEC['command_limit'].max)
+        probe.send((4.0, 1.0))
+        assert spin_until(ex, lambda: c.commands_accepted == 2, 5.0)
+        # command_timeout at its smallest: the policy from the next sample on
+        t = set_('command_timeout', SPEC['command_timeout'].min)
+        assert all(np.allclose(m.effort, policy_torque(m), atol=1e-9) for m in after(t))
+        # the policy's gains at each end, and each policy
+        t = set_('timeout_damping', SPEC['timeout_damping'].min)
+        assert all(np.allclose(m.effort, policy_torque(m, D=0.0), atol=1e-9) for m in after(t))
+        t = set_('timeout_damping', SPEC['timeout_damping'].max)
+        got = after(t)
+        assert all(np.allclose(m.effort, policy_torque(m, D=1e9), atol=1e-9) for m in got)
+        assert any(np.max(np.abs(m.effort)) == 300.0 for m in got)  # saturated
+        set_('timeout_damping', 5.0)
+        t = set_('timeout_policy', 'zero_torque')
+        assert all(list(m.effort) == [0.0, 0.0] for m in after(t))
+        for K in (SPEC['timeout_stiffness'].min, SPEC['timeout_stiffness'].max):
+            set_('timeout_stiffness', K)
+            t = set_('timeout_policy', 'hold_position')  # re-armed: q_hold where it begins
+            got = after(t)
+            q_hold = plant.sim.q_hold.copy()
+            assert all(np.allclose(m.effort, policy_torque(m, K=K, q_hold=q_hold), atol=1e-6)
+                       for m in got[5:]), K
+            set_('timeout_policy', 'gravity_damping')
+        # refused, with the reason, and nothing changed
+        r = plant.set_parameters([Parameter('real_time_factor', value=2.0)])[0]
+        assert not r.successful and 'sim_time' in r.reason, r.reason
+        for name in sorted(live - {'timeout_policy', 'real_time_factor'}):
+            r = plant.set_parameters([Parameter(name, value=SPEC[name].max * 10)])[0]
+            assert not r.successful and r.reason, name
+        r = plant.set_parameters([Parameter('timeout_policy', value='let_go')])[0]
+        assert not r.successful and 'hold_position' in r.reason, r.reason
+        assert plant.sim.effort_limit == 300.0 and plant.sim.timeout_policy == 'gravity_damping'

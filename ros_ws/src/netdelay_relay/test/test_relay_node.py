@@ -260,3 +260,67 @@ def test_cdr_header_stamp_parse_matches_serialization():
     assert cdr_header_stamp(serialize_message(msg)) == pytest.approx(1_797_000_123.456789012)
     with pytest.raises(ValueError):
         cdr_header_stamp(b'\x00\x01')
+
+
+def test_every_live_parameter_takes_effect_at_each_end_of_its_range_or_is_refused():
+    """delay, jitter and drop_probability set at run time to each end of their ranges change
+    what the relay does with the next messages; beyond them the change is refused with the
+    reason and nothing changes."""
+    from netdelay_relay.params import SPEC
+    assert {p.name for p in SPEC if not p.read_only} == {'delay', 'jitter', 'drop_probability'}
+    with ros_context() as (ctx, ex):
+        relay = RelayNode(context=ctx, parameter_overrides=_params(
+            input_topic='/a', output_topic='/a_delayed', delay=0.5, preserve_order=False,
+            message_type='sensor_msgs/msg/JointState'))
+        src, sink = Source(ctx), Sink(ctx, '/a_delayed')
+        for n in (relay, src, sink):
+            ex.add_node(n)
+        assert spin_until(ex, lambda: src.js.get_subscription_count() > 0
+                          and relay._pub.get_subscription_count() > 0, 10.0)
+        c, sent = relay.line.counters, [0]
+
+        def send(n):
+            for _ in range(n):
+                msg = JointState(position=[float(sent[0])])
+                msg.header.stamp = ns_to_stamp(1_000_000 * sent[0] + 1)
+                src.js.publish(msg)
+                sent[0] += 1
+
+        def set_(name, value, ok=True):
+            r = relay.set_parameters([Parameter(name, value=value)])[0]
+            assert r.successful == ok, (name, value, r.reason)
+            return r
+
+        # delay at 0: each message out as it arrives
+        set_('delay', 0.0)
+        send(10)
+        assert spin_until(ex, lambda: len(sink.got) == 10, 10.0)
+        # drop_probability at 1: every message lost; back at 0: none
+        set_('drop_probability', 1.0)
+        send(10)
+        assert spin_until(ex, lambda: c.dropped_by_model == 10, 10.0)
+        set_('drop_probability', 0.0)
+        send(10)
+        assert spin_until(ex, lambda: len(sink.got) == 20, 10.0) and c.dropped_by_model == 10
+        # delay at 3600 s: the next ones held, released an hour after their arrival
+        set_('delay', 3600.0)
+        t_send = relay.get_clock().now().nanoseconds * 1e-9
+        send(1)
+        assert spin_until(ex, lambda: len(relay.line) == 1, 10.0)
+        spin_until(ex, lambda: False, 0.3)
+        t_now = relay.get_clock().now().nanoseconds * 1e-9
+        assert len(sink.got) == 20
+        assert t_send + 3600.0 <= relay.line.next_release() <= t_now + 3600.0
+        # jitter at its largest (= delay): twenty more drawn over [arrival, arrival + 7200 s]
+        # (unordered: preserve_order false), the earliest well before the hour
+        set_('jitter', 3600.0)
+        send(20)
+        assert spin_until(ex, lambda: len(relay.line) == 21, 10.0)
+        assert relay.line.next_release() < t_now + 3000.0
+        # beyond the ranges: refused with the reason, nothing changed
+        assert 'jitter' in set_('delay', 1.0, ok=False).reason  # jitter would exceed it
+        set_('delay', 3601.0, ok=False)
+        set_('drop_probability', 1.5, ok=False)
+        set_('jitter', 3600.5, ok=False)
+        assert (relay.line.delay, relay.line.jitter, relay.line.drop_probability) == \
+            (3600.0, 3600.0, 0.0)
