@@ -303,7 +303,9 @@ class ControllerRuntime:
             # dead observer on case 3's ramp: 0.60 rad without that, 0.28 rad with it), or
             # none
             c.stale_estimate_ticks += 1
-            if self.stale_estimate_policy == 'zero':
+            if self.stale_estimate_policy == 'zero' or self.f_stamp_ns < 0:
+                # (none yet, e.g. a restarted controller whose first sample came first:
+                # nothing to hold, and its first estimate is taken at once)
                 f_hat, f_rate = np.zeros_like(self.f_hat), None
             else:
                 f_hat = self.hold.stale(self.last_stamp_ns * 1e-9, self.f_hat,

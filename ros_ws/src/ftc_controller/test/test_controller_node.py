@@ -213,13 +213,14 @@ def _now_ns(rig) -> int:
     return rig.get_clock().now().nanoseconds
 
 
-def _feeding(rig, ex, seconds, offset_ns=0):
-    """Samples at 200 Hz stamped with the clock (+ offset_ns) for `seconds`."""
-    timer = rig.create_timer(0.005, lambda: rig.sample(_now_ns(rig) + offset_ns, (0.1, 0.2),
-                                                       (0.0, 0.0)))
-    spin_until(ex, lambda: False, seconds)
+def _feeding(rig, ex, until, timeout=10.0):
+    """Samples at 200 Hz stamped with the clock until `until()` (waited for, not timed: a
+    loaded machine ticks less often); returns until()."""
+    timer = rig.create_timer(0.005, lambda: rig.sample(_now_ns(rig), (0.1, 0.2), (0.0, 0.0)))
+    done = spin_until(ex, until, timeout)
     timer.cancel()
     rig.destroy_timer(timer)
+    return done
 
 
 @pytest.mark.wallclock  # staleness is wall time (conftest.py)
@@ -271,28 +272,30 @@ def test_every_live_parameter_takes_effect_at_each_end_of_its_range_or_is_refuse
         assert spin_until(ex, lambda: ctl.runtime.f_stamp_ns > 0, 5.0)
         # estimate_timeout: at its largest, an estimate never again is never stale
         _set(ctl, 'estimate_timeout', SPEC['estimate_timeout'].max)
-        _feeding(rig, ex, 0.4)
-        assert c.commands > 20 and c.stale_estimate_ticks == 0
+        n = c.commands
+        assert _feeding(rig, ex, lambda: c.commands > n + 50)
+        assert c.stale_estimate_ticks == 0
         # at its smallest it is stale at once; the policy then decides what is compensated
         _set(ctl, 'estimate_timeout', SPEC['estimate_timeout'].min)
         _set(ctl, 'stale_estimate_policy', 'hold')
         stale = c.stale_estimate_ticks
-        _feeding(rig, ex, 0.3)
-        assert c.stale_estimate_ticks > stale + 20
+        assert _feeding(rig, ex, lambda: c.stale_estimate_ticks > stale + 20)
         # a reference at rest and the same sample throughout: the commands under the two
         # policies differ by N f exactly (PD + comp is affine in f)
         hold = np.array(rig.cmds[-1])
         _set(ctl, 'stale_estimate_policy', 'zero')
-        _feeding(rig, ex, 0.3)
+        stale = c.stale_estimate_ticks
+        assert _feeding(rig, ex, lambda: c.stale_estimate_ticks > stale + 50)
+        spin_until(ex, lambda: False, 0.1)  # the commands in flight: all of the new policy
         step = np.array(rig.cmds[-1]) - hold
         assert np.allclose(np.abs(step), [13.5, 13.5], atol=1e-6), step
         # stale_timeout: at its largest, commands go on after the samples stop; at its
         # smallest (0.1 ms, below the sample period) nearly every tick is stale
         _set(ctl, 'stale_timeout', SPEC['stale_timeout'].max)
         n = len(rig.cmds)
-        spin_until(ex, lambda: False, 0.3)
-        assert len(rig.cmds) > n + 50
+        assert spin_until(ex, lambda: len(rig.cmds) > n + 50, 10.0)
         _set(ctl, 'stale_timeout', SPEC['stale_timeout'].min)
-        stale = c.stale_ticks
-        _feeding(rig, ex, 0.3)
-        assert c.stale_ticks > stale + 100
+        stale, ticks = c.stale_ticks, c.ticks
+        assert _feeding(rig, ex, lambda: c.ticks > ticks + 200)
+        assert c.stale_ticks - stale > 0.5 * (c.ticks - ticks), (c.stale_ticks - stale,
+                                                                 c.ticks - ticks)

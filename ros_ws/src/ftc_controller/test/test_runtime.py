@@ -164,3 +164,20 @@ def test_a_stale_estimate_decays_only_when_old():
     assert hold.stale(10.0, f, 0.0, np.array([0.5]))[0] == pytest.approx(5.0)  # capped at +1
     assert hold.stale(15.0, f, 0.0, np.array([0.5]))[0] == pytest.approx(5.0 * np.exp(-1.0))
     assert hold.stale(5.0, f, 0.0, None)[0] == 4.0  # no slope known: held as it was
+
+
+def test_a_first_estimate_after_the_first_samples_is_taken_at_once():
+    """A (re)started controller whose samples come before any estimate has nothing to hold:
+    its first estimate is compensated from the tick it arrives, with no take-over."""
+    rt = _runtime(controller='pd_comp', estimate_timeout=0.1)
+    for k in range(100):  # 0.5 s of samples, no estimate: stale, nothing held
+        t_ns = k * 5_000_000
+        rt.on_sample(t_ns, X, U, t_ns * 1e-9)
+        rt.tick(t_ns * 1e-9, t_ns * 1e-9)
+    assert rt.counters.stale_estimate_ticks > 0 and rt.hold.held is None
+    t_ns = 100 * 5_000_000
+    rt.on_sample(t_ns, X, U, t_ns * 1e-9)
+    assert rt.on_fault_torque(t_ns, [13.5, 13.5], t_ns * 1e-9)
+    out = rt.tick(t_ns * 1e-9, t_ns * 1e-9)
+    assert _compensated(rt, out.u, t_ns * 1e-9) == pytest.approx(13.5)
+    assert rt.counters.takeover_ticks == 0
