@@ -180,7 +180,8 @@ class _Collector:
                                      raw=True)
         from diagnostic_msgs.msg import DiagnosticArray
         writer.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', offered)
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self._decode_diag = partial(deserialize_message, message_type=DiagnosticArray)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100, raw=True)
 
     def _on(self, topic: str, raw: bytes) -> None:
         from ftc_common.stamps import stamp_to_ns
@@ -192,15 +193,15 @@ class _Collector:
                 self.estimates.append((stamp_to_ns(msg.header.stamp), list(msg.effort)))
                 self.last_rx = time.monotonic()
 
-    def _on_diag(self, msg) -> None:
-        from rclpy.serialization import serialize_message
-        for status in msg.status:
-            if status.name.startswith('fault_observer'):
-                self.diagnostics = {kv.key: kv.value for kv in status.values}
-                self.diagnostics['message'] = status.message
-                with self._lock:
-                    self._writer.write('/diagnostics', self._node.get_clock().now().nanoseconds,
-                                       serialize_message(msg))
+    def _on_diag(self, raw: bytes) -> None:
+        msg = self._decode_diag(raw)
+        observer = [st for st in msg.status if st.name.startswith('fault_observer')]
+        if not observer:
+            return
+        self.diagnostics = {kv.key: kv.value for kv in observer[-1].values}
+        self.diagnostics['message'] = observer[-1].message
+        with self._lock:
+            self._writer.write('/diagnostics', self._node.get_clock().now().nanoseconds, raw)
 
 
 def run(args) -> int:
@@ -214,8 +215,8 @@ def run(args) -> int:
     from .replay import MissingTopics, ReplayNode, open_replay_bag
     import subprocess
     bag = Path(args.bag)
-    params, source = observer_params(bag, Path(args.params) if args.params else None,
-                                     parse_sets(args.set))
+    sets = parse_sets(args.set)
+    params, source = observer_params(bag, Path(args.params) if args.params else None, sets)
     out = Path(args.out) if args.out else bag.parent / 'diagnosis'
     if (out / 'bag').exists():
         raise DiagnoseError(f'{out / "bag"} exists: pass another --out')
@@ -239,7 +240,7 @@ def run(args) -> int:
     log_path = out / 'fault_observer.log'
     print(f'ftc-replay --diagnose: {len(samples)} samples of {bag} at x{args.rate:g} into a '
           f'fresh fault_observer ({source}'
-          + ''.join(f', {k}={v}' for k, v in parse_sets(args.set).items()) + ')', flush=True)
+          + ''.join(f', {k}={v}' for k, v in sets.items()) + ')', flush=True)
     with open(log_path, 'w') as log:
         observer = subprocess.Popen(
             [node_executable('fault_observer', 'observer_node'), '--ros-args',
@@ -287,7 +288,7 @@ def run(args) -> int:
     same = (len(stamps) == len(reference[0]) and np.array_equal(stamps, reference[0])
             and np.array_equal(f, reference[1]))
     report = {
-        'bag': str(bag), 'params': str(source), 'set': parse_sets(args.set),
+        'bag': str(bag), 'params': str(source), 'set': sets,
         'rate': args.rate, 'samples': len(samples), 'estimates': len(est),
         'observer': collector.diagnostics,
         'equal_to_lockstep_rerun': bool(same),
