@@ -11,12 +11,13 @@ scheduler gives the timed processes whatever they ask for first, and the rest of
 remainder. The `wallclock` tests are also one unit of work for pytest-xdist (--dist loadfile),
 handed out first, so one worker runs them in sequence while the other takes the modules.
 
-The fault-injection tests (_ALONE_MODULES) run alone in any case, and so does every `wallclock`
-test where the priority may not be raised: every test holds a shared lock on the
-suite's lock file while it runs (setup, call and teardown) and a `wallclock` test holds it
-exclusively, so the other worker waits between two tests until it is done. A gate lock taken
-before the run lock keeps a waiting `wallclock` test from being starved by a worker that
-starts test after test. Without xdist the locks are taken but never contended.
+The fault-injection tests (_ALONE_MODULES) run without a graph beside them in any case: the
+other worker goes on with pure tests only, at BESIDE_ALONE_NICE, and its graph tests wait.
+Every `wallclock` test runs alone where the priority may not be raised: every test holds a
+shared lock on the suite's lock file while it runs (setup, call and teardown) and a `wallclock`
+test holds it exclusively, so the other worker waits between two tests until it is done. A
+gate lock taken before the run lock keeps a waiting `wallclock` test from being starved by a
+worker that starts test after test. Without xdist the locks are taken but never contended.
 """
 from __future__ import annotations
 
@@ -63,8 +64,9 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.graph)
     if _WORKER.startswith('gw'):
         # the order xdist hands the units out in (test.sh: --no-loadscope-reorder): the
-        # wallclock unit first, then the graphs, the long simulations and the rest, so that
-        # the short ones fill the end of the run on both workers
+        # wallclock unit first (what runs alone at its head), then the long pure simulations,
+        # the graphs and the rest, so that the short ones fill the end of the run on both
+        # workers
         items.sort(key=_cost_rank)
         if _WORKER == 'gw0':
             _write_wallclock_ids(config, [i.nodeid for i in items if _is_wallclock(i)])
@@ -74,10 +76,15 @@ def _is_wallclock(item) -> bool:
     return item.get_closest_marker('wallclock') is not None
 
 
-def _cost_rank(item) -> int:
+def _cost_rank(item) -> tuple[int, int]:
+    # within the wallclock unit, the modules that run alone first: the other worker is then on
+    # the long pure modules, which go on beside them (_protocol), rather than on a graph that
+    # would wait
     if _is_wallclock(item):
-        return 0
-    return 1 if item.get_closest_marker('graph') else 2 if item.get_closest_marker('slow') else 3
+        return 0, 0 if _runs_alone(item) else 1
+    if item.get_closest_marker('graph'):
+        return 2, 0
+    return (1 if item.get_closest_marker('slow') else 3), 0
 
 
 def _lock_dir(config) -> Path:
@@ -146,6 +153,17 @@ def _flock(path: Path, mode: int):
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def _try_flock(path: Path, mode: int) -> bool:
+    """Whether the lock could be taken at once (it is released again)."""
+    with open(path, 'a+') as f:
+        try:
+            fcntl.flock(f, mode | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        fcntl.flock(f, fcntl.LOCK_UN)
+        return True
+
+
 @contextmanager
 def _nice(value: int):
     # Linux nice values are per thread: this one's, inherited by the threads and processes
@@ -161,8 +179,18 @@ def _nice(value: int):
 _PRIORITY = None  # whether _may_raise_priority(), asked once per worker
 # wall-clock tests that run alone even where the priority can be raised: the fault-injection
 # graph (five nodes, a flooder, kills and restarts) lost its timing beside another worker under
-# a CPU hog at nice -10 too
+# a CPU hog at nice -10 too. Beside them only pure tests (no graph) go on, at BESIDE_ALONE_NICE:
+# the scheduler gives them what the timed processes leave (a weight of 15 against their 9548)
 _ALONE_MODULES = {'tests/test_fault_injection.py'}
+BESIDE_ALONE_NICE = 19
+
+
+def _runs_alone(item) -> bool:
+    return _is_wallclock(item) and bool(_ALONE_MODULES.intersection(item.nodeid.split('::')[:1]))
+
+
+def _may_run_beside_alone(item) -> bool:
+    return item.get_closest_marker('graph') is None
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -188,11 +216,16 @@ def _protocol(item):
     if _PRIORITY is None:
         _PRIORITY = _may_raise_priority()
     gate, run, wallclock = d / 'gate', d / 'run', d / 'wallclock'
-    alone = exclusive and _ALONE_MODULES.intersection(item.nodeid.split('::')[:1])
+    alone = _runs_alone(item)
     if _PRIORITY and not alone:
         if exclusive:
             from ftc_bringup.system import CONTROL_PATH_NICE
             with _flock(wallclock, fcntl.LOCK_EX), _nice(CONTROL_PATH_NICE):
+                yield
+        elif _may_run_beside_alone(item) and not _try_flock(gate, fcntl.LOCK_SH):
+            # a test that runs alone holds the gate (waiting for the run lock or running):
+            # this one goes on without the run lock, at the lowest priority
+            with _nice(BESIDE_ALONE_NICE):
                 yield
         else:
             with _flock(gate, fcntl.LOCK_SH):

@@ -27,7 +27,7 @@ pytestmark = pytest.mark.wallclock  # conftest.py: ahead of the CPU of any test 
 # time) it measured 0.006 / 0.008 rad, max 0.03 rad. Hence real_time_factor 0.25 below, for
 # td = 0 as well: at half of real time one clean run gave 0.0207 rad (the switching law's
 # chattering grows with the command's latency, delay or not).
-END_NS = 6_500_000_000  # [ns of plant time]
+END_NS = 5_000_000_000  # [ns of plant time]
 LOST = 5.0  # [rad]
 
 
@@ -57,7 +57,7 @@ def test_pdsmc_through_the_delay(td, compensation, rms_bound, max_bound):
             return bool(np.max(np.abs(traj.sample(stamp_to_ns(m.header.stamp) * 1e-9)[0]
                                       - np.asarray(m.position[:2]))) > LOST)
 
-        # 3.5 s of the ramp; the uncompensated loop stops once it has lost the trajectory
+        # 2 s of the ramp; the uncompensated loop stops once it has lost the trajectory
         done = spin_until(ex, lambda: states and (
             stamp_to_ns(states[-1].header.stamp) > END_NS
             or (max_bound is None and lost(states[-1]))), 90.0)

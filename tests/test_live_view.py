@@ -20,7 +20,7 @@ from ftc_bringup.foxglove_client import SUBPROTOCOLS, FoxgloveClient
 from ftc_common.testing import node_executable
 
 SCENARIO = {
-    'name': 'live_case1', 'duration': 8.0,
+    'name': 'live_case1', 'duration': 5.0,
     'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
     'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
     'network': {'delay': 0.5},

@@ -26,12 +26,13 @@ from ftc_common.testing import NodeProcess, node_executable, ros_context, spin_u
 # lockstep results do not depend on the executor; the events one is 1.6x faster here
 LOCKSTEP_ENV = {**os.environ, 'FTC_EXECUTOR': 'events'}
 
-# fault case 1 (13.5 N m from t = 3 s), PDSMC with the predictor, td = 0.5 s, compensating
+# fault case 1 (13.5 N m from t = 1.5 s: the report's estimation metrics leave out the 3 s
+# after it, and the estimates end at 5.5 - td), PDSMC with the predictor, td = 0.5 s, compensating
 # with the true fault; the observer estimates beside it
 SCENARIO = {
-    'name': 'short_case1', 'duration': 8.0,
+    'name': 'short_case1', 'duration': 5.5,
     'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
-    'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -28.5},
     'network': {'delay': 0.5},
     'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
     'fault_estimate': 'oracle', 'observer': {'gains': 'paper'},
@@ -64,19 +65,19 @@ def _metrics(run_dir: Path) -> dict:
 def test_run_is_recorded_and_reported(runs):
     d = runs[0]
     m = _metrics(d)
-    assert m['run']['status'] == 'completed' and m['run']['plant_time_s'] == pytest.approx(8.0)
+    assert m['run']['status'] == 'completed' and m['run']['plant_time_s'] == pytest.approx(5.5)
     assert m['health']['lockstep_stalls'] in ('0', 0)
     # every sample of the plant, and in lockstep the relay releases the sample stamped
     # t_k - td at the tick t_k: the delayed topic is the plant's samples up to T - td, by
     # stamp (the recorder's receive times are how busy it was, not the relay)
-    assert m['messages']['/joint_states'] == 1600
+    assert m['messages']['/joint_states'] == 1100
     bag = read_run(d / 'short_case1' / 'bag')
     sent = np.round(bag.get('/joint_states').stamp * 1e9).astype(np.int64)
     released = np.round(bag.get('/joint_states_delayed').stamp * 1e9).astype(np.int64)
     assert np.array_equal(released, sent[sent <= sent[-1] - 500_000_000])
     assert m['loop']['tick_rate_hz_sim'] == pytest.approx(200.0, rel=1e-6)
     est = m['estimation']
-    assert est['true_onset'] == pytest.approx(3.0, abs=0.006)
+    assert est['true_onset'] == pytest.approx(1.5, abs=0.006)
     assert 0.0 < est['detection_delay'] < 0.5
     assert est['max_error_after_convergence'] < 0.135  # 1 % of the 13.5 N m fault
     assert m['diverged_at'] is None and max(m['tracking']['rms_error']) < 0.5
@@ -161,7 +162,7 @@ def test_one_command_diagnoses_the_run_again_with_other_parameters(runs, tmp_pat
     bag = runs[0] / 'short_case1' / 'bag'
     r, same = _diagnose(bag, tmp_path / 'same')
     assert r.returncode == 0, r.stdout + r.stderr
-    assert same['estimates'] == same['samples'] > 1000, same
+    assert same['estimates'] == same['samples'] == 1000, same  # 5 s at 200 Hz
     assert same['equal_to_lockstep_rerun'], same['against_lockstep_rerun']
     assert same['against_recorded']['samples'] == same['samples']
     assert max(same['against_recorded']['max']) < 1e-9, same['against_recorded']

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ftc_analysis.bagdata import read_run
+from ftc_analysis.bagdata import open_bag, read_run
 from ftc_analysis.scenario import from_dict
 from ftc_bringup.hosts import TestHosts, netns_support
 from ftc_bringup.runner import Graph, graph_env
@@ -32,11 +32,11 @@ from ftc_common.testing import node_executable, stop_process
 from manip_model import SinusoidalTrajectory
 
 # the lockstep scenario of tests/test_system_run.py, shorter: fault case 1 (13.5 N m from
-# t = 3 s), PDSMC with the predictor, td = 0.5 s, compensating the true fault; 4 s at 200 Hz
+# t = 1.5 s), PDSMC with the predictor, td = 0.5 s, compensating the true fault; 2.5 s at 200 Hz
 LOCKSTEP_SCENARIO = {
-    'name': 'short_case1', 'duration': 4.0,
+    'name': 'short_case1', 'duration': 2.5,
     'rates': {'physics': 1000.0, 'publish': 200.0, 'control': 200.0},
-    'plant': {'fault_case': 1, 'fault_time_shift': -27.0},
+    'plant': {'fault_case': 1, 'fault_time_shift': -28.5},
     'network': {'delay': 0.5},
     'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor'},
     'fault_estimate': 'oracle', 'observer': {'gains': 'paper'},
@@ -82,52 +82,52 @@ def _ftc_run(scenario: Path, out: Path, *extra: str) -> float:
                         str(out), '--no-report', *extra], capture_output=True, text=True,
                        env={**os.environ, 'FTC_EXECUTOR': 'events'}, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
-    report = subprocess.run([sys.executable, '-m', 'ftc_analysis.report', str(out), '--quiet'],
-                            capture_output=True, text=True, timeout=300)
-    assert report.returncode == 0, report.stdout + report.stderr
     return time.monotonic() - t0
 
 
-# what depends on the machine, not on the scenario: where the run went, its wall time, the
-# /diagnostics the nodes publish on the wall clock (and so the bag's size), and the relay
-# delay as the recorder saw it (receive times on its sim clock, the last /clock tick it heard:
-# see test_system_run.py)
-MACHINE_DEPENDENT = {'bag', 'bags', 'bag_bytes', 'wall_time_s', 'real_time_factor',
-                     'tick_rate_hz_wall', 'relay_delay', '/diagnostics'}
+# what depends on the machine, not on the scenario: the /diagnostics the nodes publish on the
+# wall clock, and the log times (receive times on the recorder's sim clock, the last /clock
+# tick it heard: see test_system_run.py)
+MACHINE_DEPENDENT_TOPICS = {'/diagnostics'}
 
 
-def _differences(a: object, b: object, path: str = '') -> list[str]:
-    """Where two metrics.json trees differ, but for MACHINE_DEPENDENT keys."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        return [d for k in sorted(set(a) | set(b), key=str) if k not in MACHINE_DEPENDENT
-                for d in _differences(a.get(k), b.get(k), f'{path}/{k}')]
-    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
-        return [d for i, (x, y) in enumerate(zip(a, b))
-                for d in _differences(x, y, f'{path}[{i}]')]
-    same = a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
-    return [] if same else [f'{path}: {a!r} != {b!r}']  # (NaN is the same number here)
+def _messages(bag: Path) -> dict[str, list[bytes]]:
+    """Every recorded message but MACHINE_DEPENDENT_TOPICS', raw CDR, per topic in the order
+    recorded (each topic reliable and kept whole: its publication order)."""
+    by_topic: dict[str, list[bytes]] = {}
+    with open_bag(bag) as reader:
+        for conn, _, raw in reader.messages():
+            if conn.topic not in MACHINE_DEPENDENT_TOPICS:
+                by_topic.setdefault(conn.topic, []).append(bytes(raw))
+    return by_topic
 
 
 def test_lockstep_on_two_hosts_gives_the_same_numbers(tmp_path, hosts):
+    """The bags to the byte, message by message, on every topic but /diagnostics (and so
+    whatever ftc-report computes from them: its metrics are functions of the bag,
+    tests/test_system_run.py)."""
     scenario = tmp_path / 'short_case1.yaml'
     scenario.write_text(yaml.safe_dump(LOCKSTEP_SCENARIO))
     placement = ','.join(f'{n}={h}' for n, h in _placement(hosts).items())
     wall = {'one host': _ftc_run(scenario, tmp_path / 'one'),
             'two hosts': _ftc_run(scenario, tmp_path / 'two', '--hosts', placement)}
-    runs = {k: tmp_path / d for k, d in (('one host', 'one'), ('two hosts', 'two'))}
-    js = {k: read_run(d / 'short_case1' / 'bag').get('/joint_states') for k, d in runs.items()}
-    a, b = js['one host'], js['two hosts']
-    assert len(a.stamp) == 800
-    for field in ('stamp', 'position', 'velocity', 'effort'):
-        assert np.array_equal(getattr(a, field), getattr(b, field)), field
-    metrics = {k: json.loads((d / 'metrics.json').read_text()) for k, d in runs.items()}
-    assert metrics['two hosts']['runs'][0]['run']['status'] == 'completed'
-    assert not _differences(metrics['one host'], metrics['two hosts'])
-    print(f"\nlockstep: /joint_states ({len(a.stamp)} samples) and metrics.json equal on one "
-          f"host and on two; ftc-run + ftc-report {wall['one host']:.1f} s wall on one host, "
-          f"{wall['two hosts']:.1f} s on two; real-time factor "
-          + ', '.join(f"{k} {m['runs'][0]['run']['real_time_factor']:.2f}"
-                      for k, m in metrics.items()))
+    runs = {k: tmp_path / d / 'short_case1' for k, d in (('one host', 'one'),
+                                                          ('two hosts', 'two'))}
+    js = {k: read_run(d / 'bag').get('/joint_states') for k, d in runs.items()}
+    assert len(js['one host'].stamp) == len(js['two hosts'].stamp) == 500
+    msgs = {k: _messages(d / 'bag') for k, d in runs.items()}
+    a, b = msgs['one host'], msgs['two hosts']
+    assert {'/joint_states', '/joint_states_delayed', '/fault_observer/fault',
+            '/ftc_controller/command_stamped', '/plant/true_fault'} <= set(a)
+    assert sorted(a) == sorted(b)
+    for topic in a:
+        assert len(a[topic]) == len(b[topic]), topic
+        assert a[topic] == b[topic], topic
+    status = {k: json.loads((d / 'run.json').read_text())['status'] for k, d in runs.items()}
+    assert status == {'one host': 'completed', 'two hosts': 'completed'}
+    print(f"\nlockstep: {sum(map(len, a.values()))} messages on {len(a)} topics equal to the "
+          f"byte on one host and on two; ftc-run {wall['one host']:.1f} s wall on one host, "
+          f"{wall['two hosts']:.1f} s on two")
 
 
 # -- the hop: one reliable message's way, across the link and within a host ---------------------

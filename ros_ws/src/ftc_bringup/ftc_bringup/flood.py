@@ -169,6 +169,28 @@ class Flooder(Node):
             self.seconds[topic] += time.monotonic() - t0
 
 
+MATCH_SETTLE = 0.5  # [s] every reader the graph shows matched, for this long, before flooding
+
+
+def _wait_for_readers(node: Flooder, wait: float) -> None:
+    """Until every topic has a reader and each writer is matched with every reader the ROS graph
+    shows on its topic, for MATCH_SETTLE on end (or `wait` has passed): a node may read a topic
+    through several readers (a watcher beside the reader: ftc_common.liveliness) that are
+    discovered one by one, and a message sent before a reliable reader matched never reaches
+    it, so its node could not count it."""
+    deadline = time.monotonic() + wait
+    since = None
+    while time.monotonic() < deadline:
+        if all(0 < node.count_subscribers(t) <= p.get_subscription_count()
+               for t, p in node.pubs.items()):
+            since = since or time.monotonic()
+            if time.monotonic() - since >= MATCH_SETTLE:
+                return
+        else:
+            since = None
+        time.sleep(0.05)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='ftc-flood', description=__doc__.split('\n\n')[0])
     ap.add_argument('--rate', type=float, default=1000.0, help='messages per second per topic')
@@ -194,10 +216,7 @@ def main(argv=None) -> int:
     wrong_type_node = Node('flood_wrong_type', context=other)
     node = Flooder(topics, wrong_type_node)
     try:
-        deadline = time.monotonic() + args.wait
-        while time.monotonic() < deadline and not all(
-                p.get_subscription_count() for p in node.pubs.values()):
-            time.sleep(0.05)
+        _wait_for_readers(node, args.wait)
         for group in ([[t] for t in topics] if args.one_at_a_time else [topics]):
             node.flood(group, args.rate, args.seconds)
         for pub in node.pubs.values():

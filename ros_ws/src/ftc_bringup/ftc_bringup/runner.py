@@ -221,7 +221,7 @@ def run_scenario(scn, out: Path, timeout: float | None = None, log=print,
     bar = None if progress is None else progress(scn.name, float(scn['duration']))
     try:
         while True:
-            time.sleep(0.5)
+            time.sleep(0.1)  # the plant's end is seen within this
             for name in graph.dead():
                 if name == 'plant' and (_read_status(status_file) or {}).get(
                         'state') in FINAL_STATES:
