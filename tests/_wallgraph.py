@@ -7,6 +7,7 @@ observer's estimate, 100 Hz, the relay in the path with td = 0."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import time
@@ -85,31 +86,38 @@ FLOOD_ORDER = ('/ftc_controller/commands', '/plant/origin', '/fault_observer/fau
 # land in the first window more or less depending on how fast each run's processes came up
 FLOOD_START, FLOOD_EACH, FLOOD_TOPICS = 6.0, 3.0, len(FLOOD_ORDER)  # [s of plant time], [s]
 FLOOD_SETUP = 6.0  # [s]: the flooder's start before its first message, at most
-FLOOD_SECONDS = FLOOD_EACH * FLOOD_TOPICS
 JOINTS = ['joint1', 'joint2']
 LOST = 0.5  # [rad]: the loop has lost the trajectory (undisturbed: RMS ~0.01-0.03 rad)
 
 
-def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict, dict]:
+COMMANDS = '/ftc_controller/command_stamped'  # each command with its tick's time
+
+
+def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict, dict,
+                                                    np.ndarray]:
     """(stamps [s], q [rad]) of the plant's own /joint_states in a bag that also holds a
-    flood's, the last /diagnostics values per status name, and the recorded type of each topic.
-    The plant's samples are told apart by their stamps, exactly on its publish grid from its
-    start `start_ns` (integer ns): a flood's plausible-looking messages are stamped at wall
-    times (and one stamped 1 s ahead, received late by a loaded recorder, looks like a sample
-    in every field)."""
+    flood's, the last /diagnostics values per status name, the recorded type of each topic,
+    and the tick times [s] of the controller's commands. The plant's samples are told apart by
+    their stamps, exactly on its publish grid from its start `start_ns` (integer ns): a flood's
+    plausible-looking messages are stamped at wall times (and one stamped 1 s ahead, received
+    late by a loaded recorder, looks like a sample in every field)."""
     from rosbags.typesys import Stores, get_typestore
 
     from ftc_analysis.bagdata import open_bag
     store = get_typestore(Stores.ROS2_JAZZY)
     period_ns = round(1e9 / SCENARIO['rates']['publish'])
-    stamps, q, diagnostics = [], [], {}
+    stamps, q, diagnostics, ticks = [], [], {}, []
     with open_bag(bag) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
-        conns = [c for c in reader.connections if c.topic in ('/joint_states', '/diagnostics')]
+        conns = [c for c in reader.connections
+                 if c.topic in ('/joint_states', '/diagnostics', COMMANDS)]
         for conn, log_ns, raw in reader.messages(connections=conns):
             try:
                 m = store.deserialize_cdr(raw, conn.msgtype)
             except Exception:  # noqa: BLE001 - a flood message rosbags' decoder refuses
+                continue
+            if conn.topic == COMMANDS:
+                ticks.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
                 continue
             if conn.topic == '/diagnostics':
                 for st in m.status:
@@ -120,13 +128,14 @@ def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict
                     and len(m.position) == 2:
                 stamps.append((start_ns + since) * 1e-9)
                 q.append(m.position)
-    return np.array(stamps), np.array(q), diagnostics, types
+    return np.array(stamps), np.array(q), diagnostics, types, np.array(ticks)
 
 
-def flood_run(out: Path, flood: bool) -> dict:
+def flood_run(out: Path, flood: bool, each: float = FLOOD_EACH) -> dict:
     """One run of the graph under `out`: from FLOOD_START on, `ftc-flood` on each topic of
-    FLOOD_ORDER in turn (`flood`), or as long undisturbed; what the nodes reported, the
-    flooder's counts and the tracking error of each plant sample (t [s since the start])."""
+    FLOOD_ORDER in turn for `each` seconds (`flood`), or as long undisturbed; what the nodes
+    reported, the flooder's counts and the tracking error of each plant sample (t [s since
+    the start])."""
     import subprocess
 
     from ftc_common.processes import node_executable, set_nice, stop_process
@@ -138,13 +147,13 @@ def flood_run(out: Path, flood: bool) -> dict:
             # at the control path's priority too: the flood at its full rate against it
             proc = subprocess.run(
                 [node_executable('ftc_bringup', 'ftc-flood'), '--rate', '1000', '--seconds',
-                 str(FLOOD_EACH), '--one-at-a-time', '--topics', ','.join(FLOOD_ORDER)],
+                 str(each), '--one-at-a-time', '--topics', ','.join(FLOOD_ORDER)],
                 capture_output=True, text=True, preexec_fn=lambda: set_nice(0, CONTROL_PATH_NICE),
                 timeout=120)
             assert proc.returncode == 0, proc.stderr
             sent = json.loads(proc.stdout.strip().splitlines()[-1])
         else:  # as long as a flood takes with its start-up
-            wait_until(start + FLOOD_START + FLOOD_SETUP + FLOOD_SECONDS, graph)
+            wait_until(start + FLOOD_START + FLOOD_SETUP + each * FLOOD_TOPICS, graph)
         # the plant may end its run by its safety stop (reported, below); nothing else may end
         wait_until(time.time() + 1.5, graph, allowed_dead=('plant',))
         alive = [n for n in graph.procs if n not in graph.dead()]
@@ -153,13 +162,14 @@ def flood_run(out: Path, flood: bool) -> dict:
         time.sleep(1.0)
     finally:
         codes = graph.stop()
-    stamps, q, diagnostics, types = bag_contents(out / 'bag',
-                                                 status(status_file)['start_stamp_ns'])
+    stamps, q, diagnostics, types, ticks = bag_contents(out / 'bag',
+                                                        status(status_file)['start_stamp_ns'])
     traj = SinusoidalTrajectory()
     t = stamps - start
     error = q[:, :2] - np.array([traj.sample(ti)[0] for ti in t])
     return {'codes': codes, 'alive': alive, 'sent': sent, 'plant': status(status_file),
             'diagnostics': diagnostics, 'types': types, 't': t, 'error': error,
+            'command_t': ticks - start, 'each': each,
             'start': start, 'origin_log': log_times(out / 'logs' / 'ftc_controller.log',
                                                     'plant time origin')}
 
@@ -167,8 +177,18 @@ def flood_run(out: Path, flood: bool) -> dict:
 def flood_windows(run: dict) -> dict[str, tuple[float, float]]:
     """{topic: (t0, t1) [s since the start]} while each topic of a flooded run was flooded,
     from 0.3 s after its first message (the loop's reaction) to its end."""
-    return {topic: (t - run['start'] + 0.3, t - run['start'] + FLOOD_EACH)
+    return {topic: (t - run['start'] + 0.3, t - run['start'] + run['each'])
             for topic, t in run['sent']['started'].items()}
+
+
+def commanded(run: dict, t0: float, t1: float) -> float:
+    """The share of the control ticks in [t0, t1) [s since the start] that sent a command:
+    the ticks are the control grid's instants in the window, its phase that of the first
+    command."""
+    t, period = run['command_t'], 1.0 / SCENARIO['rates']['control']
+    phase = t[0] % period
+    ticks = math.ceil((t1 - phase) / period - 1e-6) - math.ceil((t0 - phase) / period - 1e-6)
+    return np.count_nonzero((t >= t0) & (t < t1)) / ticks
 
 
 def rms(run: dict, t0: float, t1: float, parts: int = 5) -> np.ndarray:
