@@ -102,6 +102,7 @@ def test_the_jump_is_detected_and_tracked_in_the_compiled_loop():
     assert np.all(np.abs(f[after] - 13.5) < 0.5)
 
 
+@pytest.mark.slow  # (conftest.py) more than ~5 s of CPU
 def test_what_the_compiled_loop_does_not_run_falls_back_with_its_reason():
     scn = _scenario(plant={'disturbance_bound': 0.5})
     with pytest.raises(ValueError, match='disturbance'):

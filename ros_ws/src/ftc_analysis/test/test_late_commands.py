@@ -47,6 +47,7 @@ def test_on_the_grid_late_commands_leave_the_estimate_alone(on_time):
     assert np.all(rms < 0.15), (rms, on_time[1])
 
 
+@pytest.mark.slow  # (conftest.py) more than ~5 s of CPU
 def test_on_arrival_the_same_lateness_is_read_as_a_fault(on_time):
     # (40 s: the jump detector's noise floor takes the off-grid switches for noise, so the
     # estimate drifts off slowly instead of jumping: 0.16 N m at 12 s, saturated by 40 s)

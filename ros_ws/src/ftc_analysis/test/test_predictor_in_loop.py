@@ -139,6 +139,7 @@ def test_estimation_metrics_on_a_known_estimate():
     assert first_detection(t, np.zeros_like(t), 1.0, 0.1) is None
 
 
+@pytest.mark.slow  # (conftest.py) more than ~5 s of CPU
 def test_an_oracle_a_few_samples_old_tracks_as_one_stamped_at_the_tick(monkeypatch):
     """On the wall clock the true fault reaches the controller a hop after its stamp. Held,
     that age is a torque error the predictor integrates over the whole horizon (case 3's

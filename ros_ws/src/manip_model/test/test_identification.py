@@ -94,6 +94,7 @@ def test_the_arm_of_its_base_parameters_is_the_arm():
     assert np.allclose(back.viscous, ARM.viscous) and np.allclose(back.coulomb, ARM.coulomb)
 
 
+@pytest.mark.slow  # (conftest.py) more than ~5 s of CPU
 def test_at_rest_theta_is_frozen_while_the_fault_is_estimated():
     """An arm held still (one configuration: the motion excites nothing): theta stays where
     the first samples left it over a minute of noisy samples, f converges to the fault."""
