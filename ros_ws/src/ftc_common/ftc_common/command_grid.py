@@ -18,6 +18,8 @@ COMMAND_TRANSIT = 0.0005
 #: a tick's command reaches the plant after the tick's compute and one DDS hop, whose p99
 #: here is a few ms (bench/graph.py prints both); a later command acts a period late
 WALL_CLOCK_TRANSIT = 0.003
+#: [periods] how far past a command instant a time still counts as at it (float rounding)
+GRID_EPS = 1e-9
 
 
 def act_instant(t: float, period: float, offset: float, transit: float) -> float:
@@ -31,4 +33,7 @@ def act_instant(t: float, period: float, offset: float, transit: float) -> float
     k = round(t / period)
     if abs(t - k * period) <= 1e-9 and transit <= offset:
         return t + offset
-    return math.ceil((t + transit - offset) / period) * period + offset
+    # within GRID_EPS of an instant is at it: t + transit - offset in floats lands a few ulps
+    # past an exact multiple of the period (0.044 + 0.003 - 0.001 = 0.046000000000000006),
+    # and a bare ceil would act a whole period late
+    return math.ceil((t + transit - offset) / period - GRID_EPS) * period + offset

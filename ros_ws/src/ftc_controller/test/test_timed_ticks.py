@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from ftc_controller.runtime import ControllerRuntime
 
@@ -35,6 +35,7 @@ def _instants(arrivals_ns, timed: bool) -> list[float]:
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.integers(-900_000, 900_000), min_size=20, max_size=200))
+@example([0] * 17 + [-1, 0, 0])  # found: 0.044 + 0.003 - 0.001 lands past 23 periods
 def test_every_instant_gets_one_command_when_ticks_jitter(jitter_ns):
     """Ticks one period apart on average, each jittered by up to 0.9 ms (the samples' arrival):
     timed, no two commands share an instant (none is replaced unseen), and every instant
