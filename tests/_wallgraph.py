@@ -104,6 +104,7 @@ def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict
     from rosbags.typesys import Stores, get_typestore
 
     from ftc_analysis.bagdata import open_bag
+    from ftc_common.stamps import stamp_to_ns
     store = get_typestore(Stores.ROS2_JAZZY)
     period_ns = round(1e9 / SCENARIO['rates']['publish'])
     stamps, q, diagnostics, ticks = [], [], {}, []
@@ -117,13 +118,13 @@ def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict
             except Exception:  # noqa: BLE001 - a flood message rosbags' decoder refuses
                 continue
             if conn.topic == COMMANDS:
-                ticks.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+                ticks.append(stamp_to_ns(m.header.stamp) * 1e-9)
                 continue
             if conn.topic == '/diagnostics':
                 for st in m.status:
                     diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
                 continue
-            since = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec - start_ns
+            since = stamp_to_ns(m.header.stamp) - start_ns
             if since >= 0 and since % period_ns == 0 and list(m.name) == JOINTS \
                     and len(m.position) == 2:
                 stamps.append((start_ns + since) * 1e-9)

@@ -113,10 +113,9 @@ def test_lockstep_on_two_hosts_gives_the_same_numbers(tmp_path, hosts):
             'two hosts': _ftc_run(scenario, tmp_path / 'two', '--hosts', placement)}
     runs = {k: tmp_path / d / 'short_case1' for k, d in (('one host', 'one'),
                                                           ('two hosts', 'two'))}
-    js = {k: read_run(d / 'bag').get('/joint_states') for k, d in runs.items()}
-    assert len(js['one host'].stamp) == len(js['two hosts'].stamp) == 500
     msgs = {k: _messages(d / 'bag') for k, d in runs.items()}
     a, b = msgs['one host'], msgs['two hosts']
+    assert len(a['/joint_states']) == len(b['/joint_states']) == 500
     assert {'/joint_states', '/joint_states_delayed', '/fault_observer/fault',
             '/ftc_controller/command_stamped', '/plant/true_fault'} <= set(a)
     assert sorted(a) == sorted(b)
