@@ -85,9 +85,10 @@ def test_what_arrives_is_the_bag_decoded_with_the_advertised_schema(live_run):
     N = np.array([[1.0], [1.0]])  # the scenario's fault distribution
     counts = dict.fromkeys(ASKED, 0)
     last_stamp = dict.fromkeys(ASKED, -1)
+    decoders = {cid: _decoder(c.channels[cid]) for cid in {m[0] for m in c.messages}}
     for cid, log_time, raw in c.messages:
         ch = c.channels[cid]
-        m = _decoder(ch)(raw)
+        m = decoders[cid](raw)
         stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
         assert stamp > last_stamp[ch['topic']], 'stamps out of order'
         last_stamp[ch['topic']] = stamp

@@ -38,6 +38,7 @@ TRUTH = '/plant/true_fault'
 # the replayed samples are old: the stamp bound would drop every one of them
 FORCED = {'max_stamp_offset': 0.0, 'max_future_stamp': 0.0}
 IDLE_TIMEOUT = 20.0  # [s] without a new estimate once the replay is done: the observer is stuck
+CONNECT_TIMEOUT = 60.0  # [s] for the fresh observer to come up and match, each way
 
 
 class DiagnoseError(Exception):
@@ -174,14 +175,20 @@ class _Collector:
         self.last_rx = time.monotonic()
         self.counts = Counter()
         offered = [make_qos(reliable=True, transient_local=False, depth=OUTPUT_DEPTH)]
+        self._subs = []
         for topic in OUTPUTS[:3]:
             writer.add_topic(topic, 'sensor_msgs/msg/JointState', offered)
-            node.create_subscription(JointState, topic, partial(self._on, topic), LOSSLESS_QOS,
-                                     raw=True)
+            self._subs.append(node.create_subscription(
+                JointState, topic, partial(self._on, topic), LOSSLESS_QOS, raw=True))
         from diagnostic_msgs.msg import DiagnosticArray
         writer.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', offered)
         self._decode_diag = partial(deserialize_message, message_type=DiagnosticArray)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100, raw=True)
+
+    def connected(self) -> bool:
+        """Every output topic's reader matched a writer (the observer's): its outputs are
+        volatile, so an estimate published before that would never arrive."""
+        return all(sub.get_publisher_count() >= 1 for sub in self._subs)
 
     def _on(self, topic: str, raw: bytes) -> None:
         from ftc_common.stamps import stamp_to_ns
@@ -211,6 +218,7 @@ def run(args) -> int:
 
     from ftc_analysis.bagdata import BagReadError
     from ftc_common.processes import node_executable, stop_process
+    from ftc_common.qos import MATCH_SETTLE
     from .bag import BagWriter
     from .replay import MissingTopics, ReplayNode, open_replay_bag
     import subprocess
@@ -253,18 +261,23 @@ def run(args) -> int:
     try:
         sink = rclpy.create_node('diagnose_recorder')
         collector = _Collector(sink, writer)
+        executor.add_node(sink)
+        # the observer up and connected both ways before the first sample goes out: first its
+        # outputs to the collector, then (the replay waits for it) its samples reader
+        deadline = time.monotonic() + CONNECT_TIMEOUT
+        while not collector.connected():
+            executor.spin_once(timeout_sec=0.1)
+            _check_observer(observer, log_path)
+            if time.monotonic() > deadline:
+                raise DiagnoseError('the observer never published its estimates', 1)
         replay = ReplayNode(reader, conns, Namespace(
             rate=args.rate, loop=False, start_offset=0.0, clock=None, wait_for_subscribers=1,
-            delay=0.5, wait_for_all_acked=1000.0))
-        executor.add_node(sink)
+            delay=MATCH_SETTLE, wait_for_all_acked=1000.0))
         executor.add_node(replay)
-        # the observer up and connected both ways before the first sample goes out
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + CONNECT_TIMEOUT
         while not replay.finished.done():
             executor.spin_once(timeout_sec=0.1)
-            if observer.poll() is not None:
-                raise DiagnoseError(f'the observer exited ({observer.returncode}): '
-                                    f'{_last_line(log_path)}', 1)
+            _check_observer(observer, log_path)
             if replay.published == 0 and time.monotonic() > deadline:
                 raise DiagnoseError('the observer never subscribed to the samples', 1)
         replay.wait_all_acked()
@@ -304,6 +317,12 @@ def run(args) -> int:
     if len(est) < len(samples):
         status = 1
     return status
+
+
+def _check_observer(observer, log_path: Path) -> None:
+    if observer.poll() is not None:
+        raise DiagnoseError(f'the observer exited ({observer.returncode}): '
+                            f'{_last_line(log_path)}', 1)
 
 
 def _last_line(path: Path) -> str:

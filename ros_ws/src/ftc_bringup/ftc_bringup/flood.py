@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray, String
 
 from ftc_common.lockstep import JOIN_QOS
-from ftc_common.qos import LIVE_WRITER_QOS
+from ftc_common.qos import LIVE_WRITER_QOS, MATCH_SETTLE
 from ftc_common.stamps import ns_to_stamp
 
 NAMES = ['joint1', 'joint2']
@@ -167,9 +167,6 @@ class Flooder(Node):
             k += 1
         for topic in topics:
             self.seconds[topic] += time.monotonic() - t0
-
-
-MATCH_SETTLE = 0.5  # [s] every reader the graph shows matched, for this long, before flooding
 
 
 def _wait_for_readers(node: Flooder, wait: float) -> None:

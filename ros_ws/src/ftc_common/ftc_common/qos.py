@@ -39,6 +39,9 @@ from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPo
 
 STATE_DEPTH = 200
 OUTPUT_DEPTH = 5000
+# [s] a writer and a reader seen matched, for this long, before a volatile sample must reach the
+# reader: discovery matches each end on its own, so the other end may match a little later
+MATCH_SETTLE = 0.5
 LIVELINESS_LEASE = 0.75  # [s]: a dead writer is visible to its readers within this
 
 _LEASE = {'liveliness': LivelinessPolicy.AUTOMATIC,
