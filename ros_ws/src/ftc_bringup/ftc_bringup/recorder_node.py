@@ -152,13 +152,13 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ftc_common.spin import make_executor
+    from ftc_common.spin import make_executor, release
 
     stop = []
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
-    node = None
+    node = executor = None
     try:
         try:
             node = RecorderNode()
@@ -181,8 +181,7 @@ def main(args=None) -> int:
     finally:
         if node is not None:
             node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        release(executor, node)
     return 0
 
 

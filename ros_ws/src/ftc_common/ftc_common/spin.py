@@ -61,7 +61,7 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
-    node = None
+    node = executor = None
     try:
         try:
             node = make_node()
@@ -85,6 +85,16 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        release(executor, node)
     return 0
+
+
+def release(executor, node: Node | None) -> None:
+    """The end of a node's main(): the executor shut down before the node is destroyed (the
+    EventsExecutor has middleware callbacks on the node's entities; a restarted recorder
+    destroyed under it once hung until SIGKILL), then rclpy."""
+    if executor is not None:
+        executor.shutdown()
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()

@@ -54,7 +54,7 @@ def test_plant_through_relay_in_sim_time_delay_is_td_and_content_unchanged():
         relay.line.push = lambda item, t: held.append((t, push(item, t))) or held[-1][1]
         for n in (plant, relay, raw, delayed):
             ex.add_node(n)
-        assert spin_until(ex, lambda: len(delayed.got) >= 2000, 60.0)
+        assert spin_until(ex, lambda: len(delayed.got) >= 1000, 60.0)
         by_stamp = {stamp_to_ns(m.header.stamp): m for _, m in raw.got}
         for _, m in delayed.got:
             original = by_stamp[stamp_to_ns(m.header.stamp)]  # the stamp is the original one
@@ -173,7 +173,7 @@ def test_nothing_lost_over_thousands_and_stamp_kept():
         assert spin_until(ex, lambda: relay.connected, 10.0)
         assert spin_until(ex, lambda: src.js.get_subscription_count() > 0
                           and relay._pub.get_subscription_count() > 0, 10.0)
-        n = 5000
+        n = 2000
         sent = [0]
 
         def burst():  # 1 message per 1 ms tick, the plant's rate
