@@ -103,7 +103,7 @@ def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict
     late by a loaded recorder, looks like a sample in every field)."""
     from rosbags.typesys import Stores, get_typestore
 
-    from ftc_analysis.bagdata import open_bag
+    from ftc_analysis.bagdata import decode_cdr, open_bag
     from ftc_common.stamps import stamp_to_ns
     store = get_typestore(Stores.ROS2_JAZZY)
     period_ns = round(1e9 / SCENARIO['rates']['publish'])
@@ -114,7 +114,7 @@ def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict
                  if c.topic in ('/joint_states', '/diagnostics', COMMANDS)]
         for conn, log_ns, raw in reader.messages(connections=conns):
             try:
-                m = store.deserialize_cdr(raw, conn.msgtype)
+                m = decode_cdr(store, raw, conn.msgtype)
             except Exception:  # noqa: BLE001 - a flood message rosbags' decoder refuses
                 continue
             if conn.topic == COMMANDS:

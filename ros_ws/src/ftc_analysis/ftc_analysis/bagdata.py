@@ -346,6 +346,32 @@ class RunData:
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TRUE_STATE = '/plant/true_joint_states'  # the plant's truth beside its sensors' reading
+MAX_TRAILING = 16  # [bytes] after a payload's end that decode_cdr drops, 4 at a time
+
+
+def decode_cdr(store, raw, msgtype: str):
+    """A CDR payload decoded with the rosbags typestore `store`, as rclpy decodes it: bytes
+    after the message's end are ignored. Fast DDS sizes a payload by its worst case, so a
+    trailing empty sequence leaves bytes of whatever its buffer held after the message (a
+    JointState with an empty effort, as many joint-state drivers publish: 4 bytes; all fields
+    empty: 8), which rosbags' end check refuses ('CDR message size mismatch'). Those are dropped,
+    4 bytes at a time up to MAX_TRAILING; anything else rosbags refuses is raised."""
+    from rosbags.serde import SerdeError
+    try:
+        return store.deserialize_cdr(raw, msgtype)
+    except SerdeError as exc:
+        if 'size mismatch' not in str(exc):
+            raise
+        first = exc
+    for cut in range(4, min(MAX_TRAILING, len(raw) - 4) + 1, 4):
+        try:
+            return store.deserialize_cdr(raw[:len(raw) - cut], msgtype)
+        except SerdeError as exc:
+            if 'size mismatch' not in str(exc):
+                break
+        except Exception:  # noqa: BLE001 - the cut reached into the message itself
+            break
+    raise first
 
 
 def _stack(rows: list, width: int | None) -> np.ndarray | None:
@@ -377,7 +403,7 @@ def _read_into(run: RunData, rows: dict, store, progress) -> None:
             done += 1
             run.counts[conn.topic] = run.counts.get(conn.topic, 0) + 1
             try:
-                msg = store.deserialize_cdr(raw, conn.msgtype)
+                msg = decode_cdr(store, raw, conn.msgtype)
             except Exception as exc:  # noqa: BLE001 - a payload rosbags cannot decode
                 raise BagReadError(f'{run.path}: a {conn.topic} message at {log_ns} ns does not '
                                    f'decode as {conn.msgtype} ({type(exc).__name__}: {exc}); '
