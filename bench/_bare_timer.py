@@ -9,7 +9,7 @@ import time
 import rclpy
 from rclpy.node import Node
 
-from ftc_common.spin import make_executor
+from ftc_common.spin import make_executor, release
 
 
 def main() -> None:
@@ -25,8 +25,7 @@ def main() -> None:
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.1)
     json.dump({'times': times}, sys.stdout)
-    node.destroy_node()
-    rclpy.try_shutdown()
+    release(executor, node)
 
 
 if __name__ == '__main__':

@@ -10,7 +10,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ftc_common.spin import make_executor
+from ftc_common.spin import make_executor, release
 
 
 def main() -> None:
@@ -27,8 +27,7 @@ def main() -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        release(executor, node)
 
 
 if __name__ == '__main__':

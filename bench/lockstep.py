@@ -586,7 +586,7 @@ def _spin(node, done) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from ftc_common.spin import make_executor
+    from ftc_common.spin import make_executor, release
     executor = make_executor()
     executor.add_node(node)
     try:
@@ -595,8 +595,7 @@ def _spin(node, done) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        release(executor, node)
 
 
 def floor_role(a) -> None:

@@ -35,6 +35,7 @@ pytestmark = pytest.mark.wallclock  # conftest.py: with nothing beside it (_ALON
 
 CONVERGED = 0.05      # [rad]: the loop is back on the trajectory,
 HOLD = 1.0            # [s] on end
+GAP = 0.1             # [s] between samples (10 at 100 Hz) that breaks a hold
 RECONVERGE = 5.0      # [s] after a restart
 # [s] after the observer's: it starts again from f_hat = 0 while the fault is on; the
 # controller blends it in from the held estimate (estimate_takeover_time), and the loop
@@ -83,15 +84,17 @@ def _back_on_track_after(stamps, error, t0: float, t1: float) -> float:
     window = (stamps >= t0) & (stamps < t1)
     assert np.count_nonzero(window) > 100, f'no samples in [{t0}, {t1})'
     t, bad = stamps[window], error[window] >= CONVERGED
-    since = t0
+    since, before = None, None
     for ti, b in zip(t, bad):
-        if b:
-            since = None
-        elif since is None:
+        if b or (before is not None and ti - before > GAP):
+            since = None  # a gap in the samples holds nothing
+        if not b and since is None:
             since = ti
+        before = ti
         if since is not None and ti - since >= HOLD:
             return since - t0
-    return float('inf')
+    # held from `since` to the window's end (the next death, or the fault's end)
+    return float('inf') if since is None else since - t0
 
 
 def _wait_back(graph: Graph, since: float, log: Path, pattern: str) -> float:

@@ -17,7 +17,7 @@ import math
 import struct
 import zlib
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -346,16 +346,15 @@ class RunData:
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TRUE_STATE = '/plant/true_joint_states'  # the plant's truth beside its sensors' reading
-MAX_TRAILING = 16  # [bytes] after a payload's end that decode_cdr drops, 4 at a time
-
-
 def decode_cdr(store, raw, msgtype: str):
-    """A CDR payload decoded with the rosbags typestore `store`, as rclpy decodes it: bytes
-    after the message's end are ignored. Fast DDS sizes a payload by its worst case, so a
-    trailing empty sequence leaves bytes of whatever its buffer held after the message (a
-    JointState with an empty effort, as many joint-state drivers publish: 4 bytes; all fields
-    empty: 8), which rosbags' end check refuses ('CDR message size mismatch'). Those are dropped,
-    4 bytes at a time up to MAX_TRAILING; anything else rosbags refuses is raised."""
+    """A CDR payload decoded with the rosbags typestore `store`, as rclpy decodes it. Fast DDS
+    sizes a payload by its worst case, so each empty sequence may leave up to 4 bytes, of
+    whatever its buffer held, after the message (a JointState without effort, as many
+    joint-state drivers publish: 4 bytes; all fields empty: 8). rosbags' end check refuses them
+    ('CDR message size mismatch'); rclpy's decoder ignores them. Here they are accepted when
+    the decoded message has empty sequences at its top level to account for them, at most 4
+    bytes each beyond its own serialized size; anything else rosbags refuses is raised (a
+    sequence length damaged to fewer values leaves 8 bytes or more a value)."""
     from rosbags.serde import SerdeError
     try:
         return store.deserialize_cdr(raw, msgtype)
@@ -363,15 +362,28 @@ def decode_cdr(store, raw, msgtype: str):
         if 'size mismatch' not in str(exc):
             raise
         first = exc
-    for cut in range(4, min(MAX_TRAILING, len(raw) - 4) + 1, 4):
+    for cut in (4, 8, 12, 16):  # rosbags' check leaves 3 bytes of slack: 4 at a time
+        if cut >= len(raw) - 4:
+            break
         try:
-            return store.deserialize_cdr(raw[:len(raw) - cut], msgtype)
+            msg = store.deserialize_cdr(raw[:len(raw) - cut], msgtype)
         except SerdeError as exc:
-            if 'size mismatch' not in str(exc):
-                break
+            if 'size mismatch' in str(exc):
+                continue
+            break
         except Exception:  # noqa: BLE001 - the cut reached into the message itself
             break
+        empty = sum(1 for f in fields(msg)
+                    if _is_sequence(v := getattr(msg, f.name)) and len(v) == 0)
+        extra = len(raw) - len(store.serialize_cdr(msg, msgtype))
+        if 0 < extra <= 4 * empty:
+            return msg
+        break
     raise first
+
+
+def _is_sequence(value) -> bool:
+    return isinstance(value, (list, np.ndarray))
 
 
 def _stack(rows: list, width: int | None) -> np.ndarray | None:

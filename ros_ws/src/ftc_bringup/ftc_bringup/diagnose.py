@@ -39,6 +39,7 @@ TRUTH = '/plant/true_fault'
 FORCED = {'max_stamp_offset': 0.0, 'max_future_stamp': 0.0}
 IDLE_TIMEOUT = 20.0  # [s] without a new estimate once the replay is done: the observer is stuck
 CONNECT_TIMEOUT = 60.0  # [s] for the fresh observer to come up and match, each way
+FINAL_REPORT_WAIT = 1.5  # [s] at most, after the last estimate, for the observer's counters
 
 
 class DiagnoseError(Exception):
@@ -190,6 +191,15 @@ class _Collector:
         volatile, so an estimate published before that would never arrive."""
         return all(sub.get_publisher_count() >= 1 for sub in self._subs)
 
+    def reported(self, samples: int) -> bool:
+        """The observer's last /diagnostics accounts for `samples` samples or more (taken or
+        dropped)."""
+        d = self.diagnostics
+        try:
+            return int(d.get('samples', -1)) + int(d.get('dropped', 0)) >= samples
+        except ValueError:
+            return False
+
     def _on(self, topic: str, raw: bytes) -> None:
         from ftc_common.stamps import stamp_to_ns
         with self._lock:
@@ -205,10 +215,11 @@ class _Collector:
         observer = [st for st in msg.status if st.name.startswith('fault_observer')]
         if not observer:
             return
-        self.diagnostics = {kv.key: kv.value for kv in observer[-1].values}
-        self.diagnostics['message'] = observer[-1].message
+        values = {kv.key: kv.value for kv in observer[-1].values}
+        values['message'] = observer[-1].message
         with self._lock:
             self._writer.write('/diagnostics', self._node.get_clock().now().nanoseconds, raw)
+        self.diagnostics = values  # last: reported() reads it from the main thread
 
 
 def run(args) -> int:
@@ -218,7 +229,7 @@ def run(args) -> int:
 
     from ftc_analysis.bagdata import BagReadError
     from ftc_common.processes import node_executable, stop_process
-    from ftc_common.qos import MATCH_SETTLE
+    from ftc_common.qos import Settled
     from .bag import BagWriter
     from .replay import MissingTopics, ReplayNode, open_replay_bag
     import subprocess
@@ -262,32 +273,32 @@ def run(args) -> int:
         sink = rclpy.create_node('diagnose_recorder')
         collector = _Collector(sink, writer)
         executor.add_node(sink)
-        # the observer up and connected both ways before the first sample goes out: first its
-        # outputs to the collector, then (the replay waits for it) its samples reader
-        deadline = time.monotonic() + CONNECT_TIMEOUT
-        while not collector.connected():
-            executor.spin_once(timeout_sec=0.1)
-            _check_observer(observer, log_path)
-            if time.monotonic() > deadline:
-                raise DiagnoseError('the observer never published its estimates', 1)
+        # the observer up and connected both ways, each match held for MATCH_SETTLE, before
+        # the first sample goes out: its outputs to the collector, then its samples reader to
+        # the replay (not spun yet: it sends nothing)
         replay = ReplayNode(reader, conns, Namespace(
             rate=args.rate, loop=False, start_offset=0.0, clock=None, wait_for_subscribers=1,
-            delay=MATCH_SETTLE, wait_for_all_acked=1000.0))
+            delay=0.0, wait_for_all_acked=1000.0))
+        for settled, what in ((Settled(collector.connected), 'published its estimates'),
+                              (Settled(replay.matched), 'subscribed to the samples')):
+            deadline = time.monotonic() + CONNECT_TIMEOUT
+            while not settled():
+                executor.spin_once(timeout_sec=0.1)
+                _check_observer(observer, log_path)
+                if time.monotonic() > deadline:
+                    raise DiagnoseError(f'the observer never {what}', 1)
         executor.add_node(replay)
-        deadline = time.monotonic() + CONNECT_TIMEOUT
         while not replay.finished.done():
             executor.spin_once(timeout_sec=0.1)
             _check_observer(observer, log_path)
-            if replay.published == 0 and time.monotonic() > deadline:
-                raise DiagnoseError('the observer never subscribed to the samples', 1)
         replay.wait_all_acked()
         collector.last_rx = time.monotonic()
         while len(collector.estimates) < len(samples) and \
                 time.monotonic() - collector.last_rx < IDLE_TIMEOUT:
             executor.spin_once(timeout_sec=0.1)
-        # one more diagnostics period for the observer's final counters
-        end = time.monotonic() + 1.5
-        while time.monotonic() < end:
+        # the observer's final counters: its first report that has seen every sample
+        end = time.monotonic() + FINAL_REPORT_WAIT
+        while time.monotonic() < end and not collector.reported(len(samples)):
             executor.spin_once(timeout_sec=0.1)
     finally:
         executor.shutdown()

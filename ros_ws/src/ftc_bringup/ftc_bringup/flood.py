@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray, String
 
 from ftc_common.lockstep import JOIN_QOS
-from ftc_common.qos import LIVE_WRITER_QOS, MATCH_SETTLE
+from ftc_common.qos import LIVE_WRITER_QOS, Settled
 from ftc_common.stamps import ns_to_stamp
 
 NAMES = ['joint1', 'joint2']
@@ -176,15 +176,9 @@ def _wait_for_readers(node: Flooder, wait: float) -> None:
     discovered one by one, and a message sent before a reliable reader matched never reaches
     it, so its node could not count it."""
     deadline = time.monotonic() + wait
-    since = None
-    while time.monotonic() < deadline:
-        if all(0 < node.count_subscribers(t) <= p.get_subscription_count()
-               for t, p in node.pubs.items()):
-            since = since or time.monotonic()
-            if time.monotonic() - since >= MATCH_SETTLE:
-                return
-        else:
-            since = None
+    settled = Settled(lambda: all(0 < node.count_subscribers(t) <= p.get_subscription_count()
+                                  for t, p in node.pubs.items()))
+    while time.monotonic() < deadline and not settled():
         time.sleep(0.05)
 
 

@@ -113,8 +113,12 @@ class ReplayNode(Node):
         self._timer = self.create_timer(0.05, self._start, clock=self._wall)
         self._created = time.monotonic()
 
+    def matched(self, subscribers: int = 1) -> bool:
+        """Every topic's publisher has at least `subscribers` matched subscriptions."""
+        return all(p.get_subscription_count() >= subscribers for p in self._pubs.values())
+
     def _start(self) -> None:
-        if any(p.get_subscription_count() < self._wait_for for p in self._pubs.values()):
+        if not self.matched(self._wait_for):
             return
         if time.monotonic() - self._created < self._delay:
             return

@@ -5,6 +5,8 @@ bag of such samples instead of refusing the whole bag."""
 from __future__ import annotations
 
 import math
+import os
+import struct
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from ftc_analysis.bagdata import MAX_TRAILING, decode_cdr, read_run
+from ftc_analysis.bagdata import decode_cdr, read_run
 from ftc_bringup.bag import BagWriter, make_qos
 from ftc_common.stamps import ns_to_stamp
 
@@ -49,6 +51,8 @@ def test_decoded_as_rclpy_decodes_it(store, shape):
         theirs.header.stamp.sec, theirs.header.stamp.nanosec)
 
 
+@pytest.mark.skipif(os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp',
+                    reason="Fast DDS's serialization is what leaves the bytes")
 def test_the_payloads_rosbags_alone_refuses_are_the_empty_sequences(store):
     refused = []
     for shape in SHAPES:
@@ -63,8 +67,18 @@ def test_a_damaged_payload_is_still_refused(store):
     full = _raw(SHAPES[0])
     with pytest.raises(Exception):
         decode_cdr(store, full[:-12], JS)  # cut into the effort
-    with pytest.raises(SerdeError, match='size mismatch'):
-        decode_cdr(store, full + bytes(MAX_TRAILING + 4), JS)  # more than a payload's slack
+    for junk in (4, 8, 20):  # bytes after a message with no empty sequence to account for
+        with pytest.raises(SerdeError, match='size mismatch'):
+            decode_cdr(store, full + bytes(junk), JS)
+    # the effort's length lowered from 2 to 1 and to 0: its values are left after the end
+    assert full[-16:] == struct.pack('<2d', 1.0, 2.0)  # the effort, last
+    # its count just before, or before the 4 bytes that align the doubles
+    count = next(i for i in (len(full) - 20, len(full) - 24)
+                 if full[i:i + 4] == struct.pack('<I', 2))
+    for n in (1, 0):
+        damaged = full[:count] + struct.pack('<I', n) + full[count + 4:]
+        with pytest.raises(SerdeError, match='size mismatch'):
+            decode_cdr(store, damaged, JS)
 
 
 def test_a_bag_of_samples_without_effort_reads(tmp_path):

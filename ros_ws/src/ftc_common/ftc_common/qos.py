@@ -34,6 +34,9 @@ death seen within the lease.
 """
 from __future__ import annotations
 
+import time
+from typing import Callable
+
 from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
@@ -42,6 +45,22 @@ OUTPUT_DEPTH = 5000
 # [s] a writer and a reader seen matched, for this long, before a volatile sample must reach the
 # reader: discovery matches each end on its own, so the other end may match a little later
 MATCH_SETTLE = 0.5
+
+
+class Settled:
+    """Called, True once `matched()` has held for `settle` seconds on end (steady clock): the
+    matches a graph shows, given time for their other ends."""
+
+    def __init__(self, matched: Callable[[], bool], settle: float = MATCH_SETTLE) -> None:
+        self._matched, self._settle, self._since = matched, settle, None
+
+    def __call__(self) -> bool:
+        if not self._matched():
+            self._since = None
+            return False
+        if self._since is None:
+            self._since = time.monotonic()
+        return time.monotonic() - self._since >= self._settle
 LIVELINESS_LEASE = 0.75  # [s]: a dead writer is visible to its readers within this
 
 _LEASE = {'liveliness': LivelinessPolicy.AUTOMATIC,

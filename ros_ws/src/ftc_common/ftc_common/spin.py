@@ -93,8 +93,12 @@ def release(executor, node: Node | None) -> None:
     """The end of a node's main(): the executor shut down before the node is destroyed (the
     EventsExecutor has middleware callbacks on the node's entities; a restarted recorder
     destroyed under it once hung until SIGKILL), then rclpy."""
-    if executor is not None:
-        executor.shutdown()
-    if node is not None:
-        node.destroy_node()
-    rclpy.try_shutdown()
+    try:
+        if executor is not None:
+            executor.shutdown()
+    finally:
+        try:
+            if node is not None:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
