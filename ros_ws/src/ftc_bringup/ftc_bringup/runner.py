@@ -115,6 +115,7 @@ class Graph:
         self.restarts = dict.fromkeys(self.params, 0)
         self.bags = [params['recorder']['output']]
         self._logs = {}
+        self._pumps: dict[str, threading.Thread] = {}
         self._exe = {name: (package, exe) for package, exe, name in NODES + (LIVE_VIEW,)}
 
     def start(self, name: str) -> None:
@@ -125,16 +126,18 @@ class Graph:
         pfile = self.out / 'params' / f'{name}.yaml'
         pfile.write_text(params_file_text(name, params))
         if name not in self._logs:
-            self._logs[name] = open(self.out / 'logs' / f'{name}.log', 'a')
+            self._logs[name] = open(self.out / 'logs' / f'{name}.log', 'ab')
         log = self._logs[name]
         if self.restarts[name]:
-            log.write(f'\n[ftc-run] restart {self.restarts[name]} of {name}\n')
+            self._pumps[name].join()  # what the dead one wrote, before the restart line
+            log.write(f'\n[ftc-run] restart {self.restarts[name]} of {name}\n'.encode())
             log.flush()
         # `ip netns exec` execs the node in place: its pid is the node's, signals reach it
         self.procs[name] = subprocess.Popen(
             [*self._prefix[name], node_executable(*self._exe[name]), '--ros-args',
              '--params-file', str(pfile)],
-            stdout=log, stderr=subprocess.STDOUT, env=self.env)
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=self.env)
+        self._pumps[name] = _pump(self.procs[name].stdout, log, name)
         if self.nice.get(name):
             self._set_nice(name)
 
@@ -166,9 +169,26 @@ class Graph:
         for name in STOP_ORDER:
             if name in self.procs:
                 stop_process(self.procs[name], timeout)
+        for pump in self._pumps.values():
+            pump.join(timeout)
         for f in self._logs.values():
             f.close()
         return {n: p.returncode for n, p in self.procs.items()}
+
+
+def _pump(pipe, log, name: str) -> threading.Thread:
+    """A thread that copies a node's output pipe to its log file as it comes, until the node
+    ends. The node writes to a pipe, never to the file: appending to a file waits for the
+    filesystem's journal, which on a loaded disk held a node's one thread for seconds; a pipe
+    holds 64 KiB, minutes of a node's log, while this thread waits instead."""
+    def copy() -> None:
+        with pipe:
+            for chunk in iter(lambda: os.read(pipe.fileno(), 65536), b''):
+                log.write(chunk)
+                log.flush()
+    thread = threading.Thread(target=copy, name=f'log {name}', daemon=True)
+    thread.start()
+    return thread
 
 
 def _run_parameters(scn, out: Path, mode: str, live_port: int | None) -> dict[str, dict]:

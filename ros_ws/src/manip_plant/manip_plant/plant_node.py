@@ -12,8 +12,6 @@ parameters in manip_plant.params.
 """
 from __future__ import annotations
 
-import json
-import os
 import time
 
 import numpy as np
@@ -37,6 +35,7 @@ from ftc_common.throttle import Throttled
 from .clock_modes import ClockMode
 from .params import SPEC
 from .runtime import PlantRuntime
+from .status_file import StatusFile
 
 
 class PlantNode(Node):
@@ -56,7 +55,8 @@ class PlantNode(Node):
         self.mode = ClockMode(p['sim_time'], p['real_time_factor'], p['lockstep'],
                               p['physics_rate'])
         self._sim_time, self._lockstep = p['sim_time'], p['lockstep']
-        self._status_file = p['run_status_file']
+        # written by a thread of its own: file I/O on a busy disk once froze the physics
+        self._status_file = StatusFile(p['run_status_file']) if p['run_status_file'] else None
         self._progress_period = self._next_progress = p['progress_period']
         self._max_steps = max(1, int(p['physics_rate'] * 0.05))  # 50 ms of physics a callback
         self._wall_start = time.monotonic()
@@ -289,18 +289,18 @@ class PlantNode(Node):
         self.finished.set_result(True)
 
     def _write_status(self) -> None:
-        if self._status_file:  # whole or not at all: readers poll it
-            tmp = self._status_file + '.tmp'
-            with open(tmp, 'w') as f:
-                # with the ROS time of plant time 0, to put plant times on the clock
-                json.dump({**self.runtime.status().to_dict(),
-                           'start_stamp_ns': self.start_stamp_ns}, f, indent=2)
-            os.replace(tmp, self._status_file)
+        if self._status_file is not None:
+            # with the ROS time of plant time 0, to put plant times on the clock
+            self._status_file.put({**self.runtime.status().to_dict(),
+                                   'start_stamp_ns': self.start_stamp_ns})
 
     def close(self) -> None:
-        """At shutdown (run_node): a run stopped before its end says so."""
+        """At shutdown (run_node): a run stopped before its end says so, on disk before the
+        process ends."""
         self.runtime.interrupt()
         self._write_status()
+        if self._status_file is not None:
+            self._status_file.close()
 
     def _diagnostics(self):
         sim, c, rt = self.sim, self.sim.counters, self.runtime
@@ -324,6 +324,8 @@ class PlantNode(Node):
             'lockstep': self._lockstep, 'rounds': rt.lockstep_rounds,
             'unexpected_commands': rt.unexpected_commands, 'stopped_reason': rt.reason,
             'run_state': rt.state, **self._command_watch.values('command'),
+            'status_file_error': '' if self._status_file is None or
+            self._status_file.error is None else str(self._status_file.error),
         }, hardware_id='manip_plant')
 
 
