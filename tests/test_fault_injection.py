@@ -43,6 +43,7 @@ RECONVERGE = 5.0      # [s] after a restart
 RECONVERGE_AFTER = {'fault_observer': 8.0}
 LIVELINESS = 1.0      # [s]: a death is visible to the others within this
 SLACK = 0.02          # [s] beyond command_timeout for the timeout policy to engage
+RECORDER_FLUSHED = 3.0  # [s] before its SIGKILL, the newest sample the recovered bag holds
 
 
 def _first_after(times: list[float], t: float) -> float:
@@ -174,7 +175,9 @@ def test_every_node_killed_and_restarted(tmp_path):
     rec = recover(bag0)
     assert rec.truncated and rec.messages > 0
     stamps0 = read_run(bag0).get('/joint_states').stamp + read_run(bag0).origin
-    assert kills['recorder'] - stamps0[-1] < 2.0, (kills['recorder'], stamps0[-1])
+    # its flush_period (1 s), plus how far a loaded recorder lags what it is sent (2.28 s in
+    # all once under a CPU hog, with other tests writing files beside: its fsync waits too)
+    assert kills['recorder'] - stamps0[-1] < RECORDER_FLUSHED, (kills['recorder'], stamps0[-1])
 
     # the loop re-converges within RECONVERGE of each node's return
     stamps, error = _tracking_error([bag0, bag1], [start, new_start])

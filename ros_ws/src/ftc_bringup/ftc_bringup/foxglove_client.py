@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import struct
 import sys
 import threading
 import time
 
 SUBPROTOCOLS = ('foxglove.sdk.v1', 'foxglove.websocket.v1')
+RESUBSCRIBE, RESUBSCRIBE_AFTER = 20, 0.1  # times, [s]
 MESSAGE_DATA, TIME = 0x01, 0x02  # binary opcodes, server to client
 
 
@@ -38,6 +40,7 @@ class FoxgloveClient(threading.Thread):
         self.subprotocol = None
         self.channels: dict[int, dict] = {}     # id -> the advertised channel
         self.subscribed: dict[int, int] = {}    # subscription id -> channel id
+        self.resubscribed: dict[int, int] = {}  # channel id -> subscriptions sent again
         self.messages: list[tuple[int, int, bytes]] = []
         self.times: list[int] = []              # the server's time broadcasts [ns]
         self.first_wall = self.last_wall = None
@@ -87,17 +90,40 @@ class FoxgloveClient(threading.Thread):
             self.error = repr(exc)
 
     def _on_json(self, ws, msg: dict) -> None:
+        if msg.get('op') == 'status':
+            self._on_status(ws, msg)
+            return
         if msg.get('op') != 'advertise':
             return
         new = []
         for ch in msg['channels']:
             self.channels[ch['id']] = ch
             if self.topics is None or ch['topic'] in self.topics:
-                sub = len(self.subscribed) + 1
-                self.subscribed[sub] = ch['id']
-                new.append({'id': sub, 'channelId': ch['id']})
+                new.append(ch['id'])
+        self._subscribe(ws, new)
+
+    def _subscribe(self, ws, channel_ids: list[int]) -> None:
+        new = []
+        for cid in channel_ids:
+            sub = len(self.subscribed) + 1
+            self.subscribed[sub] = cid
+            new.append({'id': sub, 'channelId': cid})
         if new:
             ws.send(json.dumps({'op': 'subscribe', 'subscriptions': new}))
+
+    def _on_status(self, ws, msg: dict) -> None:
+        """The Foxglove SDK's server sends an advertisement before the connection's own
+        channel map holds the channel: a subscription sent at once can come back as 'Unknown
+        channel ID: N' (seen under load: nothing arrived). Such a channel, advertised to us, is
+        subscribed again a moment later, up to RESUBSCRIBE times."""
+        match = re.search(r'Unknown channel ID: (\d+)', str(msg.get('message', '')))
+        if match is None:
+            return
+        cid = int(match.group(1))
+        if cid in self.channels and self.resubscribed.get(cid, 0) < RESUBSCRIBE:
+            self.resubscribed[cid] = self.resubscribed.get(cid, 0) + 1
+            time.sleep(RESUBSCRIBE_AFTER)
+            self._subscribe(ws, [cid])
 
     def counts(self) -> dict[str, int]:
         """Messages received per topic."""
