@@ -180,8 +180,10 @@ def test_replay_offset_rate_clock_and_loop(tmp_path):
     with ros_context() as (ctx, ex):
         node = Node('probe', context=ctx)
         got, clock = [], []
-        node.create_subscription(JointState, TOPIC, lambda m: got.append(
-            (time.monotonic(), m.position[0])), QOS)
+        # (publication time [s], value): the writer's source timestamp, not when this probe
+        # read it (a loaded probe once read 100 messages in 0.18 s)
+        node.create_subscription(JointState, TOPIC, lambda m, info: got.append(
+            (info['source_timestamp'] * 1e-9, m.position[0])), QOS)
         node.create_subscription(ClockMsg, '/clock', lambda m: clock.append(
             m.clock.sec + m.clock.nanosec * 1e-9), 100)
         ex.add_node(node)
@@ -191,9 +193,10 @@ def test_replay_offset_rate_clock_and_loop(tmp_path):
         assert spin_until(ex, lambda: proc.poll() is not None and len(got) >= 100, 30.0)
         out = proc.stdout.read()
         assert proc.returncode == 0, out
-        # the second half of the bag, in order, over about (1 s of bag time) / 2
+        # the second half of the bag, in order, published over about (1 s of bag time) / 2
+        # (99 intervals of 5 ms; at rate 1 it would be 0.99 s)
         assert [v for _, v in got] == [float(k) for k in range(100, 200)]
-        assert 0.4 < got[-1][0] - got[0][0] < 0.8
+        assert 0.4 < got[-1][0] - got[0][0] < 0.8, got[-1][0] - got[0][0]
         # /clock follows the bag time of what was published
         assert clock and all(0.99 <= c <= 1.991 for c in clock)
         assert all(b >= a for a, b in zip(clock, clock[1:]))
