@@ -70,10 +70,16 @@ def _tracking_error(bags: list[Path], origins: list[float]) -> tuple[np.ndarray,
     return stamps, np.max(np.abs(q - q_des), axis=1)
 
 
-def _reconverged_after(stamps, error, t0: float, t1: float) -> float:
-    """Seconds after t0 from which the error stays below CONVERGED up to t1."""
+def _window(stamps, t0: float, t1: float) -> np.ndarray:
+    """The samples in [t0, t1), of which there must be more than 100."""
     window = (stamps >= t0) & (stamps < t1)
     assert np.count_nonzero(window) > 100, f'no samples in [{t0}, {t1})'
+    return window
+
+
+def _reconverged_after(stamps, error, t0: float, t1: float) -> float:
+    """Seconds after t0 from which the error stays below CONVERGED up to t1."""
+    window = _window(stamps, t0, t1)
     bad = stamps[window][error[window] >= CONVERGED]
     return 0.0 if bad.size == 0 else bad[-1] - t0
 
@@ -82,8 +88,7 @@ def _back_on_track_after(stamps, error, t0: float, t1: float) -> float:
     """Seconds after t0 at which the error first stays below CONVERGED for HOLD, in [t0, t1):
     the loop is back. A later excursion is not part of the recovery: a stall of this machine
     makes one on the wall clock with no node dead (the floods' figures, bench/flood.py)."""
-    window = (stamps >= t0) & (stamps < t1)
-    assert np.count_nonzero(window) > 100, f'no samples in [{t0}, {t1})'
+    window = _window(stamps, t0, t1)
     t, bad = stamps[window], error[window] >= CONVERGED
     since, before = None, None
     for ti, b in zip(t, bad):
