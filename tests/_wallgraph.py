@@ -132,9 +132,10 @@ def bag_contents(bag: Path, start_ns: int) -> tuple[np.ndarray, np.ndarray, dict
     return np.array(stamps), np.array(q), diagnostics, types, np.array(ticks)
 
 
-def flood_run(out: Path, flood: bool, each: float = FLOOD_EACH) -> dict:
+def flood_run(out: Path, flood: bool, each: float = FLOOD_EACH, qos: str = 'lease') -> dict:
     """One run of the graph under `out`: from FLOOD_START on, `ftc-flood` on each topic of
-    FLOOD_ORDER in turn for `each` seconds (`flood`), or as long undisturbed; what the nodes
+    FLOOD_ORDER in turn for `each` seconds (`flood`; the flooder's writers' QoS `qos`,
+    ftc_bringup.flood), or as long undisturbed; what the nodes
     reported, the flooder's counts and the tracking error of each plant sample (t [s since
     the start])."""
     import subprocess
@@ -148,7 +149,8 @@ def flood_run(out: Path, flood: bool, each: float = FLOOD_EACH) -> dict:
             # at the control path's priority too: the flood at its full rate against it
             proc = subprocess.run(
                 [node_executable('ftc_bringup', 'ftc-flood'), '--rate', '1000', '--seconds',
-                 str(each), '--one-at-a-time', '--topics', ','.join(FLOOD_ORDER)],
+                 str(each), '--one-at-a-time', '--topics', ','.join(FLOOD_ORDER),
+                 '--qos', qos],
                 capture_output=True, text=True, preexec_fn=lambda: set_nice(0, CONTROL_PATH_NICE),
                 timeout=120)
             assert proc.returncode == 0, proc.stderr

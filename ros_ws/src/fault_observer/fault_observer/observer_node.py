@@ -19,11 +19,12 @@ from sensor_msgs.msg import JointState
 from ftc_common import lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
 from ftc_common.guard import CallbackGuard
-from ftc_common.joint_state import parse_joint_state
+from ftc_common.joint_state import parse_joint_state_cdr
 from ftc_common.liveliness import PeerWatch
 from ftc_common.params import declare_spec
 from ftc_common.qos import LOSSLESS_QOS, OUTPUT_QOS
 from ftc_common.spin import run_node
+from ftc_common.stamps import ns_to_stamp
 from ftc_common.throttle import Throttled
 
 from .params import SPEC
@@ -43,8 +44,9 @@ class ObserverNode(Node):
         self._warn_design = Throttled(self.get_logger().error)
         self._said_all_dropped = False
         self._watch = PeerWatch(self, '/joint_states_delayed')  # samples lost by DDS
+        # raw: a sample is read from its bytes, so a flood of bad ones costs no messages
         sub = self.create_subscription(JointState, '/joint_states_delayed',
-                                       self.guard(self._on_sample), LOSSLESS_QOS,
+                                       self.guard(self._on_sample), LOSSLESS_QOS, raw=True,
                                        event_callbacks=self._watch.callbacks)
         self._pub_est = self.create_publisher(JointState, '~/fault_estimate', OUTPUT_QOS)
         self._pub_f = self.create_publisher(JointState, '~/fault', OUTPUT_QOS)
@@ -63,11 +65,12 @@ class ObserverNode(Node):
         self.get_logger().info(f"fault observer: gains {p['gains_source']}, Gamma_a "
                                f"{p['gamma_a']:g}, fmax {p['fmax']:g}")
 
-    def _on_sample(self, msg: JointState) -> None:
-        parsed = parse_joint_state(msg, self._names)
+    def _on_sample(self, data: bytes) -> None:
+        parsed = parse_joint_state_cdr(data, self._names)
         resets, failed = self.observer.resets, self.counters['plugin_errors']
         reason = (self.runtime.drop(parsed) if isinstance(parsed, str) else
-                  self.runtime.on_sample(*parsed, now=self.get_clock().now().nanoseconds * 1e-9))
+                  self.runtime.on_sample(parsed[0] * 1e-9, parsed[1], parsed[2],
+                                         now=self.get_clock().now().nanoseconds * 1e-9))
         if reason:
             self._warn_dropped(f'dropped sample: {reason}')
             if not self._said_all_dropped and (nothing := self.runtime.all_dropped()):
@@ -79,7 +82,7 @@ class ObserverNode(Node):
         if self.counters['plugin_errors'] != failed:
             self._warn_design(f"{self.counters['last_plugin_error']}; the estimate holds its "
                               f"last value ({self.counters['plugin_errors']} samples so far)")
-        f_hat, stamp = self.observer.f_hat, msg.header.stamp
+        f_hat, stamp = self.observer.f_hat, ns_to_stamp(parsed[0])
         for pub, m, values in ((self._pub_est, self._msg_est, self.N @ f_hat),
                                (self._pub_f, self._msg_f, f_hat)):
             m.header.stamp = stamp

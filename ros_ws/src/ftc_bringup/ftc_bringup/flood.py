@@ -1,13 +1,18 @@
 """ftc-flood: a hostile publisher for robustness tests. Floods every input topic of the
 wall-clock graph with messages the nodes must drop and count (never integrate, never apply):
 
-    ftc-flood [--rate HZ] [--seconds S] [--topics T,...] [--one-at-a-time]
+    ftc-flood [--rate HZ] [--seconds S] [--topics T,...] [--one-at-a-time] [--qos lease|default]
 
 Per topic, at --rate each, cycling through its kinds of bad message (non-finite, huge, empty,
 wrong length, names missing, names reordered with an old stamp, stamps in the past or future,
 effort missing) plus, at a tenth of the rate, a std_msgs/String on the same topic name (a
-wrong type, which DDS does not match to the nodes' readers). Prints what it sent as one JSON object per topic
-and kind on stdout at the end; the rejections the nodes count must account for it.
+wrong type, which DDS does not match to the nodes' readers). Prints what it sent as one JSON
+object per topic and kind on stdout at the end; the rejections the nodes count must account
+for it. --qos lease (default): the graph's own writer QoS (reliable, a liveliness lease, a deep
+history: every message reaches every reader); --qos default: rclpy's QoSProfile(depth=10), as
+a user's node or `ros2 topic pub` would offer (a reader that falls 10 messages behind loses the
+oldest, so fewer may arrive than were sent). /plant/origin is latched: its writer is
+transient-local in both.
 """
 from __future__ import annotations
 
@@ -20,6 +25,8 @@ from itertools import cycle
 
 import rclpy
 from rclpy.node import Node
+from rclpy.duration import Infinite
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray, String
 
@@ -113,6 +120,10 @@ FLOODS = {
 }
 
 
+#: --qos: the graph's writer QoS (liveliness lease included), or rclpy's default
+QOS_CHOICES = {'lease': LIVE_WRITER_QOS, 'default': QoSProfile(depth=10)}
+
+
 class Flooder(Node):
     """The flood's publishers. Its messages are serialized once per kind every REFRESH s (their
     stamps are then at most that old: 'now', 'past' and 'future' stay what they say), so that
@@ -120,15 +131,15 @@ class Flooder(Node):
 
     REFRESH = 0.01  # [s]
 
-    def __init__(self, topics: list[str], wrong_type_node: Node) -> None:
+    def __init__(self, topics: list[str], wrong_type_node: Node, qos: str = 'lease') -> None:
         super().__init__('flood')
         self.sent = {t: dict.fromkeys(FLOODS[t][1], 0) for t in topics}
         self.sent_wrong_type = dict.fromkeys(topics, 0)
         self.seconds = dict.fromkeys(topics, 0.0)
         self.started: dict[str, float] = {}  # ROS time [s] each topic's flood began
-        # the graph's QoS (liveliness lease included), so that its readers match us
-        self.pubs = {t: self.create_publisher(FLOODS[t][0], t, JOIN_QOS if t == '/plant/origin'
-                                              else LIVE_WRITER_QOS) for t in topics}
+        writer = QOS_CHOICES[qos]
+        self.qos = {t: JOIN_QOS if t == '/plant/origin' else writer for t in topics}
+        self.pubs = {t: self.create_publisher(FLOODS[t][0], t, self.qos[t]) for t in topics}
         # another DDS participant: one may not have two types on a topic name
         self._strings = {t: wrong_type_node.create_publisher(String, t, 10) for t in topics}
         self._topics = topics
@@ -169,15 +180,34 @@ class Flooder(Node):
             self.seconds[topic] += time.monotonic() - t0
 
 
+def _lease_ns(qos: QoSProfile) -> float:
+    n = qos.liveliness_lease_duration.nanoseconds
+    return math.inf if n <= 0 or n >= Infinite.nanoseconds else n  # 0: the default, none
+
+
+def _compatible_readers(node: Node, topic: str, writer: QoSProfile) -> int:
+    """The readers on `topic` the ROS graph shows that a writer of QoS `writer` matches: not
+    those that ask for more reliability, durability or a shorter liveliness lease than it
+    offers (rclpy's qos_check_compatible refuses every pair on the deadline Fast DDS reports
+    for the graph's readers, so the three rules that matter here are checked directly)."""
+    def matches(reader: QoSProfile) -> bool:
+        return not ((reader.reliability == ReliabilityPolicy.RELIABLE
+                     and writer.reliability == ReliabilityPolicy.BEST_EFFORT)
+                    or (reader.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                        and writer.durability == DurabilityPolicy.VOLATILE)
+                    or _lease_ns(writer) > _lease_ns(reader))
+    return sum(matches(info.qos_profile) for info in node.get_subscriptions_info_by_topic(topic))
+
+
 def _wait_for_readers(node: Flooder, wait: float) -> None:
     """Until every topic has a reader and each writer is matched with every reader the ROS graph
-    shows on its topic, for MATCH_SETTLE on end (or `wait` has passed): a node may read a topic
-    through several readers (a watcher beside the reader: ftc_common.liveliness) that are
-    discovered one by one, and a message sent before a reliable reader matched never reaches
-    it, so its node could not count it."""
+    shows on its topic that it can match, for MATCH_SETTLE on end (or `wait` has passed): a
+    node may read a topic through several readers (a watcher beside the reader:
+    ftc_common.liveliness) that are discovered one by one, and a message sent before a
+    reliable reader matched never reaches it, so its node could not count it."""
     deadline = time.monotonic() + wait
-    settled = Settled(lambda: all(0 < node.count_subscribers(t) <= p.get_subscription_count()
-                                  for t, p in node.pubs.items()))
+    settled = Settled(lambda: all(0 < _compatible_readers(node, t, node.qos[t])
+                                  <= p.get_subscription_count() for t, p in node.pubs.items()))
     while time.monotonic() < deadline and not settled():
         time.sleep(0.05)
 
@@ -191,6 +221,8 @@ def main(argv=None) -> int:
                     help=f"comma-separated, of {', '.join(FLOODS)}")
     ap.add_argument('--one-at-a-time', action='store_true',
                     help='flood the topics in turn, --seconds each (default: all at once)')
+    ap.add_argument('--qos', choices=sorted(QOS_CHOICES), default='lease',
+                    help="the writers' QoS: the graph's own (lease), or rclpy's default")
     ap.add_argument('--wait', type=float, default=10.0,
                     help='seconds to wait for every topic to have a reader before flooding')
     args = ap.parse_args(argv)
@@ -205,7 +237,7 @@ def main(argv=None) -> int:
     other = Context()
     rclpy.init(context=other)
     wrong_type_node = Node('flood_wrong_type', context=other)
-    node = Flooder(topics, wrong_type_node)
+    node = Flooder(topics, wrong_type_node, args.qos)
     try:
         _wait_for_readers(node, args.wait)
         for group in ([[t] for t in topics] if args.one_at_a_time else [topics]):

@@ -21,10 +21,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
-from ftc_common import lockstep
+from ftc_common import cdr, lockstep
 from ftc_common.diagnostics import DiagnosticsPublisher, status
 from ftc_common.guard import CallbackGuard
-from ftc_common.joint_state import parse_joint_state
+from ftc_common.joint_state import parse_joint_state_cdr
 from ftc_common.params import declare_spec
 from ftc_common.liveliness import PeerWatch
 from ftc_common.qos import OUTPUT_QOS, STATE_QOS
@@ -56,19 +56,20 @@ class ControllerNode(Node):
         self._sample_watch = PeerWatch(self, p['input_topic'])
         self._sample_watch.watch(JointState)
         self._estimate_watch = None
+        # raw: a sample is read from its bytes, so a flood of bad ones costs no messages
         inputs = [self.create_subscription(JointState, p['input_topic'],
-                                           guard(self._on_sample), STATE_QOS,
+                                           guard(self._on_sample), STATE_QOS, raw=True,
                                            event_callbacks=self._sample_watch.callbacks)]
         if self.runtime.fault_source in FAULT_TOPICS:
             topic = FAULT_TOPICS[self.runtime.fault_source]
             self._estimate_watch = PeerWatch(self, topic, guard(self._on_estimate_liveliness))
             self._estimate_watch.watch(JointState)
             inputs.append(self.create_subscription(
-                JointState, topic, guard(self._on_fault_torque), STATE_QOS,
+                JointState, topic, guard(self._on_fault_torque), STATE_QOS, raw=True,
                 event_callbacks=self._estimate_watch.callbacks))
         if self.runtime.learned:
             inputs.append(self.create_subscription(
-                JointState, MODEL_TOPIC, guard(self._on_model), STATE_QOS))
+                JointState, MODEL_TOPIC, guard(self._on_model), STATE_QOS, raw=True))
         if p['time_origin'] < 0.0:
             self.create_subscription(TimeReference, '/plant/origin', guard(self._on_origin),
                                      lockstep.JOIN_QOS)
@@ -111,14 +112,11 @@ class ControllerNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_sample(self, msg: JointState) -> None:
+    def _on_sample(self, data: bytes) -> None:
         now_ns = self.get_clock().now().nanoseconds  # read once: the bound and the tick
-        parsed = parse_joint_state(msg, self._names)
-        reason = (parsed if isinstance(parsed, str) else
-                  self.runtime.on_sample(stamp_to_ns(msg.header.stamp), parsed[1], parsed[2],
-                                         now_ns * 1e-9))
-        if isinstance(parsed, str):
-            self.runtime.drop(parsed)
+        parsed = parse_joint_state_cdr(data, self._names)
+        reason = (self.runtime.drop(parsed) if isinstance(parsed, str) else
+                  self.runtime.on_sample(*parsed, now_ns * 1e-9))
         if reason:
             self._warn_dropped(f'dropped sample: {reason}')
         elif self._lockstep:
@@ -137,13 +135,24 @@ class ControllerNode(Node):
             self.get_logger().warn('the fault estimate writer is dead: stale-estimate policy '
                                    f'{self.runtime.stale_estimate_policy!r} until it is back')
 
-    def _on_fault_torque(self, msg: JointState) -> None:
-        if self.runtime.on_fault_torque(stamp_to_ns(msg.header.stamp), msg.effort,
-                                        self._now()) and self._lockstep:
+    def _on_fault_torque(self, data: bytes) -> None:
+        try:
+            msg = cdr.joint_state(data)
+        except cdr.CdrError:
+            self.runtime.counters.estimates_dropped += 1
+            return
+        if self.runtime.on_fault_torque(msg.stamp_ns, msg.effort, self._now()) \
+                and self._lockstep:
             self._try_tick()
 
-    def _on_model(self, msg: JointState) -> None:
-        if self.runtime.on_model(stamp_to_ns(msg.header.stamp), msg.position):
+    def _on_model(self, data: bytes) -> None:
+        try:
+            msg = cdr.joint_state(data)
+        except cdr.CdrError:
+            msg = None
+        if msg is None:
+            self.runtime.counters.models_dropped += 1
+        elif self.runtime.on_model(msg.stamp_ns, msg.position):
             if self._lockstep:
                 self._try_tick()
         else:

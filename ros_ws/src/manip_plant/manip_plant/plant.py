@@ -234,6 +234,12 @@ class PlantSimulator:
         period = self._command_period
         return period <= 1 or self.counters.steps % period == 1
 
+    def reject_command(self, reason: str) -> str:
+        """Count a command that is not applied, and keep why; returns `reason`."""
+        self.counters.commands_rejected += 1
+        self.counters.last_reject_reason = reason
+        return reason
+
     def set_command(self, tau, not_before: float | None = None) -> str | None:
         """Hold `tau` [N m] from the next step on (command_rate > 0: from the next command
         step; with `not_before` [s of plant time], a command instant: from the command step
@@ -245,9 +251,7 @@ class PlantSimulator:
             reason = ('a timed command needs command_rate > 0 and a finite instant, got '
                       f'{not_before!r}')
         if reason is not None:
-            self.counters.commands_rejected += 1
-            self.counters.last_reject_reason = reason
-            return reason
+            return self.reject_command(reason)
         self.counters.commands_accepted += 1
         if not_before is not None:
             if not_before < self.t - 0.5 * self.h:

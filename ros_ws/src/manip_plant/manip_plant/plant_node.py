@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray
 
-from ftc_common import lockstep
+from ftc_common import cdr, lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.params import declare_spec
 from ftc_common.liveliness import PeerWatch
@@ -108,9 +108,10 @@ class PlantNode(Node):
             self._timer = self.create_timer(0.05, self._lockstep_startup,
                                             clock=self._pace_clock)
         else:
+            # raw: a command is read from its bytes, so a flood of bad ones costs no messages
             self._sub_command = self.create_subscription(
                 JointState if timed else Float64MultiArray, command_topic,
-                self._on_timed_command if timed else self._on_command, COMMAND_QOS,
+                self._on_timed_command if timed else self._on_command, COMMAND_QOS, raw=True,
                 event_callbacks=self._command_watch.callbacks)
             period = self.mode.timer_period()
             if p['wait_for_controller'] and not self._sim_time:
@@ -150,14 +151,25 @@ class PlantNode(Node):
             setattr(self.sim, SPEC[name].live, value)
 
     # -- free-running modes ---------------------------------------------------------------
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        self._set_command(msg.data, '/ftc_controller/commands')
+    def _on_command(self, data: bytes) -> None:
+        try:
+            torques = cdr.float64_multiarray(data)
+        except cdr.CdrError as exc:
+            self._rejected(self.sim.reject_command(f'not a Float64MultiArray ({exc})'),
+                           '/ftc_controller/commands')
+            return
+        self._set_command(torques, '/ftc_controller/commands')
 
-    def _on_timed_command(self, msg: JointState) -> None:
+    def _on_timed_command(self, data: bytes) -> None:
+        try:
+            msg = cdr.joint_state(data)
+        except cdr.CdrError as exc:
+            self._rejected(self.sim.reject_command(f'not a JointState ({exc})'))
+            return
         if not len(msg.effort):
             return  # the controller's tick sent no command (its stamped record says so)
-        t = (stamp_to_ns(msg.header.stamp) - self.start_stamp_ns) * 1e-9
-        reason = self.runtime.set_timed_command(msg.effort, t)
+        reason = self.runtime.set_timed_command(
+            msg.effort, (msg.stamp_ns - self.start_stamp_ns) * 1e-9)
         if reason is not None:
             self._rejected(reason)
 

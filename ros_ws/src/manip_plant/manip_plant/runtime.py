@@ -158,11 +158,9 @@ class PlantRuntime:
         instant = act_instant(tick_time, 1.0 / self.sim.command_rate, self.sim.h,
                               self.command_transit)
         if not abs(instant - self.sim.t) <= MAX_COMMAND_OFFSET:
-            self.sim.counters.commands_rejected += 1
-            reason = (f'stamp {tick_time:.3f} s is more than {MAX_COMMAND_OFFSET:g} s from '
-                      f'plant time {self.sim.t:.3f} s')
-            self.sim.counters.last_reject_reason = reason
-            return reason
+            return self.sim.reject_command(
+                f'stamp {tick_time:.3f} s is more than {MAX_COMMAND_OFFSET:g} s from plant '
+                f'time {self.sim.t:.3f} s')
         return self.sim.set_command(torques, not_before=instant)
 
     # -- lockstep -----------------------------------------------------------------------

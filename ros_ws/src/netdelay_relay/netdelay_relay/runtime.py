@@ -7,20 +7,13 @@ Messages are opaque serialized bytes; times float seconds, stamps int nanosecond
 """
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass
+
+from ftc_common.cdr import header_stamp as cdr_header
 
 from .delay_line import DelayLine, DelayLineError, default_max_queue, validate_delay_model
 
 LIVE = ('delay', 'jitter', 'drop_probability')
-
-
-def cdr_header(data: bytes) -> tuple[int, int]:
-    """(sec, nanosec) of the std_msgs/Header stamp that opens a CDR-serialized message."""
-    if len(data) < 12:
-        raise ValueError('message too short to hold a header stamp')
-    fmt = '<iI' if data[1] & 1 else '>iI'
-    return struct.unpack_from(fmt, data, 4)
 
 
 def cdr_header_stamp(data: bytes) -> float:
