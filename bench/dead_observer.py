@@ -4,7 +4,7 @@ stale-estimate policy 'zero' (compensate nothing) and 'hold' (the default: the e
 by its slope, a restarted one taken over along a smoothstep), one after another.
 
     python bench/dead_observer.py [--dead 8] [--carry-bound NM] [--policies zero,hold]
-                                  [--json OUT.json]
+                                  [--json OUT.json] [--out DIR]
 
 The loop: PDSMC with the predictor, td = 0.5 s, 200 Hz, the certified observer with jump
 detection, the five processes of `ftc-run --wall-clock` (tests/_wallgraph.py). Prints per policy
@@ -108,9 +108,12 @@ def main(argv=None) -> int:
                     help="hold: the controller's stale_carry_bound [N m] (default its own)")
     ap.add_argument('--policies', default='zero,hold', help='in this order (default zero,hold)')
     ap.add_argument('--json', type=Path, help='also write the figures here')
+    ap.add_argument('--out', type=Path,
+                    help="keep each run's bag and logs under this directory (default: removed)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix='ftc_dead_observer_') as tmp:
-        runs = [one_run(Path(tmp) / f'{i}_{p}', p, args.dead, args.carry_bound)
+        root = args.out or Path(tmp)
+        runs = [one_run(root / f'{i}_{p}', p, args.dead, args.carry_bound)
                 for i, p in enumerate(args.policies.split(','))]
     for r in runs:
         print(f"{r['policy']:>5}: max |e| {r['max_error_before_kill_rad']:.3f} rad over the "

@@ -37,6 +37,7 @@ CONVERGED = 0.05      # [rad]: the loop is back on the trajectory,
 HOLD = 1.0            # [s] on end
 GAP = 0.1             # [s] between samples (10 at 100 Hz) that breaks a hold
 RECONVERGE = 5.0      # [s] after a restart
+MIN_WINDOW = HOLD + 1.0  # [s]: the shortest window a recovery or a calm is judged in
 # [s] after the observer's: it starts again from f_hat = 0 while the fault is on; the
 # controller blends it in from the held estimate (estimate_takeover_time), and the loop
 # re-converged 0.0 s after it unloaded, 6.0 s once under a hog (before the blend)
@@ -187,13 +188,17 @@ def test_every_node_killed_and_restarted(tmp_path):
     # the loop re-converges within RECONVERGE of each node's return
     stamps, error = _tracking_error([bag0, bag1], [start, new_start])
     # each window ends at the next death, or at the fault's end (its own transient, which the
-    # loop rides out as any step: not a return's)
+    # loop rides out as any step: not a return's) where that leaves MIN_WINDOW to judge in; a
+    # node back later than that (returns take longer under load: the observer's came 0.7 s
+    # before the fault's end once under a CPU hog) is judged across the fault's end, its bound
+    # still counted from its return
     f = wg.SCENARIO['plant']
     fault_end = start + fault_case(f['fault_case'], time_shift=f['fault_time_shift']).t_off
     ends = {'ftc_controller': kills['relay'], 'relay': kills['fault_observer'],
             'fault_observer': kills['recorder'], 'recorder': kills['plant'],
             'plant': stamps[-1]}
-    ends = {n: (min(e, fault_end) if back[n] < fault_end else e) for n, e in ends.items()}
+    ends = {n: (fault_end if back[n] + MIN_WINDOW <= fault_end < e else e)
+            for n, e in ends.items()}
     took = {n: _back_on_track_after(stamps, error, back[n], ends[n]) for n in ends}
     after = {n: round(float(error[(stamps >= back[n] + took[n]) & (stamps < ends[n])].max()), 3)
              for n in ends if math.isfinite(took[n])}
@@ -206,9 +211,21 @@ def test_every_node_killed_and_restarted(tmp_path):
     # the samples while it is dead); its return may disturb it: a reader of every topic
     # joining (seen once: 0.12 rad for ~0.5 s as its subscriptions matched), from which the
     # loop re-converges as from any other node's (asserted above)
-    calm = back['fault_observer'] + took['fault_observer']
-    assert _reconverged_after(stamps, error, calm, min(restarts['recorder'], fault_end)
-                              if calm < fault_end else restarts['recorder']) <= 0.0
+    calm, calm_end = back['fault_observer'] + took['fault_observer'], restarts['recorder']
+    if calm < fault_end < calm_end:
+        if fault_end - calm >= MIN_WINDOW:
+            calm_end = fault_end  # the calm before the fault's end
+        elif calm_end - fault_end >= MIN_WINDOW:
+            # too little of it before the fault's end: the calm once the loop is back from
+            # that end, within RECONVERGE of it as from a return
+            from_end = _back_on_track_after(stamps, error, fault_end, calm_end)
+            assert from_end <= RECONVERGE, from_end
+            calm = fault_end + from_end
+    if calm_end - calm >= MIN_WINDOW:
+        assert _reconverged_after(stamps, error, calm, calm_end) <= 0.0
+    else:
+        print(f'no calm window of {MIN_WINDOW:g} s between the observer\'s return and the '
+              "recorder's death in this run")
 
 
 # -- floods (tests/_wallgraph.py) -----------------------------------------------------------
