@@ -3,7 +3,8 @@ test compiles one at its start (a few seconds each): the plant's step (manip_pla
 the predictor's walk over its command history (ftc_controller.predictor), the certified
 observer's interval (fault_observer.certified_step), the controller's laws and slope fit
 (ftc_controller.laws, ftc_controller.fault_rate), the trajectory (manip_model.trajectory) and
-the jump detector (fault_observer.jump_detector), the observer runtime's one composition of
+the jump detector (fault_observer.jump_detector), the arm's RK4 step alone
+(manip_model.kernels, which the tests call), the observer runtime's one composition of
 them (fault_observer.certified_observer.observe_jit, with and without jump detection: it
 compiles on its first sample, some 20 s under load, and an observer node that compiled it in
 a wall-clock graph answered nothing meanwhile), and the reference loop's kernel
@@ -42,6 +43,11 @@ def main() -> None:
     MomentumInnovation()
     stored_design(TwoLinkArm(), np.ones((2, 1)), CertifiedSpec())
     JumpDetector()
+    # the arm's step alone, the tests' handle on the equations (manip_model.kernels)
+    from manip_model.kernels import arm_params, rk4_hold_jit, rk4_step_jit
+    x, tau = np.zeros(4), np.zeros(2)
+    rk4_step_jit(arm_params(TwoLinkArm()), x, tau, tau, tau, 1e-3)
+    rk4_hold_jit(arm_params(TwoLinkArm()), x, tau, 1e-3, 1)
     # the observer node's path: a few samples through the runtime, which calls observe_jit
     from fault_observer.params import SPEC as OBSERVER_SPEC
     from fault_observer.runtime import ObserverRuntime

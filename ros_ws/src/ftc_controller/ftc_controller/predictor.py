@@ -84,8 +84,10 @@ class CommandHistory:
         self._t = np.empty(capacity)
         self._u = np.empty((capacity, 2))
         self.I = np.zeros(2, np.int64)
+        # compile (or load from numba's cache) now
         record_jit(np.empty(2), np.empty((2, 2)), np.zeros(2, np.int64), 1.0, 0.0,
-                   np.zeros(2))  # compile (or load from numba's cache) now
+                   np.zeros(2))
+        pieces_jit(self.t, self.u, 0.0, 0.0, np.zeros(2))
 
     @property
     def t(self) -> np.ndarray:
