@@ -18,6 +18,7 @@ import math
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -211,7 +212,9 @@ def test_every_node_killed_and_restarted(tmp_path):
     # the samples while it is dead); its return may disturb it: a reader of every topic
     # joining (seen once: 0.12 rad for ~0.5 s as its subscriptions matched), from which the
     # loop re-converges as from any other node's (asserted above)
-    calm, calm_end = back['fault_observer'] + took['fault_observer'], restarts['recorder']
+    # (and no later than the recovered bag's last sample)
+    calm = back['fault_observer'] + took['fault_observer']
+    calm_end = min(restarts['recorder'], stamps0[-1])
     if calm < fault_end < calm_end:
         if fault_end - calm >= MIN_WINDOW:
             calm_end = fault_end  # the calm before the fault's end
@@ -221,11 +224,14 @@ def test_every_node_killed_and_restarted(tmp_path):
             from_end = _back_on_track_after(stamps, error, fault_end, calm_end)
             assert from_end <= RECONVERGE, from_end
             calm = fault_end + from_end
+        else:
+            calm = calm_end  # the fault's end in the middle of too short a window
     if calm_end - calm >= MIN_WINDOW:
         assert _reconverged_after(stamps, error, calm, calm_end) <= 0.0
     else:
-        print(f'no calm window of {MIN_WINDOW:g} s between the observer\'s return and the '
-              "recorder's death in this run")
+        warnings.warn(f"no calm window of {MIN_WINDOW:g} s between the observer's return and "
+                      "the recorder's death in this run (the fault's end or the recorder's "
+                      'flush in the way)')
 
 
 # -- floods (tests/_wallgraph.py) -----------------------------------------------------------

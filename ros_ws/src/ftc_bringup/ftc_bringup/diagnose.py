@@ -88,23 +88,19 @@ def observer_params(bag: Path, params_file: Path | None, sets: dict) -> tuple[di
 def lockstep_estimates(params: dict, samples: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     """(stamps [ns], N f_hat per joint) of the observer the node runs, run here on the same
     serialized samples in their order: what a lockstep re-run of it gives."""
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
-
     from fault_observer.params import SPEC
     from fault_observer.runtime import ObserverRuntime
-    from ftc_common.joint_state import parse_joint_state
-    from ftc_common.stamps import stamp_to_ns
+    from ftc_common.joint_state import parse_joint_state_cdr
     p = SPEC.resolve(params)
     runtime = ObserverRuntime(p)
     names = list(p['joint_names'])
     stamps, values = [], []
     for raw in samples:
-        msg = deserialize_message(raw, JointState)
-        parsed = parse_joint_state(msg, names)
-        if isinstance(parsed, str) or runtime.on_sample(*parsed, now=None):
+        parsed = parse_joint_state_cdr(raw, names)  # the node's reader (a raw subscription)
+        if isinstance(parsed, str) or runtime.on_sample(parsed[0] * 1e-9, parsed[1],
+                                                        parsed[2], now=None):
             continue
-        stamps.append(stamp_to_ns(msg.header.stamp))
+        stamps.append(parsed[0])
         values.append(runtime.N @ runtime.observer.f_hat)
     return np.array(stamps, np.int64), np.array(values).reshape(len(values), -1)
 

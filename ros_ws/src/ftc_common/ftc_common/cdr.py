@@ -7,7 +7,8 @@ Plain CDR as ROS 2 writes it: 4 bytes of encapsulation header (0x00 0x01: little
 start; a string is a uint32 length (its NUL included) and its bytes; a sequence a uint32 count
 and its elements, the elements' alignment applied only when there is one. Bytes after the
 message are ignored, as rclpy's deserializer does (Fast DDS sizes a payload by its worst case).
-ROS-free: bytes in, ints, floats and strings out; CdrError (a ValueError) says what is wrong.
+ROS-free: bytes in, ints, floats and strings out; CdrError (a ValueError) says what is
+wrong.
 """
 from __future__ import annotations
 
@@ -51,15 +52,16 @@ class _Reader:
         return _U32[self.order].unpack_from(self.body, at)[0]
 
     def string(self) -> str:
+        """A string; as rclpy reads them, an undecodable byte is replaced (U+FFFD) and a
+        length of 0 is the empty string."""
         n = self.u32()
         at = self.at
-        if not 1 <= n <= self.end - at or self.body[at + n - 1] != 0:
+        if n == 0:
+            return ''
+        if not n <= self.end - at or self.body[at + n - 1] != 0:
             raise CdrError('a string longer than the message, or not NUL-terminated')
         self.at = at + n
-        try:
-            return str(self.body[at:at + n - 1], 'utf-8')
-        except UnicodeDecodeError as exc:
-            raise CdrError('a string that is not UTF-8') from exc
+        return str(self.body[at:at + n - 1], 'utf-8', 'replace')
 
     def count(self, least_size: int) -> int:
         k = self.u32()

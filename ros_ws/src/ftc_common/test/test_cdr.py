@@ -60,19 +60,19 @@ def test_a_plant_sample_reads_back_exactly():
 
 def test_every_cut_of_a_sample_gives_a_reason():
     data = serialize_message(_message(7, 8, 'f', NAMES, [0.1, 0.2], [0.0, 0.0], [1.0, 2.0]))
-    for n in range(len(data) - 1):
+    for n in range(len(data)):
         assert isinstance(parse_joint_state_cdr(data[:n], NAMES), str), n
 
 
 @settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=200))
 def test_any_bytes_give_a_reason_or_a_checked_sample(data):
-    out = parse_joint_state_cdr(data, NAMES)
+    out = parse_joint_state_cdr(b'\x00\x01\x00\x00' + data, NAMES)  # past the header check
     if not isinstance(out, str):
         assert np.all(np.isfinite(out[1])) and np.all(np.isfinite(out[2]))
 
 
-def test_big_endian_cdr_reads_as_little_endian():
+def test_big_endian_cdr_reads_the_same_fields():
     # what a big-endian writer would send: the same fields, the same alignment
     def be(*parts):
         return b''.join(parts)
@@ -126,3 +126,12 @@ def test_joint_state_fields_are_rclpys(sec, nanosec, frame, name, pos, vel, eff)
     for got, want in ((f.position, pos), (f.velocity, vel), (f.effort, eff)):
         assert np.array_equal(got, np.asarray(want, float), equal_nan=True)
     assert cdr.header_stamp(serialize_message(m)) == (sec, nanosec)
+
+
+def test_an_undecodable_name_reads_as_rclpy_reads_it():
+    data = bytearray(serialize_message(_message(1, 0, 'frame', NAMES, [0.1, 0.2], [0, 0],
+                                                [0, 0])))
+    at = data.index(b'frame')
+    data[at] = 0xff  # not UTF-8: rclpy replaces it
+    f = cdr.joint_state(bytes(data))
+    assert f.name == NAMES and f.position == (0.1, 0.2)
