@@ -81,22 +81,23 @@ class _Reader:
         self.at = at + 8 * k
         return unpack.unpack_from(self.body, at)
 
-    def stamp_ns(self) -> int:
+    def header(self) -> tuple[int, int]:
+        """(sec, nanosec) of the std_msgs/Header stamp that opens the message."""
         if self.end < 8:
             raise CdrError('too short to hold a header stamp')
-        sec, nanosec = _HEAD[self.order].unpack_from(self.body, 0)
+        self.at = 8
+        return _HEAD[self.order].unpack_from(self.body, 0)
+
+    def stamp_ns(self) -> int:
+        sec, nanosec = self.header()
         if nanosec >= 1_000_000_000:
             raise CdrError(f'stamp nanosec {nanosec} out of range')
-        self.at = 8
         return sec * 1_000_000_000 + nanosec
 
 
 def header_stamp(data: bytes) -> tuple[int, int]:
     """(sec, nanosec) of the std_msgs/Header stamp that opens a message."""
-    r = _Reader(data)
-    if r.end < 8:
-        raise CdrError('too short to hold a header stamp')
-    return _HEAD[r.order].unpack_from(r.body, 0)
+    return _Reader(data).header()
 
 
 def joint_state(data: bytes) -> JointStateFields:

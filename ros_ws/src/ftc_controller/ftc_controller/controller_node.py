@@ -149,10 +149,9 @@ class ControllerNode(Node):
         try:
             msg = cdr.joint_state(data)
         except cdr.CdrError:
-            msg = None
-        if msg is None:
             self.runtime.counters.models_dropped += 1
-        elif self.runtime.on_model(msg.stamp_ns, msg.position):
+            return
+        if self.runtime.on_model(msg.stamp_ns, msg.position):
             if self._lockstep:
                 self._try_tick()
         else:
