@@ -108,7 +108,9 @@ def test_gains_that_break_the_certificate_are_refused(d):
 
 @pytest.mark.slow
 def test_largest_admissible_gamma_a(d):
-    rng = gamma_a_range(d)
+    # 8 bisections of the log range [1/30, 30] leave each bound within 1.3 % of the LMI's
+    # limit, inside the 2 % / 5 % margins checked below
+    rng = gamma_a_range(d, iters=8)
     lo, hi = rng['certified']
     f_lo, f_hi = rng['frozen']
     assert lo < 1.0 < hi and f_lo <= lo * (1 + 1e-3) and hi <= f_hi * (1 + 1e-3)

@@ -43,7 +43,7 @@ import yaml
 from ftc_analysis.progress import Progress, write_line
 from ftc_analysis.scenario import ScenarioError, load
 
-from ftc_common.processes import node_executable, set_nice, stop_process
+from ftc_common.processes import node_executable, set_nice, stop_processes
 
 from . import hosts as hostlib
 from .system import (CONTROL_PATH_NICE, LIVE_VIEW, NODES, control_path, node_parameters,
@@ -66,7 +66,10 @@ def _read_status(path: Path) -> dict | None:
 
 # set on Ctrl-C: every running scenario stops its graph and closes its bag
 STOP = threading.Event()
-STOP_ORDER = ('live_view', 'plant', 'ftc_controller', 'fault_observer', 'relay', 'recorder')
+# stopped stage by stage, each stage's nodes side by side: the plant first (nothing new is
+# made after it), the recorder last (it takes what the others published before they went)
+STOP_STAGES = (('live_view', 'plant'), ('ftc_controller', 'fault_observer', 'relay'),
+               ('recorder',))
 FINAL_STATES = ('completed', 'safety_stop', 'interrupted')
 
 
@@ -166,9 +169,8 @@ class Graph:
         return [n for n, p in self.procs.items() if p.poll() is not None]
 
     def stop(self, timeout: float = 15.0) -> dict[str, int]:
-        for name in STOP_ORDER:
-            if name in self.procs:
-                stop_process(self.procs[name], timeout)
+        for stage in STOP_STAGES:
+            stop_processes([self.procs[n] for n in stage if n in self.procs], timeout)
         for pump in self._pumps.values():
             pump.join(timeout)
         for f in self._logs.values():

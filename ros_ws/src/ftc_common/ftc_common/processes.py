@@ -24,13 +24,25 @@ def set_nice(pid: int, nice: int) -> str | None:
 def stop_process(proc, timeout: float = 10.0) -> int:
     """SIGINT (what Ctrl-C sends a node: it shuts down cleanly), then SIGKILL after `timeout`
     seconds; returns the exit status."""
+    return stop_processes([proc], timeout)[0]
+
+
+def stop_processes(procs, timeout: float = 10.0) -> list[int]:
+    """stop_process for several processes side by side: SIGINT to each at once, then SIGKILL
+    to those still running `timeout` s later; their exit statuses, in order. A node spends
+    most of its exit waiting (its spin's timeout, its readers' acknowledgements, the DDS
+    participant's teardown), so a stage of nodes ends in about the time of its slowest."""
     import signal
     import subprocess
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+    import time
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for proc in procs:
         try:
-            proc.wait(timeout)
+            proc.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-    return proc.returncode
+    return [proc.returncode for proc in procs]
