@@ -98,6 +98,11 @@ class ObserverNode(Node):
             m.velocity = [float(v) for v in self.runtime.theta_std]
             self._pub_model.publish(m)
 
+    def taken(self) -> int:
+        """Samples read so far, used or dropped (ftc_common.spin.drain reads the input to its
+        end on a stop)."""
+        return self.counters['samples'] + self.counters['dropped']
+
     def _diagnostics(self):
         level, message, values = self.runtime.health()
         if self.guard.total:

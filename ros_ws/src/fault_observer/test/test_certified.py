@@ -108,8 +108,9 @@ def test_gains_that_break_the_certificate_are_refused(d):
 
 @pytest.mark.slow
 def test_largest_admissible_gamma_a(d):
-    # 8 bisections of the log range [1/30, 30] leave each bound within 1.3 % of the LMI's
-    # limit, inside the 2 % / 5 % margins checked below
+    # 8 bisections of each half, [1/30, 1] and [1, 30] in log, leave each bound on the
+    # certified side within 1.34 % of the LMI's limit: 1.05x the upper one is past it. The
+    # certified range inside the frozen one is then checked to that 1.34 %
     rng = gamma_a_range(d, iters=8)
     lo, hi = rng['certified']
     f_lo, f_hi = rng['frozen']

@@ -152,7 +152,7 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ftc_common.spin import make_executor, release
+    from ftc_common.spin import drain, make_executor, release
 
     stop = []
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -169,15 +169,9 @@ def main(args=None) -> int:
         executor.add_node(node)
         while rclpy.ok() and not stop:
             executor.spin_once(timeout_sec=0.1)
-        quiet_since = drain_start = time.monotonic()
-        count = sum(node.bag.counts.values())
         # drain what the middleware already holds: until 0.3 s of silence, but at most 3 s
         # (topics that stay live would otherwise keep a stopped recorder running)
-        while time.monotonic() - quiet_since < 0.3 and time.monotonic() - drain_start < 3.0:
-            executor.spin_once(timeout_sec=0.05)
-            n = sum(node.bag.counts.values())
-            if n != count:
-                count, quiet_since = n, time.monotonic()
+        drain(executor, lambda: sum(node.bag.counts.values()), 0.3, 3.0)
     finally:
         if node is not None:
             node.close()

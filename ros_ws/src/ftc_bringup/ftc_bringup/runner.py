@@ -66,8 +66,10 @@ def _read_status(path: Path) -> dict | None:
 
 # set on Ctrl-C: every running scenario stops its graph and closes its bag
 STOP = threading.Event()
-# stopped stage by stage, each stage's nodes side by side: the plant first (nothing new is
-# made after it), the recorder last (it takes what the others published before they went)
+# stopped stage by stage, each stage's nodes side by side: the plant first (no sample is
+# made after it), the recorder last (it takes what the others published before they went).
+# The observer reads what its input holds before it goes (ftc_common.spin.drain): off the
+# control path (an oracle run) it may lag the plant's end
 STOP_STAGES = (('live_view', 'plant'), ('ftc_controller', 'fault_observer', 'relay'),
                ('recorder',))
 FINAL_STATES = ('completed', 'safety_stop', 'interrupted')

@@ -44,13 +44,35 @@ def flush_publishers(node: Node, timeout: float = 2.0) -> bool:
     return ok
 
 
+def drain(executor, taken: Callable[[], int], quiet: float, limit: float) -> None:
+    """Spin until `taken()` (how many messages the node has read) has not changed for
+    `quiet` s, or `limit` s have passed: what the middleware already holds for a stopped node
+    is read before it goes, not lost with its queue. A stall of this process ends nothing:
+    each spin takes what is queued, and only a spin that finds nothing lets quiet pass."""
+    start = quiet_since = time.monotonic()
+    last = taken()
+    while time.monotonic() - quiet_since < quiet and time.monotonic() - start < limit:
+        executor.spin_once(timeout_sec=min(0.05, quiet))
+        n = taken()
+        if n != last:
+            last, quiet_since = n, time.monotonic()
+
+
+#: a stopped node that reads its input to the end (its `taken()`): until 0.1 s without a
+#: message, at most 1 s (a live input would otherwise keep it running)
+DRAIN_QUIET, DRAIN_LIMIT = 0.1, 1.0
+
+
 def run_node(make_node: Callable[[], Node], args=None) -> int:
     """Spin the node until SIGINT / SIGTERM, or until its `finished` future (if any) completes.
 
     The signals only set a flag that the spin loop reads (rclpy's own handler would raise
     KeyboardInterrupt inside whatever callback runs, which the EventsExecutor reports as
     FATAL, and shut the context down with messages still unsent); the node then waits for its
-    readers' acknowledgements (flush_publishers) and shuts down. A constructor that raises
+    readers' acknowledgements (flush_publishers) and shuts down. A node with a `taken()`
+    method (how many messages it has read) first reads what its inputs already hold
+    (`drain`): the observer's last estimates of a run then reach the recorder even when the
+    observer, off the control path, lags the plant's end. A constructor that raises
     ValueError (a rejected parameter) exits with status 2 and the reason on stderr, rather
     than a traceback.
     """
@@ -73,6 +95,9 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
         finished = getattr(node, 'finished', None)
         while rclpy.ok() and not stop and not (finished is not None and finished.done()):
             executor.spin_once(timeout_sec=0.1)
+        taken = getattr(node, 'taken', None)
+        if stop and taken is not None and rclpy.ok():
+            drain(executor, taken, DRAIN_QUIET, DRAIN_LIMIT)
         if rclpy.ok():
             diagnostics = getattr(node, '_diag', None)  # a DiagnosticsPublisher
             if diagnostics is not None:
