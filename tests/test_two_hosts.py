@@ -221,7 +221,8 @@ def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
         t_cut = time.time()
         hosts.cut()
         _wait_until(t_cut + CUT, graph)
-        hosts.restore()
+        t_restoring = time.time()  # the link may be back before restore() returns (two `ip`
+        hosts.restore()            # commands, 0.1 s and more under load)
         t_back = time.time()
         _wait_until(t_back + AFTER, graph)
     finally:
@@ -262,13 +263,13 @@ def test_link_cut_and_restored_on_the_wall_clock(tmp_path, hosts):
     # writer's next heartbeat starts (Fast DDS's default period: 3 s)
     delayed = run.get('/joint_states_delayed')
     received = delayed.log + run.origin
-    flowing = np.min(received[received >= t_back], initial=np.inf) - t_back
+    flowing = np.min(received[received >= t_restoring], initial=np.inf) - t_back
 
     # what came back when: each side sees the other's writers alive again
     logs = out / 'logs'
     alive = 'a writer is alive again'
     seen = {name: min((t - t_back for t in _log_times(logs / f'{name}.log', alive)
-                       if t >= t_back), default=float('inf'))
+                       if t >= t_restoring), default=float('inf'))
             for name in ('plant', 'ftc_controller')}
     lost = {name: min((t - t_cut for t in _log_times(logs / f'{name}.log', 'stopped asserting')
                        if t_cut <= t < t_back), default=float('inf'))
