@@ -12,6 +12,9 @@ observer (ftc-sim runs, which the lockstep graph reproduces to the bit):
   known) and the matched delayed oracle, with the ratios; the learnt parameters' error at 5 s
   and 10 s, under the fault, and the friction's; the jump alarms;
 - m2 -20 % alone, 30 s: fixed, learnt and matched;
+- the real arm learnt, a payload of +50 % on m2 taken at 40 s and case 3's jump at 50 s: the
+  steps told apart (fault_observer.model_change); with --long S, S s of it with no fault:
+  its alarms, diagnoses and |f_hat|;
 - with the exact model and the true fault, td = 0.5 s against td = 0 (RMS from 5 s), for both
   predictors (docs/fault_tolerance.md). --quick: the first part only.
 The learning runs in the interpreted loop: about a minute on this machine.
@@ -94,6 +97,42 @@ def payload_error() -> None:
         print(f'   learnt / matched {a[0] / b[0]:.3f} / {a[1] / b[1]:.3f}x')
 
 
+def payload_step(long_run: float) -> None:
+    """The real arm learnt; a payload of +50 % on m2 taken at 40 s, case 3's 18 N m jump at
+    50 s: what the observer's step test reported (fault_observer.model_change); with
+    long_run > 0, that many seconds of the same arm with no fault and no payload: its
+    alarms and diagnoses, and |f_hat| once learnt."""
+    plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE,
+             'payload': {'mass': 0.65, 'time': 40.0}}
+    window = {'jump_window': 10}
+    print('the real arm learnt, +0.65 kg (+50 %) on m2 at 40 s, case 3 (18 N m jump at 50 s), '
+          '60 s:')
+    scn = from_dict(scenario(60.0, plant, learn=True, observer=window))
+    run = simulate(scn)
+    row('learnt', run)
+    for d in run.extras['diagnoses']:
+        size = (f"payload {d['size'][0]:+.3f} kg on m2" if d['kind'] == 'model' else
+                f"fault step {d['size'][0]:+.2f} N m")
+        print(f"   {d['kind']:6s} seen at {d['onset']:.3f} s, told at {d['decided']:.3f} s: "
+              f"{size} (RSS ratio {d['rss_ratio']:.3g})")
+    t, theta = run.extras['estimate_t'], run.extras['theta']
+    truth = true_theta(scn, t)
+    rel = np.max(np.abs(theta[:, :5] - truth[:, :5]) / truth[:, :5], axis=1)
+    print(f"   jump alarms {run.extras['jumps']}; the inertial parameters against the loaded "
+          f'arm at most {100 * rel[(t > 42.0) & (t < 50.0)].max():.2f} % off over (42, 50) s')
+    if long_run <= 0.0:
+        return
+    quiet = {**plant, 'fault_case': 0, 'payload': {'mass': 0.0, 'time': 0.0}}
+    print(f'the same arm, no fault and no payload, {long_run:g} s:')
+    run = simulate(from_dict(scenario(long_run, quiet, learn=True, observer=window)))
+    row('learnt', run)
+    t, f = run.extras['estimate_t'], np.abs(run.extras['estimate_f'][:, 0])
+    late = t >= 10.0
+    print(f"   jump alarms {run.extras['jumps']}, diagnoses {len(run.extras['diagnoses'])}; "
+          f'|f_hat| from 10 s: 99th percentile {np.percentile(f[late], 99):.3f}, max '
+          f'{f[late].max():.3f} N m')
+
+
 def predictor_loss() -> None:
     print('the exact model and the true fault: td = 0.5 s against td = 0, RMS from 5 s:')
     for predictor in ('incremental', 'exact'):
@@ -107,10 +146,13 @@ def predictor_loss() -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--quick', action='store_true')
+    ap.add_argument('--long', type=float, default=0.0, metavar='S',
+                    help='also S s with no fault, for its alarms and |f_hat| (1000: ~5 min)')
     args = ap.parse_args()
     real_arm()
     if not args.quick:
         payload_error()
+        payload_step(args.long)
         predictor_loss()
     return 0
 

@@ -87,13 +87,22 @@ def test_the_learning_loop_through_the_graph_is_ftc_sims_to_the_bit(learning_run
     assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
     # and it learnt: the start is the paper's arm; 1.5 s of motion later, before the fault
     # (2 s), the true one within 5 % (measured: a2 3.7 %, the others 2 %; the fault's step
-    # then holds it for 1 s, and the payload at 3 s is not followed within the run)
+    # then holds it for 1 s)
     from manip_model import TwoLinkArm
     from manip_model.identification import base_parameters
     assert np.array_equal(model.position[0, :5], base_parameters(TwoLinkArm())[:5])
     before = base_parameters(TwoLinkArm(m1=1.1, m2=0.9))
     k = np.searchsorted(model.stamp, 1.995)
     assert np.all(np.abs(model.position[k, :5] - before[:5]) < 0.05 * before[:5])
+    # the steps told apart, the same to the bit as ftc-sim's: the fault's at 2 s, an
+    # actuator fault of about its 13.5 N m (measured 12.7: the model is 2 s old); the
+    # payload's test at 3 s does not end within the run (a payload told apart as a model
+    # change: ftc_analysis/test/test_learning_loop.py, in ftc-sim, whose code this is)
+    from ftc_analysis.report import recorded_diagnoses
+    steps = recorded_diagnoses(data)
+    assert steps == sim.extras['diagnoses']
+    assert [d['kind'] for d in steps] == ['fault'], steps
+    assert 2.0 < steps[0]['onset'] < 2.1 and abs(steps[0]['size'][0] - 13.5) < 1.5, steps
 
 
 def test_the_report_holds_the_model_against_the_true_arm(run, learning_run, tmp_path):
@@ -110,7 +119,10 @@ def test_the_report_holds_the_model_against_the_true_arm(run, learning_run, tmp_
     learnt = build(learning_run, tmp_path / 'learnt')
     m = learnt['runs'][0]['model']
     # learnt to within 5 % before the fault (above), then the payload not followed by the
-    # end of this 4 s run (a step is not a slow drift): the report says so
+    # end of this 4 s run (its test has not ended): the report says so, and the fault's step
     assert m['learnt'] and m['relative_error_start'] == pytest.approx(fixed['relative_error_start'])
     assert m['relative_error_end'] > 0.1 and m['within_tolerance_from'] is None
-    assert 'The arm model' in (tmp_path / 'learnt' / 'report.md').read_text()
+    assert [d['kind'] for d in learnt['runs'][0]['diagnosis']] == ['fault']
+    report = (tmp_path / 'learnt' / 'report.md').read_text()
+    assert 'The arm model' in report and 'Steps told apart' in report
+    assert 'actuator fault' in report

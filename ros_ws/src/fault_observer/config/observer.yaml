@@ -41,4 +41,8 @@ fault_observer:
     identification.jump_std: 20.0
     identification.jump_hold: 1.0
     identification.settled_std: 0.05
+    step_window: 1.0
+    step_ratio: 0.1
+    step_min_torque: 1.0
+    step_max_gap: 0.05
     diagnostics_period: 1.0

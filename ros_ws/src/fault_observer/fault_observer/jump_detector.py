@@ -410,6 +410,13 @@ class JumpDetector:
         goes on with): called at every sample while a learned model is still settling."""
         self.flags[SCALE_N] = min(self.flags[SCALE_N], SCALE_WARMUP - 1)
 
+    def rearm(self) -> None:
+        """The window and its reference afresh from the next sample, the sums from 0, the
+        noise scale kept: after the model under the measurement changed (a payload taken),
+        whose level then moved with it, which is no jump of the fault."""
+        jump_restart(self.sums, self.flags)
+        self.flags[RING_N] = self.flags[RING_POS] = self.flags[HAS_PREV] = 0
+
     @property
     def noise_std(self) -> np.ndarray:
         """The std [N m] of the raw measurement's one-step change, as estimated."""

@@ -8,6 +8,10 @@ refers to (the delayed frame):
   ~/model           (learn_model) sensor_msgs/JointState: names a1..c2, the arm's base
                     parameters (manip_model.identification); position = theta, velocity =
                     its std, in their units
+  ~/diagnosis       (learn_model) diagnostic_msgs/DiagnosticArray: one status per step the
+                    identification saw, once its test told what it was (an actuator fault
+                    or a model change: fault_observer.model_change), stamped with the
+                    sample it was told at
 and the detection status on /diagnostics. Behaviour is in fault_observer.runtime (the math in
 fault_observer.observer), parameters in fault_observer.params.
 """
@@ -17,7 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ftc_common import lockstep
-from ftc_common.diagnostics import DiagnosticsPublisher, status
+from ftc_common.diagnostics import WARN, DiagnosticsPublisher, status
 from ftc_common.guard import CallbackGuard
 from ftc_common.joint_state import parse_joint_state_cdr
 from ftc_common.liveliness import PeerWatch
@@ -27,6 +31,7 @@ from ftc_common.spin import run_node
 from ftc_common.stamps import ns_to_stamp
 from ftc_common.throttle import Throttled
 
+from .model_change import DIAGNOSIS_NAMES, diagnosis_values
 from .params import SPEC
 from .runtime import ObserverRuntime
 
@@ -54,11 +59,15 @@ class ObserverNode(Node):
         self._msg_est = JointState(name=self._names)
         self._msg_f = JointState(name=[f'fault{i + 1}' for i in range(self.N.shape[1])])
         self._msg_res = JointState(name=self._names)
-        self._pub_model = self._msg_model = None
+        self._pub_model = self._msg_model = self._pub_diagnosis = None
         if self.runtime.identifier is not None:
+            from diagnostic_msgs.msg import DiagnosticArray
             from manip_model.identification import THETA_NAMES
             self._pub_model = self.create_publisher(JointState, '~/model', OUTPUT_QOS)
             self._msg_model = JointState(name=list(THETA_NAMES))
+            self._pub_diagnosis = self.create_publisher(DiagnosticArray, '~/diagnosis',
+                                                        OUTPUT_QOS)
+            self._diagnosed = 0
         if self.get_parameter('use_sim_time').value:
             lockstep.Participant(self, lambda: sub.get_publisher_count() >= 1)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
@@ -97,6 +106,20 @@ class ObserverNode(Node):
             m.position = [float(v) for v in self.runtime.theta]
             m.velocity = [float(v) for v in self.runtime.theta_std]
             self._pub_model.publish(m)
+            if len(self.runtime.diagnoses) > self._diagnosed:
+                self._publish_diagnoses(stamp)
+
+    def _publish_diagnoses(self, stamp) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        new = self.runtime.diagnoses[self._diagnosed:]
+        self._diagnosed = len(self.runtime.diagnoses)
+        msg = DiagnosticArray(status=[status(DIAGNOSIS_NAMES[d.kind], WARN, d.describe(),
+                                             diagnosis_values(d), hardware_id='fault_observer')
+                                      for d in new])
+        msg.header.stamp = stamp
+        self._pub_diagnosis.publish(msg)
+        for d in new:
+            self.get_logger().warn(d.describe())
 
     def taken(self) -> int:
         """Samples read so far, used or dropped (ftc_common.spin.drain reads the input to its

@@ -6,6 +6,7 @@ from ftc_common.model_arm import model_arm_params
 from ftc_common.paramspec import Param, Spec, of_length
 from manip_model.identification import IdentifierSettings
 
+from .model_change import StepSettings
 from .observer import ObserverGains
 from .registry import DESIGNS, PLUGIN_PARAMS
 
@@ -41,6 +42,28 @@ def identification_params() -> tuple[Param, ...]:
 
 def identifier_settings(p: dict) -> IdentifierSettings:
     return IdentifierSettings(**{name: p[f'identification.{name}'] for name in IDENTIFICATION})
+
+
+#: the step test's settings (fault_observer.model_change.StepSettings, whose defaults these
+#: are), declared as `step_<name>`: (doc, unit, max)
+STEP_TEST = {
+    'window': ('learn_model: how long after a step of the identification its samples are '
+               'fitted as a fault and as a payload, to tell which it was', 's', 60.0),
+    'ratio': ("the payload fit's residual over the fault fit's at or below which the step "
+              "is the arm's (a model change), not an actuator fault", '', 1.0),
+    'min_torque': ('the smallest fitted step reported (N m at the joints)', 'N m', 1e6),
+    'max_gap': ('a longer interval between samples ends the test undecided', 's', 10.0),
+}
+
+
+def step_params() -> tuple[Param, ...]:
+    d = StepSettings()
+    return tuple(Param(f'step_{name}', float(getattr(d, name)), doc, unit, 1e-9, top)
+                 for name, (doc, unit, top) in STEP_TEST.items())
+
+
+def step_settings(p: dict) -> StepSettings:
+    return StepSettings(**{name: p[f'step_{name}'] for name in STEP_TEST})
 
 
 SPEC = Spec('fault_observer', (
@@ -89,6 +112,7 @@ SPEC = Spec('fault_observer', (
           'and the fault beside them) and run the observer on the learned model; published on '
           '~/model for the controller (model_source observer)'),
     *identification_params(),
+    *step_params(),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
     *PLUGIN_PARAMS,
 ))

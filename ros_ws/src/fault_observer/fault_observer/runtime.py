@@ -18,6 +18,7 @@ from .plugin import PluginError
 
 # samples dropped with none taken, after which the observer says why, once, as an error
 ALL_DROPPED_AFTER = 20
+MAX_DIAGNOSES = 1000  # the step diagnoses kept (counted beyond)
 
 
 @functools.lru_cache(maxsize=8)
@@ -108,7 +109,15 @@ class ObserverRuntime:
                                          input_step=p['input_step'])
             self.theta, self.theta_std = self.identifier.theta, self.identifier.theta_std
             self._model = arm  # the model the learned arm must stay near (arm_near)
-            self.counters.update(models_refused=0, last_model_refused='')
+            self.counters.update(models_refused=0, last_model_refused='', model_changes=0,
+                                 faults_diagnosed=0, steps_undecided=0, last_undecided='',
+                                 gates_in_test=0)
+            # a step of what the model leaves unexplained: a fault or a payload?
+            # (fault_observer.model_change), one test at a time, the diagnoses in order
+            from .params import step_settings
+            self._step_settings = step_settings(p)
+            self._step_test = self._step_base = None
+            self.diagnoses: list = []
 
     def __init_detection(self) -> None:
         from .jump_detector import JumpDetector, MomentumInnovation
@@ -157,22 +166,93 @@ class ObserverRuntime:
     def _learn(self, t: float, x, u) -> None:
         """The identification's sample, then the observer on the learned arm (from this
         sample's interval on). A theta no arm has (manip_model.identification.arm_of) leaves
-        the model as it was, counted."""
+        the model as it was, counted. A step the identification took as the fault's and its
+        test then found the arm's (a payload) moves the model instead, and the estimate goes
+        back to the fault before it."""
         from manip_model.identification import arm_near
+        ident = self.identifier
         try:
-            theta, _ = self.identifier.update(t, x[:2], x[2:], u)
-            if self.detector is not None and not self.identifier.settled:
+            jumps = ident.jumps
+            theta, _ = ident.update(t, x[:2], x[2:], u)
+            if self.detector is not None and not ident.settled:
                 self.detector.hold()
+            diagnosis = self._test_step(t, x, u, ident.jumps != jumps)
+            if diagnosis is not None and diagnosis.kind == 'model':
+                theta = ident.theta
             learned = arm_near(theta, self._model)
         except (ModelError, np.linalg.LinAlgError) as exc:
             self.counters['models_refused'] += 1
             self.counters['last_model_refused'] = str(exc)
             return
-        self.theta, self.theta_std = theta, self.identifier.theta_std
+        self.theta, self.theta_std = theta, ident.theta_std
         set_arm(self.observer, learned)
         if self.innovation is not None:
             # (the certified observer's compiled step reads the observer's params for it)
             self.innovation.remodel(learned)
+        if diagnosis is not None and diagnosis.kind == 'model':
+            # what the estimate took of the step was the payload's: back to the fault the
+            # identification holds (before the step, plus what the test fitted beside the
+            # payload; the observer's own estimate then had the detector's alarm in it), and
+            # the detector's window from here (the measurement's level moved with the model,
+            # which is no jump). A jump of the estimate as any other (an observer's jumps
+            # count it)
+            self.observer.apply_jump(diagnosis.meta['f0'] - self.observer.f_hat)
+            if self.detector is not None:
+                self.detector.rearm()
+
+    def _test_step(self, t: float, x, u, jumped: bool):
+        """The step test's sample (fault_observer.model_change): a jump of the settled
+        identification starts one; its end may move the model (a payload). Returns the
+        StepDiagnosis it ended with at this sample, or None."""
+        from manip_model.identification import N_THETA, arm_of
+
+        from manip_model.identification import arm_near
+
+        from .model_change import StepTest
+        ident, test = self.identifier, self._step_test
+        if test is not None and jumped:
+            # the gate fires sample after sample while a step's torque is unexplained: one
+            # step per window (a second one within it is taken as the same)
+            self.counters['gates_in_test'] += 1
+        if test is None:
+            if jumped and ident.settled and ident.before_jump is not None:
+                _, before, _ = ident.before_jump
+                try:
+                    arm = arm_of(before[:N_THETA], self._model.g)
+                except ModelError:
+                    arm = self.observer.arm
+                self._step_base = ident.before_jump  # (the gate may fire again meanwhile)
+                self._step_test = StepTest(
+                    t, x[:2], x[2:], u, before[:N_THETA], before[N_THETA:], self.N,
+                    (arm.l1, arm.l2), self._model.g, self._model.coulomb_velocity,
+                    self.params['input_step'], self._step_settings)
+            return None
+        diagnosis = test.update(t, x[:2], x[2:], u)
+        if not test.done:
+            return None
+        self._step_test = None
+        if diagnosis is None:
+            self.counters['steps_undecided'] += 1
+            self.counters['last_undecided'] = test.undecided
+            return None
+        diagnosis.meta['f0'] = test.f0 + diagnosis.meta['fault_step']
+        if diagnosis.kind == 'model':
+            dtheta = test.d * float(diagnosis.size[0])
+            try:  # the loaded arm must be one the loop may take, or nothing changes
+                arm_near(test.theta0 + dtheta, self._model)
+            except ModelError as exc:
+                self.counters['steps_undecided'] += 1
+                self.counters['last_undecided'] = f'the model change is refused: {exc}'
+                return None
+            ident.take_step_as_model(
+                t, self._step_base, dtheta, diagnosis.meta['fault_step'],
+                float(np.linalg.norm(test.d)) * diagnosis.meta['size_std'])
+            self.counters['model_changes'] += 1
+        else:
+            self.counters['faults_diagnosed'] += 1
+        if len(self.diagnoses) < MAX_DIAGNOSES:
+            self.diagnoses.append(diagnosis)
+        return diagnosis
 
     def all_dropped(self) -> str | None:
         """When every sample so far (ALL_DROPPED_AFTER at least) was dropped: why, with the fix
@@ -259,4 +339,5 @@ class ObserverRuntime:
                 'theta': ' '.join(f'{v:.5g}' for v in self.theta),
                 'identification_excited': self.identifier.excited,
                 'identification_settled': self.identifier.settled,
-                'identification_jumps': self.identifier.jumps})}
+                'identification_jumps': self.identifier.jumps,
+                'last_diagnosis': self.diagnoses[-1].describe() if self.diagnoses else ''})}

@@ -71,6 +71,24 @@ def test_step_is_reported_one_sample_after_it_shows():
     assert ev.level[0] == 20.0 and ev.delta[0] == pytest.approx(18.0)
 
 
+@pytest.mark.parametrize('window', [1, 10])
+def test_rearmed_a_level_that_moved_with_the_model_is_no_jump(window):
+    # the same 18 N m step in the measurement: an alarm, unless the detector is rearmed at it
+    # (the model moved under the measurement); the noise scale it learnt is kept
+    levels = [2.0] * 30 + [20.0] * 40
+    det = JumpDetector(window=window)
+    assert len(_feed_warm(det, levels)) == 1
+    det = JumpDetector(window=window)
+    _feed_warm(det, levels[:30])
+    scale = det.noise_std.copy()
+    det.rearm()
+    assert _feed(det, levels[30:], t0=30 * T) == []
+    assert np.array_equal(det.noise_std, scale)
+    # and it watches again once its window has filled: a later step is found
+    hits = _feed(det, [-5.0] * 20, t0=70 * T)
+    assert len(hits) == 1 and hits[0][1].delta[0] == pytest.approx(-25.0)
+
+
 def test_step_inside_an_interval_gives_the_full_level():
     # the first sample holds 30 % of the jump, the second the whole of it
     det = JumpDetector()

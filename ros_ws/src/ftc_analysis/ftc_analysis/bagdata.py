@@ -329,6 +329,10 @@ class RunData:
     topics: dict[str, Series] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # last per status
+    # DiagnosticArray topics other than /diagnostics (events, as the observer's step
+    # diagnoses): per topic, (stamp [s], status name, message, key-values) of each status
+    events: dict[str, list[tuple[float, str, str, dict[str, str]]]] = field(
+        default_factory=dict)
     # per status: (log time [s], process CPU [s], steady clock [s]) of every /diagnostics
     cpu: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
     duration: float = 0.0
@@ -428,6 +432,11 @@ def _read_into(run: RunData, rows: dict, store, progress) -> None:
                 r['position'].append(msg.position)
                 r['velocity'].append(msg.velocity)
                 r['effort'].append(msg.effort)
+            elif conn.topic != '/diagnostics':
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                run.events.setdefault(conn.topic, []).extend(
+                    (stamp, st.name, st.message, {kv.key: kv.value for kv in st.values})
+                    for st in msg.status)
             else:
                 for st in msg.status:
                     values = run.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
@@ -444,7 +453,8 @@ def _read_into(run: RunData, rows: dict, store, progress) -> None:
 
 
 def read_run(bag_dir: str | Path, progress=None) -> RunData:
-    """Every JointState topic as a Series, and the last /diagnostics values per status name.
+    """Every JointState topic as a Series, the last /diagnostics values per status name, and
+    the statuses of other DiagnosticArray topics as events.
     `progress(fraction)` is called every ~5 % of the messages."""
     from rosbags.typesys import Stores, get_typestore
 
@@ -467,6 +477,8 @@ def read_run(bag_dir: str | Path, progress=None) -> RunData:
         run.origin = 0.0
     run.cpu = {name: [(t - run.origin, c, w) for t, c, w in points]
                for name, points in run.cpu.items()}
+    run.events = {topic: [(t - run.origin, *rest) for t, *rest in events]
+                  for topic, events in run.events.items()}
     for topic, r in rows.items():
         r['stamp'] = [v - run.origin for v in r['stamp']]
         r['log'] = [v - run.origin for v in r['log']]

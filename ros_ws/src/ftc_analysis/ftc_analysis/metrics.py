@@ -163,4 +163,6 @@ def run_summary(result) -> dict:
         'stability': divergence_summary(result.diverged_at, scn['duration']),
         'real_time_factor': result.real_time_factor,
         'wall_time_s': result.wall_time,
+        # a learning observer's step diagnoses: fault or model change (model.learn)
+        **({'diagnosis': result.extras['diagnoses']} if 'diagnoses' in result.extras else {}),
     }

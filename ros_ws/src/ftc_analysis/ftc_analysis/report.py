@@ -101,6 +101,8 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
             t = js.stamp[[0, -1]]
             out['model'] = {'learnt': False, **model_metrics(
                 t, np.tile(model_theta(scn), (2, 1)), true_theta(scn, t))}
+    if '/fault_observer/model' in data.topics or '/fault_observer/diagnosis' in data.events:
+        out['diagnosis'] = recorded_diagnoses(data)  # (a learning run's: ftc-sim's the same)
     delayed = data.get('/joint_states_delayed')
     if delayed is not None and len(delayed.stamp):
         out['relay_delay'] = delay_statistics(delayed.stamp, delayed.log)
@@ -122,6 +124,24 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
                      'controller_diverged_at': ctl.get('diverged_at'),
                      'plant_stopped': plant.get('reason') or None,
                      'commands_rejected': plant.get('commands_rejected')}
+    return out
+
+
+def recorded_diagnoses(data: RunData) -> list[dict]:
+    """The observer's step diagnoses in a bag (/fault_observer/diagnosis), as records of
+    fault_observer.model_change.diagnosis_record in plant time; one that does not read is
+    left out with its reason as {'unreadable': ...}."""
+    from fault_observer.model_change import diagnosis_record
+    out = []
+    for _, _, _, values in data.events.get('/fault_observer/diagnosis', []):
+        try:
+            r = diagnosis_record(values)
+        except ValueError as exc:
+            out.append({'unreadable': str(exc)})
+            continue
+        r['onset'] -= data.origin
+        r['decided'] -= data.origin
+        out.append(r)
     return out
 
 
@@ -309,6 +329,26 @@ def report_blocks(metrics: dict, figures: dict) -> list[tuple]:
                          "true arm's, payload included: the largest relative error of the "
                          'inertial ones; friction in N m s/rad and N m. A fixed model is '
                          "within 2 % only if it is the true arm.")]
+    rows = []
+    for m in runs:
+        for d in m.get('diagnosis', []):
+            if 'unreadable' in d:
+                rows.append([m['name'], 'unreadable', '-', '-', '-', d['unreadable']])
+                continue
+            size = (f"{d['size'][0]:+.3f} kg on m2" if d['kind'] == 'model' else
+                    ' '.join(f'{v:+.2f}' for v in d['size']) + ' N m')
+            rows.append([m['name'], 'model change' if d['kind'] == 'model' else 'actuator fault',
+                         f"{d['onset']:.3f}", f"{d['decided']:.3f}", size,
+                         f"{d['rss_ratio']:.3g}"])
+    if rows:
+        blocks += [('h2', 'Steps told apart'),
+                   ('table', ['run', 'diagnosis', 'seen at [s]', 'told at [s]', 'size',
+                              'RSS ratio'], rows),
+                   ('p', "Each step of what the learning observer's model left unexplained, "
+                         'tested over the samples after it as an actuator fault and as a '
+                         "payload (fault_observer.model_change): the RSS ratio is the payload "
+                         "fit's residual over the fault fit's (at or below step_ratio: a model "
+                         'change).')]
     blocks.append(('h2', 'Runs'))
     rows = []
     for m in runs:

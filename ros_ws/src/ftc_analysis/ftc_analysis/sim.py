@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from fault_observer.model_change import as_record
 from fault_observer.runtime import ObserverRuntime
 from ftc_common.stamps import seconds_to_ns
 from ftc_controller.runtime import ControllerRuntime
@@ -156,4 +157,7 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
                              'stopped': plant.reason,
                              # the learned model at each estimate (model.learn)
                              **({'theta': np.array(theta)} if theta else {}),
+                             # the observer's step diagnoses (fault_observer.model_change)
+                             **({} if observer is None or observer.identifier is None else
+                                {'diagnoses': [as_record(d) for d in observer.diagnoses]}),
                              **({} if measured is None else {'measured': measured[sl]})})

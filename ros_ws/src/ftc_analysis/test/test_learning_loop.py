@@ -91,3 +91,38 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
     f = learnt.extras['estimate_f'][:, 0]
     after = (est_t > 50.1) & (est_t < 50.5)
     assert np.all(np.abs(f[after] - (3.0 - 0.7 * (est_t[after] - 50.0))) < 1.5)
+    # and each step told apart as the actuator's, sized: -18 N m at 50 s, +18 at 80 s (the
+    # fitted step at its first sample; the ramp on either side goes to the fitted slope)
+    steps = [(d['kind'], d['onset'], d['size'][0]) for d in learnt.extras['diagnoses']]
+    assert [k for k, _, _ in steps] == ['fault', 'fault'], steps
+    for (_, onset, size), (when, jump) in zip(steps, ((50.0, -18.0), (80.0, 18.0))):
+        assert when < onset < when + 0.1 and abs(size - jump) < 0.1 * abs(jump), steps
+
+
+def test_a_payload_taken_is_a_model_change_and_an_actuator_step_a_fault():
+    """The real arm as above (noise, friction, payload error), learning; a payload of +50 %
+    on m2 taken at 15 s, then case 3's 18 N m jump (at 25 s here): the payload is reported
+    as a model change of its mass within 2 s of it (measured: 1.15 s after, 3.6 % off), and
+    the model then holds the loaded arm; the jump is reported as an actuator fault, and its
+    alarm moved the estimate within 0.1 s."""
+    plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE,
+             'payload': {'mass': 0.65, 'time': 15.0}, 'fault_time_shift': -25.0}
+    run = simulate(_scenario(27.0, plant, learn=True, observer={'jump_window': 10}))
+    assert run.diverged_at is None
+    steps = run.extras['diagnoses']
+    assert [d['kind'] for d in steps] == ['model', 'fault'], steps
+    model, fault = steps
+    assert 15.0 < model['onset'] and model['decided'] <= 17.0, model
+    assert abs(model['size'][0] - 0.65) < 0.05 * 0.65, model
+    assert 25.0 < fault['onset'] < 25.1 and abs(fault['size'][0] + 18.0) < 1.8, fault
+    # the model after the change: the loaded arm's base parameters within 3 %, as the
+    # unloaded one's are under this fault before it (measured 2.4 % and 2.2 %)
+    est_t = run.extras['estimate_t']
+    loaded = TwoLinkArm(m1=0.8, m2=1.95, viscous=(0.5, 0.5), coulomb=(1.0, 1.0))
+    rel = _relative_error(run, loaded)
+    assert rel[(est_t > model['decided']) & (est_t < 25.0)].max() < 0.03
+    # the jump's alarm put the estimate at the new level within 0.1 s (on average over the
+    # next 0.2 s: the noise moves it by a few N m from sample to sample)
+    f = run.extras['estimate_f'][:, 0]
+    jumped = (est_t > 25.1) & (est_t < 25.3)
+    assert abs(np.mean(f[jumped] - (3.0 - 0.7 * (est_t[jumped] - 25.0)))) < 1.0

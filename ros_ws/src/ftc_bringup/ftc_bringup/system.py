@@ -20,9 +20,11 @@ RECORDED_TOPICS = (
     '/fault_observer/fault', '/fault_observer/residual', '/ftc_controller/command_stamped',
     '/diagnostics', '/plant/true_joint_states',  # (only when the sensors are not exact)
     '/fault_observer/model',  # (only when the observer learns the arm: model.learn)
+    '/fault_observer/diagnosis',  # (the same)
 )
 # the recorder takes these types only (a stray publisher of another type is not recorded)
-TOPIC_TYPES = {t: 'diagnostic_msgs/msg/DiagnosticArray' if t == '/diagnostics'
+TOPIC_TYPES = {t: 'diagnostic_msgs/msg/DiagnosticArray'
+               if t in ('/diagnostics', '/fault_observer/diagnosis')
                else 'sensor_msgs/msg/JointState' for t in RECORDED_TOPICS}
 NODES = (  # (package, executable, node name)
     ('manip_plant', 'plant_node', 'plant'),
@@ -67,7 +69,8 @@ def recorded_topics(scn: Scenario) -> list[str]:
     p = scn['plant']
     published = {'/plant/true_disturbance': p['disturbance_bound'] > 0.0,
                  '/plant/true_joint_states': any(v > 0.0 for v in p['sensors'].values()),
-                 '/fault_observer/model': scn['model']['learn']}
+                 '/fault_observer/model': scn['model']['learn'],
+                 '/fault_observer/diagnosis': scn['model']['learn']}
     return [t for t in RECORDED_TOPICS if published.get(t, True)]
 
 

@@ -205,6 +205,9 @@ class Identifier:
         self.excited = False
         self.updates = 0
         self.jumps = 0  # innovations taken as a jump of f (jump_gate)
+        # (t, estimate, covariance) just before the last such jump: what a test of the step
+        # (fault_observer.model_change) starts from, and what take_step_as_model goes back to
+        self.before_jump: tuple[float, np.ndarray, np.ndarray] | None = None
         self._hold_until = -math.inf
 
     @property
@@ -248,6 +251,23 @@ class Identifier:
         lam_min = float(np.linalg.eigvalsh(0.5 * (S + S.T))[0])
         return self.s.noise / math.sqrt(lam_min) if lam_min > 0.0 else math.inf
 
+    def take_step_as_model(self, t: float, before, dtheta, df, dtheta_std) -> None:
+        """A jump was the arm's, not the fault's: back to the estimate `before` it (its
+        before_jump, as the step's test started from it) with theta moved by dtheta and f by
+        df (what the test found beside it), theta's covariance opened by dtheta_std (theta's
+        units, along dtheta's direction), and the hold after the jump released from t on."""
+        _, estimate, P = before
+        dtheta = np.asarray(dtheta, float).reshape(N_THETA)
+        self.estimate = estimate.copy()
+        self.estimate[:N_THETA] += dtheta
+        self.estimate[N_THETA:] += np.asarray(df, float).reshape(-1)
+        self.P = P.copy()
+        norm = float(np.linalg.norm(dtheta))
+        if norm > 0.0:
+            v = dtheta / norm * float(dtheta_std)
+            self.P[:N_THETA, :N_THETA] += np.outer(v, v)
+        self._hold_until = min(self._hold_until, t)
+
     def update(self, t: float, q, dq, u) -> tuple[np.ndarray, np.ndarray]:
         """One sample: the state (as measured) and the torque applied from it on (the
         sample's effort); returns (theta, f)."""
@@ -284,6 +304,7 @@ class Identifier:
             # an innovation the random walks make improbable: a fault that jumped. It is f's
             # to take (its variance opened), and theta holds still through the step's
             # transient (jump_hold), which it would otherwise read as a payload
+            self.before_jump = (t, self.estimate.copy(), self.P.copy())
             f = np.arange(N_THETA, self.n)
             self.P[f, f] += self.s.jump_std ** 2
             self._hold_until = t + self.s.jump_hold

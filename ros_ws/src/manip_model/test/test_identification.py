@@ -114,3 +114,27 @@ def test_at_rest_theta_is_frozen_while_the_fault_is_estimated():
     drift = np.max(np.abs(thetas[-1] - thetas[400]) / np.maximum(np.abs(thetas[400]), 0.1))
     assert drift < 1e-3, drift
     assert len(thetas[0]) == N_THETA and math.isfinite(ident.fault[0])
+
+
+def test_a_step_taken_as_the_models_goes_back_to_the_estimate_before_it():
+    """take_step_as_model: the estimate and covariance of `before` with theta moved by dtheta
+    and f by df, theta's covariance opened along dtheta by its std, the hold released."""
+    ident = Identifier(base_parameters(TwoLinkArm()), input_step=1e-3)
+    rng = np.random.default_rng(2)
+    for k in range(50):
+        ident.update(k * 5e-3, rng.standard_normal(2), rng.standard_normal(2),
+                     rng.standard_normal(2))
+    before = (0.245, ident.estimate.copy(), ident.P.copy())
+    for k in range(50, 60):
+        ident.update(k * 5e-3, rng.standard_normal(2), rng.standard_normal(2),
+                     rng.standard_normal(2))
+    ident._hold_until = 10.0
+    dtheta = np.zeros(N_THETA)
+    dtheta[[1, 2, 4]] = 0.3
+    ident.take_step_as_model(0.3, before, dtheta, [-1.5], 0.06)
+    assert np.array_equal(ident.estimate[:N_THETA], before[1][:N_THETA] + dtheta)
+    assert ident.estimate[N_THETA] == before[1][N_THETA] - 1.5
+    v = dtheta / np.linalg.norm(dtheta) * 0.06
+    opened = ident.P - before[2]
+    assert np.allclose(opened[:N_THETA, :N_THETA], np.outer(v, v), rtol=0, atol=1e-15)
+    assert np.all(opened[N_THETA:] == 0.0) and ident._hold_until == 0.3

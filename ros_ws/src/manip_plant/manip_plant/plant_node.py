@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -291,13 +290,8 @@ class PlantNode(Node):
         if self.finished.done():
             return
         self._diag.publish()
-        s = self.runtime.status()
         self._write_status()
-        self.get_logger().info(
-            f'plant {s.state} at t = {s.plant_time_s:.3f} s: q = {np.round(s.q, 4).tolist()} '
-            f'rad, energy {s.energy_j:.3f} J; {s.commands_accepted} commands, '
-            f'{s.commands_rejected} rejected, {s.saturated_steps} saturated steps, '
-            f'{s.timeout_steps} timeout steps, worst lag {self.runtime.max_lag_steps} steps')
+        self.get_logger().info(self.runtime.summary())
         self.finished.set_result(True)
 
     def _write_status(self) -> None:
@@ -315,27 +309,10 @@ class PlantNode(Node):
             self._status_file.close()
 
     def _diagnostics(self):
-        sim, c, rt = self.sim, self.sim.counters, self.runtime
-        if self._command_watch.dead:
-            level, message = WARN, 'controller not alive (no live command publisher)' + (
-                f'; command timeout: {sim.timeout_policy}' if sim.in_timeout else '')
-        elif c.commands_rejected or sim.in_timeout:
-            level, message = WARN, ('command timeout: ' + sim.timeout_policy
-                                    if sim.in_timeout else
-                                    f'rejected commands: {c.last_reject_reason}')
-        else:
-            level, message = OK, 'running'
-        yield status('manip_plant: physics', level, message, {
-            'plant_time': sim.t, 'steps': c.steps,
-            'commands_accepted': c.commands_accepted, 'commands_rejected': c.commands_rejected,
-            'commands_superseded': c.commands_superseded,
-            'commands_late': c.commands_late,
-            'last_reject_reason': c.last_reject_reason, 'saturated_steps': c.saturated_steps,
-            'timeout_steps': c.timeout_steps, 'in_timeout': sim.in_timeout,
-            'max_lag_steps': rt.max_lag_steps, 'start_stamp_ns': self.start_stamp_ns,
-            'lockstep': self._lockstep, 'rounds': rt.lockstep_rounds,
-            'unexpected_commands': rt.unexpected_commands, 'stopped_reason': rt.reason,
-            'run_state': rt.state, **self._command_watch.values('command'),
+        level, message, values = self.runtime.health(self._command_watch.dead)
+        yield status('manip_plant: physics', OK if level == 0 else WARN, message, {
+            **values, 'start_stamp_ns': self.start_stamp_ns, 'lockstep': self._lockstep,
+            **self._command_watch.values('command'),
             'status_file_error': '' if self._status_file is None or
             self._status_file.error is None else str(self._status_file.error),
         }, hardware_id='manip_plant')

@@ -196,3 +196,34 @@ class PlantRuntime:
                          c.steps, c.commands_accepted, c.commands_rejected, c.saturated_steps,
                          c.timeout_steps, self.lockstep_rounds, self.unexpected_commands,
                          [list(e) for e in sim.timeout_episodes])
+
+    def health(self, controller_dead: bool) -> tuple[int, str, dict]:
+        """(level 0 OK / 1 WARN, message, values) of the plant's /diagnostics status, given
+        whether its command publisher's liveliness was lost."""
+        sim, c = self.sim, self.sim.counters
+        if controller_dead:
+            level, message = 1, 'controller not alive (no live command publisher)' + (
+                f'; command timeout: {sim.timeout_policy}' if sim.in_timeout else '')
+        elif c.commands_rejected or sim.in_timeout:
+            level, message = 1, ('command timeout: ' + sim.timeout_policy if sim.in_timeout
+                                 else f'rejected commands: {c.last_reject_reason}')
+        else:
+            level, message = 0, 'running'
+        return level, message, {
+            'plant_time': sim.t, 'steps': c.steps,
+            'commands_accepted': c.commands_accepted, 'commands_rejected': c.commands_rejected,
+            'commands_superseded': c.commands_superseded, 'commands_late': c.commands_late,
+            'last_reject_reason': c.last_reject_reason, 'saturated_steps': c.saturated_steps,
+            'timeout_steps': c.timeout_steps, 'in_timeout': sim.in_timeout,
+            'max_lag_steps': self.max_lag_steps, 'rounds': self.lockstep_rounds,
+            'unexpected_commands': self.unexpected_commands, 'stopped_reason': self.reason,
+            'run_state': self.state}
+
+    def summary(self) -> str:
+        """The run's closing line: state, time, pose, energy and the counters."""
+        s = self.status()
+        return (f'plant {s.state} at t = {s.plant_time_s:.3f} s: q = '
+                f'{np.round(s.q, 4).tolist()} rad, energy {s.energy_j:.3f} J; '
+                f'{s.commands_accepted} commands, {s.commands_rejected} rejected, '
+                f'{s.saturated_steps} saturated steps, {s.timeout_steps} timeout steps, '
+                f'worst lag {self.max_lag_steps} steps')
