@@ -34,14 +34,21 @@ IDENTIFICATION = {
 }
 
 
-def identification_params() -> tuple[Param, ...]:
-    d = IdentifierSettings()
-    return tuple(Param(f'identification.{name}', float(getattr(d, name)), doc, unit, 1e-12, top)
-                 for name, (doc, unit, top) in IDENTIFICATION.items())
+def settings_params(settings: type, prefix: str, table: dict) -> tuple[Param, ...]:
+    """The fields of a settings dataclass as parameters `<prefix><name>`, its defaults
+    theirs: table {name: (doc, unit, max)}, each > 0."""
+    d = settings()
+    return tuple(Param(f'{prefix}{name}', float(getattr(d, name)), doc, unit, 1e-12, top)
+                 for name, (doc, unit, top) in table.items())
+
+
+def settings_of(settings: type, prefix: str, table: dict, p: dict):
+    """The settings dataclass of a resolved parameter set (settings_params' inverse)."""
+    return settings(**{name: p[f'{prefix}{name}'] for name in table})
 
 
 def identifier_settings(p: dict) -> IdentifierSettings:
-    return IdentifierSettings(**{name: p[f'identification.{name}'] for name in IDENTIFICATION})
+    return settings_of(IdentifierSettings, 'identification.', IDENTIFICATION, p)
 
 
 #: the step test's settings (fault_observer.model_change.StepSettings, whose defaults these
@@ -56,14 +63,8 @@ STEP_TEST = {
 }
 
 
-def step_params() -> tuple[Param, ...]:
-    d = StepSettings()
-    return tuple(Param(f'step_{name}', float(getattr(d, name)), doc, unit, 1e-9, top)
-                 for name, (doc, unit, top) in STEP_TEST.items())
-
-
 def step_settings(p: dict) -> StepSettings:
-    return StepSettings(**{name: p[f'step_{name}'] for name in STEP_TEST})
+    return settings_of(StepSettings, 'step_', STEP_TEST, p)
 
 
 SPEC = Spec('fault_observer', (
@@ -111,8 +112,8 @@ SPEC = Spec('fault_observer', (
           "identify the arm online (manip_model.identification: its base parameters, friction "
           'and the fault beside them) and run the observer on the learned model; published on '
           '~/model for the controller (model_source observer)'),
-    *identification_params(),
-    *step_params(),
+    *settings_params(IdentifierSettings, 'identification.', IDENTIFICATION),
+    *settings_params(StepSettings, 'step_', STEP_TEST),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
     *PLUGIN_PARAMS,
 ))
