@@ -102,7 +102,7 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
 def test_a_payload_taken_is_a_model_change_and_an_actuator_step_a_fault():
     """The real arm as above (noise, friction, payload error), learning; a payload of +50 %
     on m2 taken at 15 s, then case 3's 18 N m jump (at 25 s here): the payload is reported
-    as a model change of its mass within 2 s of it (measured: 1.15 s after, 3.6 % off), and
+    as a model change of its mass within 2 s of it (measured: 1.15 s after, 0.15 % off), and
     the model then holds the loaded arm; the jump is reported as an actuator fault, and its
     alarm moved the estimate within 0.1 s."""
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE,
@@ -115,8 +115,8 @@ def test_a_payload_taken_is_a_model_change_and_an_actuator_step_a_fault():
     assert 15.0 < model['onset'] and model['decided'] <= 17.0, model
     assert abs(model['size'][0] - 0.65) < 0.05 * 0.65, model
     assert 25.0 < fault['onset'] < 25.1 and abs(fault['size'][0] + 18.0) < 1.8, fault
-    # the model after the change: the loaded arm's base parameters within 3 %, as the
-    # unloaded one's are under this fault before it (measured 2.4 % and 2.2 %)
+    # the model after the change: the loaded arm's base parameters within 3 %, the bound the
+    # test above holds the unloaded arm to under case 3 (measured 1.2 %)
     est_t = run.extras['estimate_t']
     loaded = TwoLinkArm(m1=0.8, m2=1.95, viscous=(0.5, 0.5), coulomb=(1.0, 1.0))
     rel = _relative_error(run, loaded)
