@@ -204,9 +204,7 @@ class ObserverRuntime:
         """The step test's sample (fault_observer.model_change): a jump of the settled
         identification starts one; its end may move the model (a payload). Returns the
         StepDiagnosis it ended with at this sample, or None."""
-        from manip_model.identification import N_THETA, arm_of
-
-        from manip_model.identification import arm_near
+        from manip_model.identification import N_THETA, arm_near, arm_of
 
         from .model_change import StepTest
         ident, test = self.identifier, self._step_test
