@@ -29,6 +29,13 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# The property tests draw the same examples every run (the suite is a gate: an example never
+# drawn before must not turn it red unseen); FTC_HYPOTHESIS=explore draws new ones each run.
+settings.register_profile('suite', derandomize=True, database=None)
+settings.register_profile('explore', derandomize=False)
+settings.load_profile('explore' if os.environ.get('FTC_HYPOTHESIS') == 'explore' else 'suite')
 
 _WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')  # 'gw0', 'gw1', ... under xdist
 if _WORKER.startswith('gw'):

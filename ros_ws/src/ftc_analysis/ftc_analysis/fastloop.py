@@ -77,7 +77,7 @@ ZERO_SOURCE, ORACLE, OBSERVER = 0, 1, 2
  REFRESH, DIV_THRESHOLD, DIV_GRACE, ESTIMATE_TIMEOUT, CTL_EFFORT_LIMIT, RATE_WINDOW,
  RATE_MAX, RATE_JUMP, FMAX, MAX_SUBSTEP, OBS_INPUT_STEP, OBS_MAX_STEP, INN_INPUT_STEP,
  INN_MAX_STEP, KAPPA, JUMP_THRESHOLD, SIM_DIV_THRESHOLD, PLAUSIBLE_LIMIT, PAYLOAD_MASS,
- RESOLUTION, SIGMA, N_CF) = range(35)
+ RESOLUTION, SIGMA, TICK_PERIOD, N_CF) = range(36)
 (STEPS, DECIMATION, TRUTH_DECIMATION, CTL_EVERY, POLICY, SOURCE, USE_PREDICTOR,
  INCREMENTAL, CHUNK, LATEST, LAW_KIND, CORRECTED, COMPENSATE, HAS_RATE, STALE_ZERO,
  DETECTION, FAULT_KIND, RECORD_PREDICTIONS, DELAYED_FRAME, PAYLOAD_STEP, N_CI) = range(21)
@@ -198,6 +198,7 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
             return NO_COMMAND
     m = f_hat.shape[0]
     f_use[:] = f_hat
+    f_record = np.empty(m)  # the fault torque the predictor's history holds on this piece
     has_rate = CI[HAS_RATE] != 0
     if has_rate:
         f_rate[:] = rate
@@ -233,7 +234,8 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
             # ExactPredictor.fault_from (DelayCompensatedLaw.command): the fault from the tick
             f_now = np.empty(m)
             for i in range(m):
-                f_now[i] = f_use[i] + f_rate[i] * (t - f_time) if has_f_time else f_use[i]
+                f_now[i] = f_use[i] + f_rate[i] * (0.5 * (t + t_act) - f_time) \
+                    if has_f_time else f_use[i]
             if not _fault_from(CF, LS, N, HT, HU, HI, t, f_now):
                 return NO_ROOM_TICK
         hist_t, hist_u = HT[HI[0]:HI[0] + HI[1]], HU[HI[0]:HI[0] + HI[1]]
@@ -251,16 +253,22 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
             LI[MODEL_ERRORS] += 1
             return NO_COMMAND
         sinusoid_sample(traj, t_act, desired)
+        if has_f_time:  # DelayCompensatedLaw.command: the command's piece, at its middle
+            for i in range(m):
+                f_record[i] = f_use[i] + f_rate[i] * (t_act + 0.5 * CF[TICK_PERIOD] - f_time)
         if has_rate:
             dt = t_act - f_time if has_f_time else horizon
             for i in range(m):
                 f_use[i] = f_use[i] + f_rate[i] * dt
+        if not has_f_time:
+            f_record[:] = f_use
     else:
         x_law[:] = x_s
         sinusoid_sample(traj, t, desired)
         if has_rate and has_f_time and t > f_time:
             for i in range(m):
                 f_use[i] = f_use[i] + f_rate[i] * (t - f_time)
+        f_record[:] = f_use
     if CI[COMPENSATE]:
         _nf(N, f_use, nf)
     else:
@@ -276,7 +284,7 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
     if latest:
         tau0, tau1 = u0, u1
     else:
-        _nf(N, f_use, nf)
+        _nf(N, f_record, nf)
         tau0, tau1 = u0 + nf[0], u1 + nf[1]
         LS[LAST_U], LS[LAST_U + 1], LS[LAST_NF], LS[LAST_NF + 1] = u0, u1, nf[0], nf[1]
         LS[HAS_LAST_U] = 1.0
@@ -542,6 +550,7 @@ class FastLoop:
         CF[TIMEOUT_STIFFNESS] = sim.timeout_stiffness
         loop = ctl.loop
         CF[LATENCY], CF[LOOP_PERIOD], CF[TRANSIT] = loop.latency, loop.period, loop.transit
+        CF[TICK_PERIOD] = loop.tick_period
         CF[MAX_HORIZON], CF[PRED_H] = pred.history.horizon, pred.h
         CF[REFRESH] = getattr(pred, 'refresh', 0.0)
         CF[DIV_THRESHOLD], CF[DIV_GRACE] = ctl.divergence_threshold, cp['divergence_grace']

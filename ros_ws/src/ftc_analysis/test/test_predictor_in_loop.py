@@ -166,3 +166,26 @@ def test_an_oracle_a_few_samples_old_tracks_as_one_stamped_at_the_tick(monkeypat
     fresh, aged_carried, aged_held = rms(0), rms(3), rms(3, extrapolate=False)
     assert np.all(aged_carried <= 1.05 * fresh), (aged_carried, fresh)
     assert aged_held[1] > 1.5 * fresh[1], (aged_held, fresh)  # the age, held, shows
+
+
+@pytest.mark.parametrize('predictor', ['incremental', 'exact'])
+def test_with_the_exact_model_and_the_true_fault_the_delay_costs_almost_nothing(predictor):
+    """With the model exact and the true fault known, a predictor can give the law the
+    present state, so td = 0.5 s should track as td = 0 does: fault case 3 printed (its ramps,
+    the jump at 50 s, the end at 80 s), PDSMC, 200 Hz, 100 s, RMS from 5 s. Measured 1.04x /
+    1.03x (incremental) and 1.005x / 1.016x (exact); with the fault's pieces closed on the
+    right and held at their start, 1.9x / 4.4x with the exact predictor."""
+    def rms(td):
+        r = simulate(from_dict({
+            'duration': 100.0, 'rates': {'physics': 1000.0, 'publish': 200.0,
+                                         'control': 200.0},
+            'plant': {'fault_case': 3, 'fault_case3_form': 'printed'},
+            'network': {'delay': td}, 'fault_estimate': 'oracle',
+            'controller': {'type': 'pdsmc', 'delay_compensation': 'predictor',
+                           'predictor': predictor}}), fast=True)
+        assert r.diverged_at is None
+        late = r.t >= 5.0
+        return np.sqrt(np.mean((r.q_des - r.q)[late] ** 2, axis=0))
+    ratio = rms(0.5) / rms(0.0)
+    assert np.all(ratio <= 1.06), ratio  # the issue's bar is 1.2x, its goal 1.05x
+    assert np.all(ratio >= 0.99), ratio  # no better than the undelayed loop: the truth

@@ -21,8 +21,9 @@ NAMES = ['joint1', 'joint2']
 floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64),
                    st.floats(-10.0, 10.0))
 values = st.lists(floats, max_size=4)
-# a C string ends at its first NUL: rclpy writes none past it
-text = st.text(st.characters(blacklist_characters='\x00'), max_size=8)
+# a C string ends at its first NUL: rclpy writes none past it; and UTF-8 has no surrogates
+text = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
+               max_size=8)
 names = st.one_of(st.just(NAMES), st.just(NAMES[::-1]), st.just([]),
                   st.lists(st.sampled_from(['joint1', 'joint2', 'a', 'é', '']), max_size=3))
 

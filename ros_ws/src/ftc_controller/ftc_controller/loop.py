@@ -31,6 +31,7 @@ class DelayCompensatedLaw:
     effort_limit: float = float('inf')  # [N m] the plant's saturation, applied here too
     period: float = 0.0   # [s] the control grid the plant takes commands on; 0 = none
     transit: float = 0.0  # [s] from a tick until its command is at the plant
+    tick_period: float = 0.0  # [s] between ticks (1 / control rate): a command's piece
 
     def act_time(self, t: float) -> float:
         """When the command of a tick at t [s] acts (ftc_common.command_grid.act_instant).
@@ -48,25 +49,35 @@ class DelayCompensatedLaw:
         f_rate: the slope [1/s] of an f_hat that refers to the sample's time (the observer's);
         with the predictor, the estimate is then carried to when the command acts."""
         t_act = self.act_time(t)
+        # the fault a 'recorded' history (the oracle's) holds on a piece: the one known now,
+        # carried by its slope from its stamp to the piece's middle, its mean on a ramp (at
+        # the piece's start instead: 1.10x / 1.33x the RMS of td = 0 at td = 0.5 s on case 3)
+        carry = f_rate is not None and f_time is not None
+        f_record = f_hat
         if self.use_predictor:
-            # the fault from this tick on, as known now (carried by its slope from its stamp):
-            # what a 'recorded' history (the oracle's) holds from here (fault_from)
-            f_now = f_hat if f_rate is None or f_time is None else \
-                np.asarray(f_hat, float) + np.asarray(f_rate, float) * (t - f_time)
+            # the piece from this tick to its command (fault_from)
+            f_now = f_hat if not carry else \
+                np.asarray(f_hat, float) + np.asarray(f_rate, float) * (0.5 * (t + t_act) - f_time)
             self.predictor.fault_from(t, f_now)
+            if carry:  # the command's piece, to the next tick's
+                f_record = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (
+                    t_act + 0.5 * self.tick_period - f_time)
             x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat, f_rate)
             desired, horizon = self.trajectory.sample(t_act), t_act - t_sample
             if f_rate is not None:
                 f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (
                     horizon if f_time is None else t_act - f_time)
+                if not carry:
+                    f_record = f_hat
         else:
             x_law = x_sample
             desired, horizon = self.trajectory.sample(t), t - t_sample
-            if f_rate is not None and f_time is not None and t > f_time:
+            if carry and t > f_time:
                 f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (t - f_time)
+            f_record = f_hat
         u = self.law.torque_unchecked(x_law[:2], x_law[2:], desired, f_hat)
         if not np.all(np.abs(u) <= self.effort_limit):
             # what the plant will apply: the predictor must integrate that, not the demand
             u = np.clip(u, -self.effort_limit, self.effort_limit)
-        self.predictor.record(t_act, u, f_hat)
+        self.predictor.record(t_act, u, f_record)
         return ControlTick(u, x_law, t_act, horizon)

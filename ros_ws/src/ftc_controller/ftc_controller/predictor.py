@@ -262,14 +262,13 @@ def incremental_predict(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample, 
     zero = np.zeros(4)
     tmp = np.empty(4)
     moved = False
-    if latest:
-        if I[HAS_F_LAST]:
-            worst = 0.0
-            for j in range(f_hat.shape[0]):
-                worst = max(worst, abs(f_hat[j] - f_last[j]))
-            moved = worst > refresh
-        f_last[:] = f_hat
-        I[HAS_F_LAST] = 1
+    if I[HAS_F_LAST]:
+        worst = 0.0
+        for j in range(f_hat.shape[0]):
+            worst = max(worst, abs(f_hat[j] - f_last[j]))
+        moved = worst > refresh
+    f_last[:] = f_hat
+    I[HAS_F_LAST] = 1
     n = I[M_N]
     if (moved or n == 0 or t_target < MT[I[M_START] + n - 1]
             or t_target - MT[I[M_START] + n - 1] > 0.1
@@ -480,9 +479,11 @@ class IncrementalPredictor(ExactPredictor):
         if chunk < 2:
             raise ParameterError(f'chunk must be >= 2, got {chunk}')
         self.chunk = chunk
-        # 'latest': an estimate that moved by more than this [the fault's unit] since the
-        # last call re-integrates the whole horizon with it at once (a jump must not wait
-        # for the shadow to catch up)
+        # an estimate that moved by more than this [the fault's unit] since the last call
+        # re-integrates the whole horizon at once: a jump must not wait for the shadow to
+        # catch up ('latest': the new estimate over the horizon; 'recorded': the history
+        # split at the jump's tick; without it there, case 3's jump at 50 s cost 1.09x / 1.04x
+        # the RMS of td = 0 at td = 0.5 s with the true fault, against 1.04x / 1.03x)
         self.refresh = refresh
         m = self.N.shape[1]
         self.I = np.zeros(8, np.int64)

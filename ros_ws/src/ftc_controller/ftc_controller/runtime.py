@@ -110,7 +110,8 @@ class ControllerRuntime:
             self.loop = DelayCompensatedLaw(self.law, self.predictor, trajectory,
                                             p['command_latency'],
                                             p['delay_compensation'] == 'predictor',
-                                            p['effort_limit'], period, p['command_transit'])
+                                            p['effort_limit'], period, p['command_transit'],
+                                            1.0 / p['control_rate'])
         except (ModelError, ValueError) as exc:
             raise ValueError(f'invalid controller parameter: {exc}') from exc
         if p['timed_commands'] and not p['command_grid']:

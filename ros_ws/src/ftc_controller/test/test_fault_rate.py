@@ -115,8 +115,10 @@ def test_the_compiled_window_is_the_documented_estimator(steps):
 @pytest.mark.parametrize('age_ms', [0, 3, 7])
 def test_the_oracle_is_carried_from_its_stamp_to_when_the_command_acts(age_ms):
     """The true fault of a ramp arrives `age_ms` after its stamp (a hop on the wall clock);
-    the torque the predictor records for the command is then u + N f(t_act) exactly, the
-    same as for an oracle stamped at the tick: its age costs nothing."""
+    the torque the predictor records for the command is then u + N f exactly at the middle
+    of the command's piece (from t_act to the next tick's t_act, one period on), and from the
+    tick to t_act the fault at that piece's middle: the ramp's means, the same as for an
+    oracle stamped at the tick. Its age costs nothing."""
     from ftc_controller.runtime import ControllerRuntime
     ctl = ControllerRuntime.from_overrides(
         fault_estimate_source='oracle', delay_compensation='predictor', control_rate=500.0,
@@ -124,6 +126,7 @@ def test_the_oracle_is_carried_from_its_stamp_to_when_the_command_acts(age_ms):
     slope, period_ns, age_ns = 0.7, 2_000_000, age_ms * 1_000_000
     f = lambda t_ns: 2.0 + slope * t_ns * 1e-9  # noqa: E731
     x = np.array([0.1, 0.2, 0.0, 0.0])
+    out = None
     for k in range(1, 800):
         now_ns = k * period_ns
         if now_ns > 500_000_000:
@@ -131,11 +134,15 @@ def test_the_oracle_is_carried_from_its_stamp_to_when_the_command_acts(age_ms):
         stamp = now_ns - age_ns
         if stamp > 0:
             ctl.on_fault_torque(stamp, ctl.N @ [f(stamp)], now_ns * 1e-9)
-        out = ctl.tick(now_ns * 1e-9, now_ns * 1e-9, now_ns)
-    assert out.u is not None
-    t_act = out.tick.t_act
-    recorded = ctl.predictor.history.u[-1] - out.u
-    assert np.allclose(recorded, ctl.N @ [2.0 + slope * t_act], rtol=0, atol=1e-9)
+        before, out = out, ctl.tick(now_ns * 1e-9, now_ns * 1e-9, now_ns)
+    assert out.u is not None and before.u is not None
+    t_act, t = out.tick.t_act, 799 * period_ns * 1e-9
+    hist = ctl.predictor.history
+    recorded = hist.u[-1] - out.u
+    assert np.allclose(recorded, ctl.N @ [2.0 + slope * (t_act + 0.001)], rtol=0, atol=1e-9)
+    assert hist.t[-2] == t  # the piece from the tick, with the last command
+    assert np.allclose(hist.u[-2] - before.u,
+                       ctl.N @ [2.0 + slope * 0.5 * (t + t_act)], rtol=0, atol=1e-9)
     held = ControllerRuntime.from_overrides(
         fault_estimate_source='oracle', delay_compensation='predictor', control_rate=500.0,
         fault_extrapolation=False)

@@ -26,15 +26,21 @@ ZERO, CONSTANT, SINE, RAMP = 0, 1, 2, 3
 def profile_value(kind, c, t):
     """f(t) of the section 5.1 profile `kind` with its constants c (`constants` of the
     classes below), t [s]: the one implementation, called by the classes and compiled into the
-    plant's step (manip_plant.plant)."""
+    plant's step (manip_plant.plant).
+
+    Each piece is closed on the left and open on the right, so that a value sampled at an
+    instant is the one that acts after it: a fault that ends at t_off is 0 there, as in the
+    plant's step from t_off on. (Closed on the right, the controller's true-fault sample at
+    the end of case 3 said -18 N m for a control period the plant was already without it,
+    and its predictor carried that over the delay: 1.9x the RMS of td = 0 at td = 0.5 s.)"""
     if kind == CONSTANT:  # c = (magnitude, t_on, t_off)
-        return c[0] if c[1] <= t <= c[2] else 0.0
+        return c[0] if c[1] <= t < c[2] else 0.0
     if kind == SINE:  # c = (amplitude, omega, t_on, t_off)
-        return c[0] * math.sin(c[1] * t) if c[2] <= t <= c[3] else 0.0
+        return c[0] * math.sin(c[1] * t) if c[2] <= t < c[3] else 0.0
     if kind == RAMP:  # c = (slope, t_on, t_peak, t_off, level at t_on on the falling side)
         if c[1] <= t < c[2]:
             return c[0] * (t - c[1])
-        if c[2] <= t <= c[3]:
+        if c[2] <= t < c[3]:
             return c[4] - c[0] * (t - c[1])
     return 0.0
 
@@ -64,7 +70,7 @@ class ZeroFault:
 
 @dataclass(frozen=True)
 class ConstantFault:
-    """Case 1: f = magnitude on [t_on, t_off], else 0."""
+    """Case 1: f = magnitude on [t_on, t_off), else 0."""
 
     magnitude: float = 13.5
     t_on: float = 30.0
@@ -82,7 +88,7 @@ class ConstantFault:
 
 @dataclass(frozen=True)
 class SineFault:
-    """Case 2: f = amplitude sin(omega t) on [t_on, t_off], else 0."""
+    """Case 2: f = amplitude sin(omega t) on [t_on, t_off), else 0."""
 
     amplitude: float = 13.5
     omega: float = 0.5
@@ -103,7 +109,7 @@ class SineFault:
 class RampFault:
     """Case 3, the fast time-varying fault.
 
-    f = slope (t - t_on) on [t_on, t_peak); on [t_peak, t_off] either the printed
+    f = slope (t - t_on) on [t_on, t_peak); on [t_peak, t_off) either the printed
     24 - slope (t - t_on) (`form='printed'`: jumps from 21 to 3 at t = 50, ends at -18) or the
     continuous triangle 2 slope (t_peak - t_on) - slope (t - t_on) = 42 - 0.7 (t - 20)
     (`form='triangle'`); 0 elsewhere.

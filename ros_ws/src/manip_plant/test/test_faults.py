@@ -13,8 +13,9 @@ from manip_plant.plant import PlantSimulator, command_error
 
 def test_case1_constant_on_its_interval():
     f = fault_case(1)
-    assert f(29.999)[0] == 0.0 and f(30.0)[0] == 13.5 and f(60.0)[0] == 13.5
-    assert f(60.001)[0] == 0.0
+    assert f(29.999)[0] == 0.0 and f(30.0)[0] == 13.5 and f(59.999)[0] == 13.5
+    # closed on the left, open on the right: the value at an instant is the one acting after
+    assert f(60.0)[0] == 0.0 and f(60.001)[0] == 0.0
 
 
 def test_case2_slow_sine():
@@ -27,8 +28,9 @@ def test_case2_slow_sine():
 def test_case3_printed_and_triangle_forms():
     printed, tri = fault_case(3, 'printed'), fault_case(3, 'triangle')
     assert math.isclose(printed(49.999)[0], 0.7 * 29.999)
-    # the printed form jumps from 21 to 3 at t = 50 and ends at -18
-    assert math.isclose(printed(50.0)[0], 3.0) and math.isclose(printed(80.0)[0], -18.0)
+    # the printed form jumps from 21 to 3 at t = 50 and ends from -18 to 0 at t = 80
+    assert math.isclose(printed(50.0)[0], 3.0)
+    assert math.isclose(printed(79.999)[0], -18.0 + 0.7e-3) and printed(80.0)[0] == 0.0
     # the triangle is continuous at the peak and returns to 0 at t = 80
     assert math.isclose(tri(50.0)[0], 21.0) and math.isclose(tri(80.0)[0], 0.0, abs_tol=1e-12)
     ts = np.linspace(20.0, 80.0, 6001)
