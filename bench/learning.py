@@ -7,7 +7,7 @@ Fault case 3 (printed), PDSMC + predictor, td = 0.5 s, 200 Hz, on the loop's own
 observer (ftc-sim runs, which the lockstep graph reproduces to the bit):
 
 - the real arm: m1 -20 %, m2 +30 %, viscous 0.5 N m s/rad and Coulomb 1 N m per joint,
-  encoders of 2^16 counts and velocity noise 0.01 rad/s, the jump detector's window 10, 100 s:
+  encoders of 2^16 counts and velocity noise 0.01 rad/s, the observer's noise settings, 100 s:
   RMS from 10 s of the fixed paper model, the learnt one, the matched model (the true arm
   known) and the matched delayed oracle, with the ratios; the learnt parameters' error at 5 s
   and 10 s, under the fault, and the friction's; the jump alarms;
@@ -31,6 +31,8 @@ from ftc_analysis.sim import simulate
 
 NOISE = {'position_resolution': 2 * math.pi / 2 ** 16, 'velocity_noise': 0.01}
 FRICTION = {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]}
+# the observer's settings for noisy velocities (docs/real_arm.md)
+NOISY = {'jump_window': 10, 'certified_alpha': 5.0, 'certified_bandwidth': 20.0}
 
 
 def scenario(duration: float, plant: dict, model: dict | None = None, learn: bool = False,
@@ -62,7 +64,7 @@ def row(label: str, run, since: float = 10.0) -> np.ndarray | None:
 def real_arm() -> None:
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE}
     true_model = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION}
-    window = {'jump_window': 10}
+    window = NOISY
     print('the real arm (m1 -20 %, m2 +30 %, friction, noisy sensors), 100 s:')
     row('fixed paper model', simulate(from_dict(scenario(100.0, plant, observer=window))))
     learnt_scn = from_dict(scenario(100.0, plant, learn=True, observer=window))
@@ -75,6 +77,9 @@ def real_arm() -> None:
     if a is not None and b is not None and c is not None:
         print(f'   learnt / matched {a[0] / b[0]:.3f} / {a[1] / b[1]:.3f}x, learnt / matched '
               f'delayed oracle {a[0] / c[0]:.3f} / {a[1] / c[1]:.3f}x')
+        print(f'figure: the real arm learnt: RMS {a[0] / b[0]:.3f} / {a[1] / b[1]:.3f}x the '
+              f'matched model\'s, {a[0] / c[0]:.3f} / {a[1] / c[1]:.3f}x the matched delayed '
+              "oracle's")
     t, theta = learnt.extras['estimate_t'], learnt.extras['theta']
     truth = true_theta(learnt_scn, t)
     rel = np.max(np.abs(theta[:, :5] - truth[:, :5]) / truth[:, :5], axis=1)
@@ -104,7 +109,7 @@ def payload_step(long_run: float) -> None:
     alarms and diagnoses, and |f_hat| once learnt."""
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE,
              'payload': {'mass': 0.65, 'time': 40.0}}
-    window = {'jump_window': 10}
+    window = NOISY
     print('the real arm learnt, +0.65 kg (+50 %) on m2 at 40 s, case 3 (18 N m jump at 50 s), '
           '60 s:')
     scn = from_dict(scenario(60.0, plant, learn=True, observer=window))
@@ -130,7 +135,8 @@ def payload_step(long_run: float) -> None:
     late = t >= 10.0
     print(f"   jump alarms {run.extras['jumps']}, diagnoses {len(run.extras['diagnoses'])}; "
           f'|f_hat| from 10 s: 99th percentile {np.percentile(f[late], 99):.3f}, max '
-          f'{f[late].max():.3f} N m')
+          f'{f[late].max():.3f} N m, above 0.2 N m in {np.sum(f[late] > 0.2)} of '
+          f'{np.sum(late)} estimates')
 
 
 def predictor_loss() -> None:

@@ -83,6 +83,8 @@ def main() -> int:
         own = loop_row(f'{law}, certified observer + jump detection',
                        scenario(law, 'observer'))
         print(ratios(own, ref))
+        # the headline (scripts/benchmarks.py): the own diagnosis against the information limit
+        print(f'figure: {law} on its own diagnosis{ratios(own, ref)[2:]}')
         loop_row(f'{law}, oracle', scenario(law, 'oracle'))
         if law == 'pdsmc' and not args.quick:
             print(ratios(loop_row('pdsmc, certified observer, no jump detection', scenario(

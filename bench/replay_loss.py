@@ -1,8 +1,10 @@
 """Replay a recorded run into a fresh observer, many times, and count what arrives.
 
     python bench/replay_loss.py RUN_DIR [--trials 20] [--rate 10] [--hog] [--acked MS]
+    python bench/replay_loss.py --record [...]
 
-RUN_DIR is one scenario's directory of an ftc-run result (it holds bag/ and params/). Each
+RUN_DIR is one scenario's directory of an ftc-run result (it holds bag/ and params/); with
+--record, a 30 s lockstep run of 02_pdsmc_td05_predictor recorded for it first. Each
 trial starts a fresh observer_node with the run's parameters, replays /joint_states_delayed
 at --rate, and counts the estimates that come back against those in the bag; --hog keeps one
 core busy meanwhile. Prints one line per trial and the number of lossless trials.
@@ -13,6 +15,7 @@ import argparse
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from rclpy.node import Node
@@ -50,12 +53,23 @@ def trial(run_dir: Path, rate: float, acked: float | None) -> tuple[int, int]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('run_dir', type=Path)
+    ap.add_argument('run_dir', type=Path, nargs='?')
+    ap.add_argument('--record', action='store_true', help='record a 30 s run to replay first')
     ap.add_argument('--trials', type=int, default=20)
     ap.add_argument('--rate', type=float, default=10.0)
     ap.add_argument('--hog', action='store_true', help='keep one core busy')
     ap.add_argument('--acked', type=float, help='ftc-replay --wait-for-all-acked MS')
     args = ap.parse_args()
+    if (args.run_dir is None) == (not args.record):
+        ap.error('give RUN_DIR or --record')
+    if args.record:
+        out = Path(tempfile.mkdtemp(prefix='replay_loss-'))
+        scenario = (Path(__file__).resolve().parent.parent / 'ros_ws' / 'src' / 'ftc_bringup'
+                    / 'scenarios' / 'paper' / '02_pdsmc_td05_predictor.yaml')
+        subprocess.run([node_executable('ftc_bringup', 'ftc-run'), '--out', str(out), '--set',
+                        'duration=30', '--no-report', str(scenario)], check=True,
+                       stdout=subprocess.DEVNULL)
+        args.run_dir = out / 'pdsmc_td05_predictor'
     hog = (subprocess.Popen([sys.executable, '-c', 'while True: pass'])
            if args.hog else None)
     lossless = 0

@@ -61,6 +61,45 @@ def test_a_grid_value_that_is_a_mapping_sets_its_keys_together():
     assert figures([], campaign, Path('.')) == []  # nothing to draw from no rows
 
 
+def test_a_labelled_bundle_is_named_by_its_label(tmp_path):
+    """A bundle's `label` is its axis's value in the table and the figures' panel names; it
+    is not a scenario key, and the bundle's keys are set as without it."""
+    from ftc_analysis.campaign import (base_scenario, figures, labelled_axes,
+                                       scenario_values)
+    campaign = {'set': {'duration': 0.3}, 'grid': {
+        'estimate': [{'label': 'true fault', 'fault_estimate': 'oracle'},
+                     {'label': 'own, slow', 'fault_estimate': 'observer',
+                      'observer.certified_alpha': 5.0, 'observer.certified_bandwidth': 20.0}],
+        'network.delay': [0.0, 0.5]},
+        'map': {'x': 'network.delay', 'y': 'network.delay'}}
+    p = points(campaign)
+    assert [v['estimate'] for v in p] == ['true fault'] * 2 + ['own, slow'] * 2
+    assert labelled_axes(campaign) == {'estimate': {
+        'fault_estimate', 'observer.certified_alpha', 'observer.certified_bandwidth'}}
+    plain = scenario_values(p[3], ['estimate'])
+    assert 'estimate' not in plain and plain['observer.certified_alpha'] == 5.0
+    base = base_scenario(campaign, Path('.'))
+    row = run_point(base, p[3], ['estimate'])
+    assert row['estimate'] == 'own, slow'
+    assert {k: v for k, v in row.items() if k not in ('estimate', 'point')} == {
+        k: v for k, v in run_point(base, plain).items() if k != 'point'}
+    with pytest.raises(Exception, match='estimate'):
+        run_point(base, p[3])  # the label is no scenario key
+    rows = [{k: str(v) for k, v in run_point(base, v, ['estimate']).items()} for v in p]
+    for r in rows:
+        for k in ('observer.certified_alpha', 'observer.certified_bandwidth'):
+            r.setdefault(k, '')
+    import matplotlib.pyplot as plt
+    titles = []
+    real = plt.Axes.set_title
+    try:
+        plt.Axes.set_title = lambda ax, text, **kw: titles.append(text) or real(ax, text, **kw)
+        figures(rows, campaign, tmp_path)
+    finally:
+        plt.Axes.set_title = real
+    assert sorted(t for t in titles if 'delay margin' not in t) == ['own, slow', 'true fault']
+
+
 @pytest.fixture(scope='module')
 def local(tmp_path_factory):
     out = tmp_path_factory.mktemp('campaign') / 'local'

@@ -90,3 +90,38 @@ def test_a_missing_path_and_a_broken_link_are_caught(tmp_path):
 def test_a_history_line_is_caught(tmp_path):
     assert dc.history_lines(f'A figure.\n{HISTORY_LINE}\nAnother.') == [HISTORY_LINE]
     assert dc.history_lines('the main job in a round trip of 2 s') == []
+
+
+def _benchmarks():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('benchmarks', dc.ROOT / 'scripts' /
+                                                  'benchmarks.py')
+    module = importlib.util.module_from_spec(spec)
+    sys.modules['benchmarks'] = module  # (its dataclass looks its module up)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _benchmark_table(text: str, bm) -> str:
+    return text.split(bm.BEGIN, 1)[1].split(bm.END, 1)[0].strip()
+
+
+def test_the_benchmark_table_is_the_scripts_rendering():
+    """docs/benchmarks.md's table is what scripts/benchmarks.py renders from
+    docs/benchmarks.json (every figure with its commit, machine and date), not hand-edited;
+    and every benchmark's command runs a script or tool that exists."""
+    bm = _benchmarks()
+    assert _benchmark_table(bm.DOC.read_text(), bm) == bm.render(bm.load())
+    assert set(bm.load()) <= {b.name for b in bm.BENCHES}  # no figure of a bench gone
+    for b in bm.BENCHES:
+        first = b.command.split()[1] if b.command.startswith('python ') else b.command.split()[0]
+        assert first in TOOLS or (dc.ROOT / first).exists(), b
+
+
+def test_a_hand_edited_benchmark_figure_is_caught():
+    bm = _benchmarks()
+    stored = bm.load()
+    name = next(iter(stored))
+    edited = bm.render({**stored, name: {**stored[name], 'figure': 'faster than ever'}})
+    assert edited != bm.render(stored)
+    assert _benchmark_table(bm.DOC.read_text(), bm) != edited

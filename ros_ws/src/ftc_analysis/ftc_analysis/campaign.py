@@ -11,8 +11,10 @@ CAMPAIGN.yaml:
     grid:                             # optional: every combination of these values
       network.delay: [0.0, 0.25, 0.5]
       controller.type: [pdsmc, pd_comp]
-      # a value that is a mapping sets its keys together (the axis name is a label)
-      estimate: [{fault_estimate: oracle}, {fault_estimate: observer, observer.gamma_a: 2.0}]
+      # a value that is a mapping sets its keys together; its `label` (optional) names it
+      # in the table's column of the axis and in the figures, in place of its keys
+      estimate: [{label: oracle, fault_estimate: oracle},
+                 {label: paper gains, fault_estimate: observer, observer.gamma_a: 2.0}]
     random:                           # optional: `count` seeded draws per grid point
       count: 4
       seed: 1
@@ -74,17 +76,38 @@ def _draw(rng: np.random.Generator, key: str, spec) -> object:
     return args[int(rng.integers(len(args)))]
 
 
+LABEL = 'label'  # a bundle's name, not a scenario key
+
+
 def _combo(grid: dict, values) -> dict:
     """One grid combination as {dotted key: value}; a value that is a mapping is a bundle of
     keys set together (e.g. one of several controllers: {controller.type: pdsmc,
-    controller.delay_compensation: none}), its axis name only a label."""
+    controller.delay_compensation: none}), and its `label`, if it has one, the value of the
+    axis (a column of the table, not a scenario key: scenario_values leaves it out)."""
     out = {}
     for key, value in zip(grid, values):
         if isinstance(value, dict):
-            out.update(value)
+            out.update({k: v for k, v in value.items() if k != LABEL})
+            if LABEL in value:
+                out[key] = str(value[LABEL])
         else:
             out[key] = value
     return out
+
+
+def labelled_axes(campaign: dict) -> dict[str, set]:
+    """{axis: the keys its bundles set} for each grid axis whose bundles carry a label."""
+    out = {}
+    for axis, values in (campaign.get('grid') or {}).items():
+        bundles = [v for v in values if isinstance(v, dict)] if isinstance(values, list) else []
+        if any(LABEL in b for b in bundles):
+            out[axis] = {k for b in bundles for k in b if k != LABEL}
+    return out
+
+
+def scenario_values(values: dict, labels) -> dict:
+    """A point's scenario keys: its values less the labelled axes' names."""
+    return {k: v for k, v in values.items() if k not in labels}
 
 
 def points(campaign: dict) -> list[dict]:
@@ -127,12 +150,13 @@ def base_scenario(campaign: dict, campaign_dir: Path) -> dict:
     return scn.data
 
 
-def run_point(base: dict, values: dict) -> dict:
-    """One point: the reference simulation of `base` with `values` set; its table row. Runs
-    on a Dask worker (module-level, so it pickles by reference)."""
+def run_point(base: dict, values: dict, labels=()) -> dict:
+    """One point: the reference simulation of `base` with `values` set (but the `labels`,
+    the labelled axes' names); its table row. Runs on a Dask worker (module-level, so it
+    pickles by reference)."""
     from .metrics import run_summary
     from .sim import simulate
-    scn = from_dict(base).with_changes(**values)
+    scn = from_dict(base).with_changes(**scenario_values(values, labels))
     s = run_summary(simulate(scn))
     tr, st = s['tracking'], s['stability']
     return {'point': point_id(values), **values,
@@ -155,9 +179,10 @@ def run_campaign(campaign: dict, campaign_dir: Path, out: Path, scheduler: str |
     from dask.distributed import Client, LocalCluster, as_completed
     base = base_scenario(campaign, campaign_dir)
     todo = points(campaign)
+    labels = sorted(labelled_axes(campaign))
     for values in todo:  # a bad key or value fails here, with its point, before any worker
         try:
-            from_dict(base).with_changes(**values)
+            from_dict(base).with_changes(**scenario_values(values, labels))
         except ScenarioError as exc:
             raise ScenarioError(f'point {values}: {exc}') from exc
     columns = ['point', *sorted({k for v in todo for k in v}), *METRICS]
@@ -180,7 +205,8 @@ def run_campaign(campaign: dict, campaign_dir: Path, out: Path, scheduler: str |
                 writer = csv.DictWriter(f, fieldnames=columns)
                 if new:
                     writer.writeheader()
-                futures = [client.submit(run_point, base, v, pure=False) for v in pending]
+                futures = [client.submit(run_point, base, v, labels, pure=False)
+                           for v in pending]
                 for k, fut in enumerate(as_completed(futures), 1):
                     writer.writerow(fut.result())
                     f.flush()  # a row on disk as soon as its point is done: resumable
@@ -222,7 +248,9 @@ def figures(rows: list[dict], campaign: dict, out: Path) -> list[Path]:
     # one panel (and one delay-margin curve) per combination of the inputs that are not
     # numbers: the controller, the estimate source
     inputs = [k for k in (rows[0] if rows else {}) if k != 'point' and k not in METRICS]
-    labels = [k for k in inputs if _numeric(rows, k) is None]
+    # a labelled bundle's keys are shown by its label
+    hidden = set().union(*labelled_axes(campaign).values())
+    labels = [k for k in inputs if k not in hidden and _numeric(rows, k) is None]
 
     def label(r):
         return ', '.join(r[k] for k in labels if r[k]) or 'base'

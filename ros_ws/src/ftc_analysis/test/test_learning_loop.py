@@ -19,6 +19,9 @@ pytestmark = pytest.mark.slow  # (conftest.py) interpreted runs identified sampl
 
 NOISE = {'position_resolution': 2 * math.pi / 2 ** 16, 'velocity_noise': 0.01}
 FRICTION = {'viscous': [0.5, 0.5], 'coulomb': [1.0, 1.0]}
+# the observer's settings for noisy velocities (docs/real_arm.md): the jump detector's window,
+# and a certified design of a lower bandwidth (the estimate's noise goes with its gains)
+NOISY = {'jump_window': 10, 'certified_alpha': 5.0, 'certified_bandwidth': 20.0}
 
 
 def _scenario(duration, plant, model=None, learn=False, observer=None, source='observer'):
@@ -60,17 +63,16 @@ def test_a_payload_error_the_fixed_model_loses_is_learnt_and_held():
 
 def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_loop():
     """m1 -20 %, m2 +30 %, viscous 0.5 N m s/rad and Coulomb 1 N m per joint, 2^16-count
-    encoders and 0.01 rad/s velocity noise, case 3 printed (its ramp, its 18 N m jump at 50 s):
-    from the nominal frictionless model, the learning loop's RMS from 10 s within 1.1x of the
-    matched model's on the same estimator (measured 1.05 / 1.00) and 1.3x of the matched
-    delayed oracle's (0.90 / 1.11); inertial theta within 2 % over [10, 20) s (0.4 % at 10 s)
-    and, under the fault, 3 % (2.2 %); friction within 0.1 (0.06); two jump alarms, as many
-    as the fault has steps (50 s and its end at 80 s)."""
+    encoders and 0.01 rad/s velocity noise, case 3 printed (its ramp, its 18 N m jump at 50 s),
+    the observer's noise settings: from the nominal frictionless model, the learning loop's
+    RMS from 10 s within 1.1x of the matched model's on the same estimator (measured 0.99 /
+    1.00) and 1.3x of the matched delayed oracle's (1.16 / 1.11); inertial theta within 2 %
+    over [10, 20) s (0.14 % at 10 s) and, under the fault, 3 % (0.58 %); friction within 0.1
+    (0.06); two jump alarms, as many as the fault has steps (50 s and its end at 80 s)."""
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE}
     true_model = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION}
-    window = {'jump_window': 10}
-    learnt = simulate(_scenario(100.0, plant, learn=True, observer=window))
-    matched = simulate(_scenario(100.0, plant, model=true_model, observer=window))
+    learnt = simulate(_scenario(100.0, plant, learn=True, observer=NOISY))
+    matched = simulate(_scenario(100.0, plant, model=true_model, observer=NOISY))
     oracle = simulate(_scenario(100.0, plant, model=true_model, source='delayed_oracle'))
     for run in (learnt, matched, oracle):
         assert run.diverged_at is None
@@ -81,7 +83,7 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
     rel = _relative_error(learnt, true_arm)
     assert rel[(est_t >= 10.0) & (est_t < 20.0)].max() < 0.02, rel[est_t < 20.0][-1]
     # under the fault (from 20 s), a2 = m2 l2^2 wanders: its filtered column is nearly the
-    # fault's (measured: up to 2.2 %)
+    # fault's (measured: up to 0.58 %)
     assert rel[est_t >= 20.0].max() < 0.03
     friction = learnt.extras['theta'][est_t >= 10.0, 5:]
     assert np.all(np.abs(friction - base_parameters(true_arm)[5:]) < 0.1)
@@ -102,12 +104,12 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
 def test_a_payload_taken_is_a_model_change_and_an_actuator_step_a_fault():
     """The real arm as above (noise, friction, payload error), learning; a payload of +50 %
     on m2 taken at 15 s, then case 3's 18 N m jump (at 25 s here): the payload is reported
-    as a model change of its mass within 2 s of it (measured: 1.15 s after, 0.15 % off), and
+    as a model change of its mass within 2 s of it (measured: 1.15 s after, 2.0 % off), and
     the model then holds the loaded arm; the jump is reported as an actuator fault, and its
     alarm moved the estimate within 0.1 s."""
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE,
              'payload': {'mass': 0.65, 'time': 15.0}, 'fault_time_shift': -25.0}
-    run = simulate(_scenario(27.0, plant, learn=True, observer={'jump_window': 10}))
+    run = simulate(_scenario(27.0, plant, learn=True, observer=NOISY))
     assert run.diverged_at is None
     steps = run.extras['diagnoses']
     assert [d['kind'] for d in steps] == ['model', 'fault'], steps
