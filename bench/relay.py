@@ -47,7 +47,8 @@ def run_case(middle: list[str], seconds: float, td: float) -> dict:
     sink = Sink('/bench_out')
     ex = SingleThreadedExecutor()
     ex.add_node(sink)
-    threading.Thread(target=ex.spin, daemon=True).start()
+    spinner = threading.Thread(target=ex.spin, daemon=True)
+    spinner.start()
     mid = subprocess.Popen(middle, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     pub = subprocess.Popen([sys.executable, os.path.join(HERE, '_publisher.py'), '/bench_in',
                             str(seconds)], stdout=subprocess.PIPE, text=True)
@@ -61,6 +62,7 @@ def run_case(middle: list[str], seconds: float, td: float) -> dict:
     stop(mid)
     lat = np.array(sink.lat)
     ex.shutdown()
+    spinner.join(timeout=5.0)  # (a spin thread alive at exit aborts the interpreter)
     sink.destroy_node()
     rclpy.try_shutdown()
     return {'in': sent, 'out': len(lat), 'error_ms': stats_ms(np.abs(lat - td)),

@@ -21,6 +21,7 @@ import datetime
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import time
@@ -40,19 +41,21 @@ class Bench:
     command: str     # as a user types it, from the repository's root
     prints: str      # what it measures
     timed: bool = False  # its figure is its wall time (the main job's, the suite's)
+    pick: str = ''       # a regular expression of the lines that are its figure
 
 
 BENCHES = (
     Bench('plant', 'python bench/plant.py',
           "the plant's rate, period error and CPU beside a bare rclpy 1 kHz timer in the same "
-          'run; its real-time factor in sim time'),
+          'run; its real-time factor in sim time', pick=r'^(rate ratio|plant in sim time)'),
     Bench('relay', 'python bench/relay.py',
           "the relay's loss, delay error and CPU beside a zero-delay pass-through (two DDS "
-          'hops as well)'),
+          'hops as well)', pick=r'^relay - pass-through'),
     Bench('predictor', 'python bench/predictor.py',
           'cost per call of the exact and the incremental predictor, their largest difference'),
     Bench('observer', 'python bench/observer.py',
-          'observer update cost per sample, observer_node CPU at 1 kHz, LMI design time'),
+          'observer update cost per sample, observer_node CPU at 1 kHz, LMI design time',
+          pick='.'),
     Bench('own diagnosis', 'python bench/own_diagnosis.py',
           'the loop on its own diagnosis against the information limit (the table of '
           '[fault tolerance](fault_tolerance.md))'),
@@ -62,7 +65,7 @@ BENCHES = (
           "payload step and the predictor's loss)"),
     Bench('reference loop', 'python bench/sim.py',
           "the compiled loop's real-time factor at 1 kHz (median of `--repeat`) beside the "
-          'interpreted loop in the same run, their largest difference'),
+          'interpreted loop in the same run, their largest difference', pick=r'^f_hat'),
     Bench('lockstep cycle', 'python bench/lockstep.py',
           "the graph's CPU per 200 Hz lockstep cycle beside bare rclpy rings of the same hops "
           'and messages ("the floor"), per node (`--floor-variants` prices each message)'),
@@ -85,7 +88,9 @@ BENCHES = (
           'a recorded run replayed into a fresh observer, 20 times with one core kept busy: '
           'the lossless trials'),
     Bench('late commands', 'python bench/late_commands.py',
-          'the loop with commands late by a given time, on the grid and on arrival'),
+          'the loop with commands late by a given time, on the grid and on arrival (L [ms], '
+          'where the plant takes them, bounded, RMS q1 / q2, max |f_hat - f|)',
+          pick=r'^\d+ '),
     Bench('throttled logs', 'python bench/throttle.py',
           "a held-back log line: `ftc_common.throttle.Throttled` beside rclpy's "
           '`throttle_duration_sec` in the same run'),
@@ -118,14 +123,20 @@ def commit() -> str:
         return subprocess.run(['git', *args], cwd=ROOT, capture_output=True, text=True,
                               check=False).stdout.strip()
     head = git('rev-parse', '--short', 'HEAD') or 'unknown'
-    return head + ('+changes' if git('status', '--porcelain', '--untracked-files=no') else '')
+    # (the figures' own two files change as this script runs)
+    changed = git('status', '--porcelain', '--untracked-files=no', '--', '.',
+                  ':!docs/benchmarks.json', ':!docs/benchmarks.md')
+    return head + ('+changes' if changed else '')
 
 
-def figure_of(stdout: str) -> str:
-    """The lines a bench printed as its figure ("figure: ..."), joined; or its last line."""
-    lines = [ln.strip() for ln in stdout.splitlines() if ln.strip()]
-    marked = [ln[len(FIGURE):] for ln in lines if ln.startswith(FIGURE)]
-    return '; '.join(marked) if marked else (lines[-1] if lines else '')
+def figure_of(stdout: str, pick: str = '') -> str:
+    """The lines a bench printed as its figure ("figure: ..."), joined; else those matching
+    `pick`; else its last line."""
+    lines = [' '.join(ln.split()) for ln in stdout.splitlines() if ln.strip()]
+    chosen = [ln[len(FIGURE):] for ln in lines if ln.startswith(FIGURE)]
+    if not chosen and pick:
+        chosen = [ln for ln in lines if re.search(pick, ln)]
+    return '; '.join(chosen) if chosen else (lines[-1] if lines else '')
 
 
 def load() -> dict:
@@ -188,7 +199,7 @@ def main(argv=None) -> int:
                 print(f'[benchmarks] {b.name} exited with {run.returncode}; its stored figure '
                       f'is kept\n{run.stderr[-2000:]}', file=sys.stderr)
                 continue
-            figure = f'{seconds:.0f} s wall' if b.timed else figure_of(run.stdout)
+            figure = f'{seconds:.0f} s wall' if b.timed else figure_of(run.stdout, b.pick)
             stored[b.name] = {'figure': figure, 'commit': commit(),
                               'machine': machine(),
                               'date': datetime.date.today().isoformat()}
