@@ -63,8 +63,11 @@ interpolated linearly and the effort as the plant applied it (fault_observer.obs
 explains the timing). (C2) covers the Euler recursion; the interpolation error and the Euler
 truncation of the true trajectory enter as bounded disturbances, through L_bar (bounded by
 C4), not certified: their effect is measured (the no-fault test). Measurement noise is not
-modelled (the plant's JointState is exact); with noisy velocities the bandwidth omega is the
-knob that trades noise for speed.
+in the certificate (plant.sensors adds it on /joint_states); with noisy velocities the
+bandwidth omega is the knob that trades noise for speed. A model with joint friction F (a
+learned one) takes F at the estimate's velocity (certified_step.derivatives): F being
+monotone, F(dq) - F(dq_hat) damps the velocity error, but it is not in the certificate,
+which is the frictionless model's.
 
 Largest admissible Gamma_a (the analogue of the paper's critical Gamma_a)
 ---------------------------------------------------------------------------

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from manip_model.arm import forward_dynamics_scalar, mass_solve_scalar
+from manip_model.arm import forward_dynamics_scalar, friction_terms, mass_solve_scalar
 from manip_model.kernels import SOURCE_KEY
 
 #: below this the substep's time counts as before the input switch [s] (round-off of i * h)
@@ -111,6 +111,17 @@ def derivatives_into(p, L_bar, N, x_hat, f_hat, x, u, x_dot, inj):
     for i in range(m):
         tau1 += N[0, i] * f_hat[i]
         tau2 += N[1, i] * f_hat[i]
+    # the model's friction at the estimate's velocity, not at the measured one: near a
+    # reversal the Coulomb term's sign is within the velocity noise, and at the measured
+    # velocity it flips from sample to sample (up to 2c), which the estimate would read as a
+    # fault (0.31 N m peaks with no fault, measured). Friction being monotone,
+    # F(dq) - F(dq_hat) is a damping of the velocity error, not in the certificate (which
+    # holds for the frictionless model, where this adds exactly 0.0): checked on the runs of
+    # docs/real_arm.md, not certified.
+    fm1, fm2 = friction_terms(p, x[2], x[3])
+    fh1, fh2 = friction_terms(p, x_hat[2], x_hat[3])
+    tau1 += fm1 - fh1
+    tau2 += fm2 - fh2
     qdd1, qdd2 = forward_dynamics_scalar(p, x[0], x[1], x[2], x[3], tau1, tau2)
     for r in range(L_bar.shape[0]):
         inj[r] = 0.0
@@ -122,8 +133,9 @@ def derivatives_into(p, L_bar, N, x_hat, f_hat, x, u, x_dot, inj):
 
 @register_jitable
 def derivatives(p, L_bar, N, x_hat, f_hat, x, u):
-    """(x_hat', f_hat') of (5') and (10') with the model terms at the measured state x:
-    x_hat' = [dq_hat; M(q)^-1 (u - C(q, dq) dq - g(q) + N f_hat)] + L (x - x_hat),
+    """(x_hat', f_hat') of (5') and (10') with the model terms at the measured state x (the
+    model's friction F at the estimate's velocity dq_hat):
+    x_hat' = [dq_hat; M(q)^-1 (u - C(q, dq) dq - g(q) - F(dq_hat) + N f_hat)] + L (x - x_hat),
     f_hat' = Gamma_a Ra (x - x_hat), the two gains being L_bar's rows."""
     x_dot, inj = np.empty(4), np.empty(L_bar.shape[0])
     derivatives_into(p, L_bar, N, x_hat, f_hat, x, u, x_dot, inj)

@@ -65,10 +65,10 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
     """m1 -20 %, m2 +30 %, viscous 0.5 N m s/rad and Coulomb 1 N m per joint, 2^16-count
     encoders and 0.01 rad/s velocity noise, case 3 printed (its ramp, its 18 N m jump at 50 s),
     the observer's noise settings: from the nominal frictionless model, the learning loop's
-    RMS from 10 s within 1.1x of the matched model's on the same estimator (measured 0.99 /
-    1.00) and 1.3x of the matched delayed oracle's (1.16 / 1.11); inertial theta within 2 %
-    over [10, 20) s (0.14 % at 10 s) and, under the fault, 3 % (0.58 %); friction within 0.1
-    (0.06); two jump alarms, as many as the fault has steps (50 s and its end at 80 s)."""
+    RMS from 10 s within 1.1x of the matched model's on the same estimator (measured 0.90 /
+    1.03) and 1.3x of the matched delayed oracle's (1.06 / 1.13); inertial theta within 2 %
+    over [10, 20) s (0.40 % at 10 s) and, under the fault, 3 % (0.70 %); friction within 0.1
+    (0.044); two jump alarms, as many as the fault has steps (50 s and its end at 80 s)."""
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE}
     true_model = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION}
     learnt = simulate(_scenario(100.0, plant, learn=True, observer=NOISY))
@@ -83,7 +83,7 @@ def test_the_real_arm_with_friction_and_noisy_sensors_is_learnt_to_the_matched_l
     rel = _relative_error(learnt, true_arm)
     assert rel[(est_t >= 10.0) & (est_t < 20.0)].max() < 0.02, rel[est_t < 20.0][-1]
     # under the fault (from 20 s), a2 = m2 l2^2 wanders: its filtered column is nearly the
-    # fault's (measured: up to 0.58 %)
+    # fault's (measured: up to 0.70 %)
     assert rel[est_t >= 20.0].max() < 0.03
     friction = learnt.extras['theta'][est_t >= 10.0, 5:]
     assert np.all(np.abs(friction - base_parameters(true_arm)[5:]) < 0.1)
@@ -128,3 +128,20 @@ def test_a_payload_taken_is_a_model_change_and_an_actuator_step_a_fault():
     f = run.extras['estimate_f'][:, 0]
     jumped = (est_t > 25.1) & (est_t < 25.3)
     assert abs(np.mean(f[jumped] - (3.0 - 0.7 * (est_t[jumped] - 25.0)))) < 1.0
+
+
+def test_no_fault_the_learnt_loops_estimate_stays_below_0_2_n_m_on_the_noisy_arm():
+    """No fault, the real arm (payload error, friction, 0.01 rad/s velocity noise), learning,
+    the observer's noise settings: no jump alarm, no diagnosis, and |f_hat| below 0.2 N m
+    once learnt (from 10 s to 120 s; measured: 0.103 N m at most over 300 s, but over 1000 s
+    0.1 % of the estimates above 0.2, up to 0.33 N m, where joint 2 oscillates about a
+    reversal: docs/real_arm.md). The Coulomb friction's sign at each reversal is within the
+    noise: the model's friction at the measured velocity gave peaks of 0.31 N m there (at
+    99.5 s); the observer takes it at its estimate's velocity."""
+    plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE,
+             'fault_case': 0}
+    run = simulate(_scenario(120.0, plant, learn=True, observer=NOISY))
+    assert run.diverged_at is None
+    assert run.extras['jumps'] == 0 and run.extras['diagnoses'] == []
+    t, f = run.extras['estimate_t'], run.extras['estimate_f'][:, 0]
+    assert np.max(np.abs(f[t >= 10.0])) < 0.2, np.max(np.abs(f[t >= 10.0]))
