@@ -3,10 +3,10 @@
     python scripts/benchmarks.py [--only NAME[,NAME...]] [--list] [--render]
 
 Runs each benchmark's command (all, or those named), takes its figure from what it printed
-(the lines it starts with "figure: ", or else its last line; for the main job, the suite
-and the campaign their wall time), and stores it with the commit,
-the machine and the date in docs/benchmarks.json; then writes the table of docs/benchmarks.md
-(between its two marker lines) from that file. A benchmark not run keeps the figure stored
+(the lines it starts with "figure: ", or else the lines its `pick` pattern matches, or else
+its last line; for the main job, the suite and the campaign their wall time), and stores it
+with the commit, the machine and the date in docs/benchmarks.json; then writes the table of
+docs/benchmarks.md (between its two marker lines) from that file. A benchmark not run keeps the figure stored
 for it, with the commit it was measured on. --render only rewrites the table from the stored
 figures; --list prints the names. tests/test_docs.py checks that the table is what this
 script renders, so that it is not edited by hand.

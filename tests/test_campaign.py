@@ -66,6 +66,7 @@ def test_a_labelled_bundle_is_named_by_its_label(tmp_path):
     is not a scenario key, and the bundle's keys are set as without it."""
     from ftc_analysis.campaign import (base_scenario, figures, labelled_axes,
                                        scenario_values)
+    from ftc_analysis.scenario import ScenarioError
     campaign = {'set': {'duration': 0.3}, 'grid': {
         'estimate': [{'label': 'true fault', 'fault_estimate': 'oracle'},
                      {'label': 'own, slow', 'fault_estimate': 'observer',
@@ -83,7 +84,7 @@ def test_a_labelled_bundle_is_named_by_its_label(tmp_path):
     assert row['estimate'] == 'own, slow'
     assert {k: v for k, v in row.items() if k not in ('estimate', 'point')} == {
         k: v for k, v in run_point(base, plain).items() if k != 'point'}
-    with pytest.raises(Exception, match='estimate'):
+    with pytest.raises(ScenarioError, match='unknown key estimate'):
         run_point(base, p[3])  # the label is no scenario key
     rows = [{k: str(v) for k, v in run_point(base, v, ['estimate']).items()} for v in p]
     for r in rows:

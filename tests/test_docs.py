@@ -119,9 +119,11 @@ def test_the_benchmark_table_is_the_scripts_rendering():
 
 
 def test_a_hand_edited_benchmark_figure_is_caught():
+    """The check of the test above, on the doc with one figure edited by hand."""
     bm = _benchmarks()
-    stored = bm.load()
-    name = next(iter(stored))
-    edited = bm.render({**stored, name: {**stored[name], 'figure': 'faster than ever'}})
-    assert edited != bm.render(stored)
-    assert _benchmark_table(bm.DOC.read_text(), bm) != edited
+    stored, text = bm.load(), bm.DOC.read_text()
+    figure = stored[next(iter(stored))]['figure']
+    assert figure in text
+    edited = text.replace(figure, figure + ', faster than ever', 1)
+    assert _benchmark_table(text, bm) == bm.render(stored)
+    assert _benchmark_table(edited, bm) != bm.render(stored)

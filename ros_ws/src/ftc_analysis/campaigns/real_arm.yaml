@@ -4,7 +4,7 @@
 # model fixed at the paper's arm, and the same loop learning the arm (model.learn).
 #   ftc-sim campaign share/ftc_analysis/campaigns/real_arm.yaml --workers 2
 # 3 imperfections x 3 payloads x 3 delays x 4 estimates = 108 runs of 100 s at 200 Hz (the 27
-# learning ones in the interpreted loop: about 15 min on two cores).
+# learning ones in the interpreted loop: about 6 min on two cores).
 # With noisy velocities the observer runs its noise settings (docs/real_arm.md): the jump
 # detector's window of 10 samples, and the certified design at alpha 5 1/s, bandwidth 20 1/s.
 name: real_arm

@@ -241,7 +241,7 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
         hist_t, hist_u = HT[HI[0]:HI[0] + HI[1]], HU[HI[0]:HI[0] + HI[1]]
         if CI[INCREMENTAL]:
             status = incremental_predict(P, hist_t, hist_u, CF[PRED_H], CI[CHUNK], CF[REFRESH],
-                                         latest, t_s, x_s, before, f0, slope, f_use, t_act,
+                                         t_s, x_s, before, f0, slope, f_use, t_act,
                                          MT, MX, ST, SX, PI, offset, before0, f_last, x_law)
             if status == NON_FINITE:
                 LI[MODEL_ERRORS] += 1
@@ -254,8 +254,10 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
             return NO_COMMAND
         sinusoid_sample(traj, t_act, desired)
         if has_f_time:  # DelayCompensatedLaw.command: the command's piece, at its middle
+            end = t + CF[TICK_PERIOD]
+            end = end if end > t_act else t_act + CF[TICK_PERIOD]
             for i in range(m):
-                f_record[i] = f_use[i] + f_rate[i] * (t_act + 0.5 * CF[TICK_PERIOD] - f_time)
+                f_record[i] = f_use[i] + f_rate[i] * (0.5 * (t_act + end) - f_time)
         if has_rate:
             dt = t_act - f_time if has_f_time else horizon
             for i in range(m):

@@ -136,8 +136,8 @@ def test_no_fault_the_learnt_loops_estimate_stays_below_0_2_n_m_on_the_noisy_arm
     once learnt (from 10 s to 120 s; measured: 0.103 N m at most over 300 s, but over 1000 s
     0.1 % of the estimates above 0.2, up to 0.33 N m, where joint 2 oscillates about a
     reversal: docs/real_arm.md). The Coulomb friction's sign at each reversal is within the
-    noise: the model's friction at the measured velocity gave peaks of 0.31 N m there (at
-    99.5 s); the observer takes it at its estimate's velocity."""
+    noise: the model's friction at the measured velocity would give peaks of 0.31 N m there
+    (at 99.5 s, measured); the observer takes it at its estimate's velocity."""
     plant = {'arm': {'m1': 0.8, 'm2': 1.3}, 'friction': FRICTION, 'sensors': NOISE,
              'fault_case': 0}
     run = simulate(_scenario(120.0, plant, learn=True, observer=NOISY))

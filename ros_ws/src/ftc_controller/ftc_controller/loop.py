@@ -59,9 +59,13 @@ class DelayCompensatedLaw:
             f_now = f_hat if not carry else \
                 np.asarray(f_hat, float) + np.asarray(f_rate, float) * (0.5 * (t + t_act) - f_time)
             self.predictor.fault_from(t, f_now)
-            if carry:  # the command's piece, to the next tick's
+            if carry:
+                # the command's piece: to the next tick, which splits it (fault_from), or to
+                # the next command where that tick falls before this one acts
+                end = t + self.tick_period
+                end = end if end > t_act else t_act + self.tick_period
                 f_record = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (
-                    t_act + 0.5 * self.tick_period - f_time)
+                    0.5 * (t_act + end) - f_time)
             x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat, f_rate)
             desired, horizon = self.trajectory.sample(t_act), t_act - t_sample
             if f_rate is not None:

@@ -252,7 +252,7 @@ def extend(p, hist_t, hist_u, T, X, I, at, t_end, before, f0, slope, t_ref, h, o
 
 
 @register_jitable
-def incremental_predict(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample, x_sample,
+def incremental_predict(p, hist_t, hist_u, h, chunk, refresh, t_sample, x_sample,
                         before, f0, slope, f_hat, t_target, MT, MX, ST, SX, I, offset,
                         before0, f_last, x_out):
     """IncrementalPredictor.predict on its state: the predicted state at t_target into x_out;
@@ -334,12 +334,12 @@ def _build(source_key: int):
         return pieces(hist_t, hist_u, t0, t1, u_before)
 
     @njit(cache=True, fastmath=False)
-    def incremental_jit(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample, x_sample,
+    def incremental_jit(p, hist_t, hist_u, h, chunk, refresh, t_sample, x_sample,
                         before, f0, slope, f_hat, t_target, MT, MX, ST, SX, I, offset,
                         before0, f_last, x_out):
         """`incremental_predict`, compiled."""
         source_key  # noqa: B018
-        return incremental_predict(p, hist_t, hist_u, h, chunk, refresh, latest, t_sample,
+        return incremental_predict(p, hist_t, hist_u, h, chunk, refresh, t_sample,
                                    x_sample, before, f0, slope, f_hat, t_target, MT, MX, ST,
                                    SX, I, offset, before0, f_last, x_out)
 
@@ -482,8 +482,8 @@ class IncrementalPredictor(ExactPredictor):
         # an estimate that moved by more than this [the fault's unit] since the last call
         # re-integrates the whole horizon at once: a jump must not wait for the shadow to
         # catch up ('latest': the new estimate over the horizon; 'recorded': the history
-        # split at the jump's tick; without it there, case 3's jump at 50 s cost 1.09x / 1.04x
-        # the RMS of td = 0 at td = 0.5 s with the true fault, against 1.04x / 1.03x)
+        # split at the jump's tick; without it there, 0.9 mrad of prediction error at case
+        # 3's jump at 50 s with the true fault, td = 0.5 s)
         self.refresh = refresh
         m = self.N.shape[1]
         self.I = np.zeros(8, np.int64)
@@ -523,7 +523,7 @@ class IncrementalPredictor(ExactPredictor):
         f0, slope = self._ext(f_hat, f_rate)
         return incremental_jit(
             self._params, hist.t, hist.u, self.h, self.chunk, self.refresh,
-            self.fault_history == 'latest', float(t_sample), x_sample,
+            float(t_sample), x_sample,
             np.ascontiguousarray(self._before(u_sample, f_hat), dtype=float),
             np.ascontiguousarray(f0, dtype=float), np.ascontiguousarray(slope, dtype=float),
             np.ascontiguousarray(f_hat, dtype=float), float(t_target), self._MT, self._MX,

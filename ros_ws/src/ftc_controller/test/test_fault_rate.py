@@ -113,36 +113,44 @@ def test_the_compiled_window_is_the_documented_estimator(steps):
 
 
 @pytest.mark.parametrize('age_ms', [0, 3, 7])
-def test_the_oracle_is_carried_from_its_stamp_to_when_the_command_acts(age_ms):
-    """The true fault of a ramp arrives `age_ms` after its stamp (a hop on the wall clock);
-    the torque the predictor records for the command is then u + N f exactly at the middle
-    of the command's piece (from t_act to the next tick's t_act, one period on), and from the
-    tick to t_act the fault at that piece's middle: the ramp's means, the same as for an
-    oracle stamped at the tick. Its age costs nothing."""
+@pytest.mark.parametrize('latency_ms', [1.0, 3.0])
+def test_the_oracle_is_carried_from_its_stamp_to_the_middle_of_each_piece(age_ms, latency_ms):
+    """The true fault of a ramp arrives `age_ms` after its stamp (a hop on the wall clock).
+    Every piece of the predictor's history, from one entry to the next (a tick's split, a
+    command's instant), holds u + N f at the piece's middle exactly, the ramp's mean over it,
+    whether the command acts before the next tick (latency 1 ms, period 2 ms) or after it
+    (3 ms): the same as for an oracle stamped at the tick. Its age costs nothing."""
     from ftc_controller.runtime import ControllerRuntime
     ctl = ControllerRuntime.from_overrides(
         fault_estimate_source='oracle', delay_compensation='predictor', control_rate=500.0,
-        time_origin=0.0, max_stamp_offset=5.0)
+        time_origin=0.0, max_stamp_offset=5.0, command_latency=latency_ms * 1e-3)
     slope, period_ns, age_ns = 0.7, 2_000_000, age_ms * 1_000_000
-    f = lambda t_ns: 2.0 + slope * t_ns * 1e-9  # noqa: E731
+    f = lambda t: 2.0 + slope * t  # noqa: E731
     x = np.array([0.1, 0.2, 0.0, 0.0])
-    out = None
+    held_u = {}  # history entry time -> the command held on its piece
+    last_u = None
     for k in range(1, 800):
         now_ns = k * period_ns
         if now_ns > 500_000_000:
             ctl.on_sample(now_ns - 500_000_000, x, np.zeros(2), now_ns * 1e-9)
         stamp = now_ns - age_ns
         if stamp > 0:
-            ctl.on_fault_torque(stamp, ctl.N @ [f(stamp)], now_ns * 1e-9)
-        before, out = out, ctl.tick(now_ns * 1e-9, now_ns * 1e-9, now_ns)
-    assert out.u is not None and before.u is not None
-    t_act, t = out.tick.t_act, 799 * period_ns * 1e-9
+            ctl.on_fault_torque(stamp, ctl.N @ [f(stamp * 1e-9)], now_ns * 1e-9)
+        if last_u is not None:
+            held_u[now_ns * 1e-9] = last_u  # a split at the tick keeps the last command
+        out = ctl.tick(now_ns * 1e-9, now_ns * 1e-9, now_ns)
+        if out.u is not None:
+            held_u[out.tick.t_act] = last_u = out.u
     hist = ctl.predictor.history
-    recorded = hist.u[-1] - out.u
-    assert np.allclose(recorded, ctl.N @ [2.0 + slope * (t_act + 0.001)], rtol=0, atol=1e-9)
-    assert hist.t[-2] == t  # the piece from the tick, with the last command
-    assert np.allclose(hist.u[-2] - before.u,
-                       ctl.N @ [2.0 + slope * 0.5 * (t + t_act)], rtol=0, atol=1e-9)
+    T, U = hist.t, hist.u
+    checked = 0
+    for i in range(len(T) - 1):
+        if T[i] < 1.0 or T[i] not in held_u:  # the estimate's slope known from 1 s on
+            continue
+        mid = 0.5 * (T[i] + T[i + 1])
+        assert np.allclose(U[i] - held_u[T[i]], ctl.N @ [f(mid)], rtol=0, atol=1e-9), (i, T[i])
+        checked += 1
+    assert checked > 100
     held = ControllerRuntime.from_overrides(
         fault_estimate_source='oracle', delay_compensation='predictor', control_rate=500.0,
         fault_extrapolation=False)
