@@ -198,7 +198,7 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
             return NO_COMMAND
     m = f_hat.shape[0]
     f_use[:] = f_hat
-    f_record = np.empty(m)  # the fault torque the predictor's history holds on this piece
+    f_record = np.empty(m)  # the fault at the middle of this command's piece (the oracle's)
     has_rate = CI[HAS_RATE] != 0
     if has_rate:
         f_rate[:] = rate
@@ -262,15 +262,12 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
             dt = t_act - f_time if has_f_time else horizon
             for i in range(m):
                 f_use[i] = f_use[i] + f_rate[i] * dt
-        if not has_f_time:
-            f_record[:] = f_use
     else:
         x_law[:] = x_s
         sinusoid_sample(traj, t, desired)
         if has_rate and has_f_time and t > f_time:
             for i in range(m):
                 f_use[i] = f_use[i] + f_rate[i] * (t - f_time)
-        f_record[:] = f_use
     if CI[COMPENSATE]:
         _nf(N, f_use, nf)
     else:
@@ -286,7 +283,8 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
     if latest:
         tau0, tau1 = u0, u1
     else:
-        _nf(N, f_record, nf)
+        # the piece's middle where DelayCompensatedLaw.command takes it, else the law's
+        _nf(N, f_record if CI[USE_PREDICTOR] and has_f_time else f_use, nf)
         tau0, tau1 = u0 + nf[0], u1 + nf[1]
         LS[LAST_U], LS[LAST_U + 1], LS[LAST_NF], LS[LAST_NF + 1] = u0, u1, nf[0], nf[1]
         LS[HAS_LAST_U] = 1.0

@@ -49,39 +49,37 @@ class DelayCompensatedLaw:
         f_rate: the slope [1/s] of an f_hat that refers to the sample's time (the observer's);
         with the predictor, the estimate is then carried to when the command acts."""
         t_act = self.act_time(t)
-        # the fault a 'recorded' history (the oracle's) holds on a piece: the one known now,
-        # carried by its slope from its stamp to the piece's middle, its mean on a ramp (at
-        # the piece's start instead: 1.10x / 1.33x the RMS of td = 0 at td = 0.5 s on case 3)
         carry = f_rate is not None and f_time is not None
-        f_record = f_hat
+
+        def carried(when, f0=f_hat):
+            """The tick's f_hat carried by its slope from its stamp to `when` [s]."""
+            return np.asarray(f0, float) + np.asarray(f_rate, float) * (when - f_time)
+        # the fault a 'recorded' history (the oracle's) holds on a piece: the one known now,
+        # carried to the piece's middle, its mean on a ramp (at the piece's start instead:
+        # 1.10x / 1.33x the RMS of td = 0 at td = 0.5 s on case 3); else the law's f_hat
+        f_record = None
         if self.use_predictor:
             # the piece from this tick to its command (fault_from)
-            f_now = f_hat if not carry else \
-                np.asarray(f_hat, float) + np.asarray(f_rate, float) * (0.5 * (t + t_act) - f_time)
-            self.predictor.fault_from(t, f_now)
+            self.predictor.fault_from(t, carried(0.5 * (t + t_act)) if carry else f_hat)
             if carry:
                 # the command's piece: to the next tick, which splits it (fault_from), or to
                 # the next command where that tick falls before this one acts
                 end = t + self.tick_period
-                end = end if end > t_act else t_act + self.tick_period
-                f_record = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (
-                    0.5 * (t_act + end) - f_time)
+                f_record = carried(0.5 * (t_act + (end if end > t_act else
+                                                   t_act + self.tick_period)))
             x_law = self.predictor.predict(t_sample, x_sample, u_sample, t_act, f_hat, f_rate)
             desired, horizon = self.trajectory.sample(t_act), t_act - t_sample
             if f_rate is not None:
                 f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (
                     horizon if f_time is None else t_act - f_time)
-                if not carry:
-                    f_record = f_hat
         else:
             x_law = x_sample
             desired, horizon = self.trajectory.sample(t), t - t_sample
             if carry and t > f_time:
-                f_hat = np.asarray(f_hat, float) + np.asarray(f_rate, float) * (t - f_time)
-            f_record = f_hat
+                f_hat = carried(t)
         u = self.law.torque_unchecked(x_law[:2], x_law[2:], desired, f_hat)
         if not np.all(np.abs(u) <= self.effort_limit):
             # what the plant will apply: the predictor must integrate that, not the demand
             u = np.clip(u, -self.effort_limit, self.effort_limit)
-        self.predictor.record(t_act, u, f_record)
+        self.predictor.record(t_act, u, f_hat if f_record is None else f_record)
         return ControlTick(u, x_law, t_act, horizon)
