@@ -46,6 +46,10 @@ RECONVERGE_AFTER = {'fault_observer': 8.0}
 LIVELINESS = 1.0      # [s]: a death is visible to the others within this
 SLACK = 0.02          # [s] beyond command_timeout for the timeout policy to engage
 RECORDER_FLUSHED = 3.0  # [s] before its SIGKILL, the newest sample the recovered bag holds
+# the order of the deaths: the observer's first, so that its return is judged with the fault on
+# over a whole window (the fault, case 1 from plant time 0.5 s, ends at 30.5 s, which falls in
+# a later node's window); the recorder's before the plant's, whose restart begins a new run
+ORDER = ('fault_observer', 'ftc_controller', 'relay', 'recorder', 'plant')
 
 
 def _first_after(times: list[float], t: float) -> float:
@@ -105,6 +109,18 @@ def _back_on_track_after(stamps, error, t0: float, t1: float) -> float:
     return float('inf') if since is None else since - t0
 
 
+def _trace(stamps, error, t0: float, t1: float, step: float = 0.5) -> str:
+    """The error's max and the longest sample gap in each `step` of [t0, t1): what a failed
+    recovery looked like."""
+    rows = []
+    for lo in np.arange(t0, t1, step):
+        w = (stamps >= lo) & (stamps < min(lo + step, t1))
+        gap = float(np.diff(stamps[w]).max()) if np.count_nonzero(w) > 1 else math.nan
+        rows.append(f'+{lo - t0:.1f} s: max {error[w].max() if w.any() else math.nan:.3f} rad, '
+                    f'{np.count_nonzero(w)} samples, gap {gap:.3f} s')
+    return '; '.join(rows)
+
+
 def _wait_back(graph: Graph, since: float, log: Path, pattern: str) -> float:
     """The ROS log time [s] of the first line of `log` holding `pattern` after `since`."""
     deadline = time.monotonic() + 30.0
@@ -127,7 +143,7 @@ def test_every_node_killed_and_restarted(tmp_path):
     kills, restarts, back = {}, {}, {}
     next_kill = start + 5.0
     try:
-        for name in ('ftc_controller', 'relay', 'fault_observer', 'recorder', 'plant'):
+        for name in ORDER:
             wg.wait_until(next_kill, graph)
             if name == 'plant':
                 before = wg.status(status_file)  # the first plant's record
@@ -190,14 +206,11 @@ def test_every_node_killed_and_restarted(tmp_path):
     stamps, error = _tracking_error([bag0, bag1], [start, new_start])
     # each window ends at the next death, or at the fault's end (its own transient, which the
     # loop rides out as any step: not a return's) where that leaves MIN_WINDOW to judge in; a
-    # node back later than that (returns take longer under load: the observer's came 0.7 s
-    # before the fault's end once under a CPU hog) is judged across the fault's end, its bound
-    # still counted from its return
+    # node back later than that (returns take longer under load) is judged across the fault's
+    # end, its bound still counted from its return
     f = wg.SCENARIO['plant']
     fault_end = start + fault_case(f['fault_case'], time_shift=f['fault_time_shift']).t_off
-    ends = {'ftc_controller': kills['relay'], 'relay': kills['fault_observer'],
-            'fault_observer': kills['recorder'], 'recorder': kills['plant'],
-            'plant': stamps[-1]}
+    ends = {n: kills[after] for n, after in zip(ORDER, ORDER[1:])} | {ORDER[-1]: stamps[-1]}
     ends = {n: (fault_end if back[n] + MIN_WINDOW <= fault_end < e else e)
             for n, e in ends.items()}
     took = {n: _back_on_track_after(stamps, error, back[n], ends[n]) for n in ends}
@@ -207,14 +220,12 @@ def test_every_node_killed_and_restarted(tmp_path):
           f'back {({n: round(back[n] - restarts[n], 2) for n in back})} s after the restart; '
           f're-converged {took} s after that (max error after it {after} rad); recovered '
           f'{rec.messages} messages')
-    assert all(v <= RECONVERGE_AFTER.get(n, RECONVERGE) for n, v in took.items()), took
-    # the loop undisturbed from the observer's return to the recorder's death (no bag holds
-    # the samples while it is dead); its return may disturb it: a reader of every topic
-    # joining (seen once: 0.12 rad for ~0.5 s as its subscriptions matched), from which the
-    # loop re-converges as from any other node's (asserted above)
-    # (and no later than the recovered bag's last sample)
+    late = {n: _trace(stamps, error, back[n], ends[n]) for n, v in took.items()
+            if not v <= RECONVERGE_AFTER.get(n, RECONVERGE)}
+    assert not late, (took, late)
+    # the loop undisturbed from the observer's return (once back) to the next death
     calm = back['fault_observer'] + took['fault_observer']
-    calm_end = min(restarts['recorder'], stamps0[-1])
+    calm_end = min(kills[ORDER[ORDER.index('fault_observer') + 1]], stamps0[-1])
     if calm < fault_end < calm_end:
         if fault_end - calm >= MIN_WINDOW:
             calm_end = fault_end  # the calm before the fault's end
@@ -227,11 +238,11 @@ def test_every_node_killed_and_restarted(tmp_path):
         else:
             calm = calm_end  # the fault's end in the middle of too short a window
     if calm_end - calm >= MIN_WINDOW:
-        assert _reconverged_after(stamps, error, calm, calm_end) <= 0.0
+        assert _reconverged_after(stamps, error, calm, calm_end) <= 0.0, \
+            _trace(stamps, error, calm, calm_end)
     else:
         warnings.warn(f"no calm window of {MIN_WINDOW:g} s between the observer's return and "
-                      "the recorder's death in this run (the fault's end or the recorder's "
-                      'flush in the way)')
+                      "the next death in this run (the fault's end in the way)")
 
 
 # -- floods (tests/_wallgraph.py) -----------------------------------------------------------
