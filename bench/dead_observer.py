@@ -71,7 +71,7 @@ def one_run(out: Path, policy: str, dead: float, carry_bound: float | None) -> d
     finally:
         graph.stop()
     run = read_run(out / 'bag')
-    js, est = run.get('/joint_states'), run.get('/fault_observer/fault')  # f_hat (N = [1, 1])
+    js, est = run.get('/joint_states'), run.get('/fault_observer/fault_estimate')  # N f_hat
     truth, cmd = run.get('/plant/true_fault'), run.get('/ftc_controller/command_stamped')
     traj = SinusoidalTrajectory()
     q_des = np.array([traj.sample(t)[0] for t in js.stamp])

@@ -17,11 +17,12 @@ stand-in -> relay stand-in -> observer and controller stand-ins; observer -> con
 estimate); controller -> plant (the command), which then publishes the next sample. 'raw' and
 'typed': that ring alone (five hops, four publications, five takes), as serialized bytes (the
 pass-through of bench/_passthrough.py) and as JointState objects. 'same': every message the
-graph carries at a tick, with no work done on it (/clock to every sim-time node's ROS clock,
-ready(k), the truth / fault / residual /
-Float64MultiArray topics, a recorder stand-in taking what the recorder takes), typed where
-the nodes are. --floor-variants: 'same' without /clock, without the extra topics, without the
-recorder, and without all three (what each would save, at the message level).
+graph carries at a tick, with no work done on it (/clock to the controller's ROS clock,
+ready(k), the true fault, a recorder stand-in taking what the recorder takes), typed where
+the nodes are. 'previous': the same for the tick before its cuts (/clock to four readers, the
+estimate on three topics, the command on Float64MultiArray too): the message-level saving,
+measured beside it. --floor-variants: 'same' without /clock, without the true fault, without
+the recorder, and without all three (what each would still save, at the message level).
 
 --profile: the stage table, from a second graph run with a tracer and py-spy. The tracer is a
 sitecustomize module written under /tmp and put on PYTHONPATH for that run only (nothing in
@@ -491,46 +492,66 @@ def profile_graph(out: Path, profile_dir: Path, seconds: int) -> dict:
 
 # -- the floor ----------------------------------------------------------------------------
 # Floors: 'raw' and 'typed' are the bare ring (five hops); 'same' carries every message the
-# graph carries at a tick, with no work done on it: /clock to every sim-time node (rclpy's
-# TimeSource, use_sim_time; the protocol itself reads none), ready(k),
-# the truth, fault, residual and Float64MultiArray topics, and a recorder stand-in that takes
-# what the recorder takes (raw) and writes nothing; typed where the nodes are, raw where they
-# are. Options of 'same' for what-if runs (--floor-variants): without /clock, without the
-# extra topics, without the recorder.
+# graph carries at a tick, with no work done on it: /clock to the sim-time nodes that read it
+# (rclpy's TimeSource, use_sim_time: the controller alone; the protocol itself reads none),
+# ready(k), the true fault, and a recorder stand-in that takes what the recorder takes (raw)
+# and writes nothing; typed where the nodes are, raw where they are. 'previous' is the tick
+# as the graph carried it before its cuts: /clock to four readers, the estimate on three
+# topics (fault_estimate, fault, residual), the command on Float64MultiArray too (read by
+# nobody), the recorder taking fault and residual. Options of 'same' for what-if runs
+# (--floor-variants): without /clock, without the true fault, without the recorder.
+CLOCK_READERS = ('relay', 'observer', 'controller', 'recorder')
 FLOORS = {
-    'raw': {'typed': False, 'same': False, 'clock': False, 'extra': False, 'recorder': False},
-    'typed': {'typed': True, 'same': False, 'clock': False, 'extra': False, 'recorder': False},
-    'same': {'typed': True, 'same': True, 'clock': True, 'extra': True, 'recorder': True},
+    'raw': {'typed': False, 'same': False, 'clock': [], 'truth': False, 'estimates': 1,
+            'commands': False, 'recorder': False},
+    'typed': {'typed': True, 'same': False, 'clock': [], 'truth': False, 'estimates': 1,
+              'commands': False, 'recorder': False},
+    'same': {'typed': True, 'same': True, 'clock': ['controller'], 'truth': True,
+             'estimates': 1, 'commands': False, 'recorder': True},
+    'previous': {'typed': True, 'same': True, 'clock': list(CLOCK_READERS), 'truth': True,
+                 'estimates': 3, 'commands': True, 'recorder': True},
 }
 VARIANTS = {
-    'same, no /clock': {**FLOORS['same'], 'clock': False},
-    'same, no extra topics': {**FLOORS['same'], 'extra': False},
+    'same, no /clock': {**FLOORS['same'], 'clock': []},
+    'same, no true fault': {**FLOORS['same'], 'truth': False},
     'same, no recorder': {**FLOORS['same'], 'recorder': False},
-    'same, no /clock, extra topics, recorder': {**FLOORS['same'], 'clock': False,
-                                                 'extra': False, 'recorder': False},
+    'same, no /clock, true fault, recorder': {**FLOORS['same'], 'clock': [], 'truth': False,
+                                              'recorder': False},
 }
 F = '/bench_lockstep'
 F_TRUTH, F_FAULT, F_RESIDUAL = f'{F}/true_fault', f'{F}/fault', f'{F}/residual'
 F_COMMANDS = f'{F}/commands'
 
 
+def recorded(spec: dict) -> list[str]:
+    """The floor's topics the recorder stand-in takes."""
+    return [F_STATE, F_DELAYED, F_COMMAND] + ([F_TRUTH] if spec['truth'] else []) + (
+        [F_FAULT, F_RESIDUAL] if spec['estimates'] == 3 else [F_ESTIMATE])
+
+
 FLOOR_LABELS = {'raw': 'bare ring, bytes in and out',
                 'typed': 'bare ring, JointState objects in and out',
-                'same': "every message of the graph's tick, no work"}
+                'same': "every message of the graph's tick, no work",
+                'previous': "every message of the graph's tick before its cuts, no work"}
 
 
 def floor_topology(spec: dict) -> dict[str, tuple[int, int]]:
     """{topic: (publishers, subscribers)} of a floor, for the plant stand-in's start."""
     rec = int(spec['recorder'])
-    topo = {F_STATE: (1, 1 + rec), F_DELAYED: (1, 2 + rec), F_ESTIMATE: (1, 1),
-            F_COMMAND: (1, 1 + rec)}
+    taken = recorded(spec) if rec else []
+    topo = {F_STATE: (1, 1 + rec), F_DELAYED: (1, 2 + rec),
+            F_ESTIMATE: (1, 1 + (F_ESTIMATE in taken)), F_COMMAND: (1, 1 + rec)}
     if spec['same']:
         topo['/lockstep/ready'] = (1, 1)  # ftc_common.lockstep.READY_TOPIC
-    if spec['clock']:  # TimeSource in relay, observer, controller, recorder
-        topo['/clock'] = (1, 3 + rec)
-    if spec['extra']:
-        topo.update({F_TRUTH: (1, rec), F_FAULT: (1, rec), F_RESIDUAL: (1, rec),
-                     F_COMMANDS: (1, 0)})
+    readers = [r for r in spec['clock'] if rec or r != 'recorder']
+    if readers:  # TimeSource in each
+        topo['/clock'] = (1, len(readers))
+    if spec['truth']:
+        topo[F_TRUTH] = (1, rec)
+    if spec['estimates'] == 3:
+        topo.update({F_FAULT: (1, rec), F_RESIDUAL: (1, rec)})
+    if spec['commands']:
+        topo[F_COMMANDS] = (1, 0)
     return topo
 
 
@@ -616,11 +637,13 @@ def floor_role(a) -> None:
     from ftc_common.stamps import ns_to_stamp
 
     spec = json.loads(a.spec)
-    same, clock, extra = spec['same'], spec['clock'], spec['extra']
+    same = spec['same']
+    clock = a.role in spec['clock'] or (a.role == 'plant' and bool(spec['clock']))
     raw_in = not spec['typed']  # the bare ring; 'same' sets typed: the nodes' own choices
     rclpy.init()
     names = ['joint1', 'joint2']
-    kw = {'parameter_overrides': [Parameter('use_sim_time', value=True)]} if clock else {}
+    kw = ({'parameter_overrides': [Parameter('use_sim_time', value=True)]}
+          if clock and a.role != 'plant' else {})
     node = Node(f'floor_{a.role}', **kw)
 
     if a.role == 'relay':  # raw in and out in 'same', as the relay is
@@ -638,9 +661,9 @@ def floor_role(a) -> None:
         node.create_subscription(JointState, F_STATE, on_state, QoSProfile(
             depth=5000, reliability=ReliabilityPolicy.RELIABLE), raw=raw)
 
-    elif a.role == 'observer':  # the estimate (and, in 'same', the fault and the residual)
+    elif a.role == 'observer':  # the estimate (and, in 'previous', the fault and residual)
         outs = [(node.create_publisher(JointState, t, OUTPUT_QOS), JointState(name=names))
-                for t in ([F_ESTIMATE, F_FAULT, F_RESIDUAL] if extra else [F_ESTIMATE])]
+                for t in [F_ESTIMATE, F_FAULT, F_RESIDUAL][:spec['estimates']]]
 
         def on_sample(m):
             for pub, out in outs:
@@ -652,7 +675,7 @@ def floor_role(a) -> None:
     elif a.role == 'controller':  # answers once it has every input of the tick
         pub = node.create_publisher(JointState, F_COMMAND, OUTPUT_QOS)
         pub_u = node.create_publisher(Float64MultiArray, F_COMMANDS, OUTPUT_QOS) \
-            if extra else None
+            if spec['commands'] else None
         cmd = JointState(name=names)
         inputs = ['sample', 'estimate'] + (['ready'] if same else [])
         count = dict.fromkeys(inputs, 0)
@@ -687,14 +710,14 @@ def floor_role(a) -> None:
     elif a.role == 'recorder':  # takes what the recorder takes, raw, and drops it
         keep_all = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         keep_all.history = LOSSLESS_QOS.history
-        for t in [F_STATE, F_DELAYED, F_COMMAND] + ([F_TRUTH, F_FAULT, F_RESIDUAL]
-                                                     if extra else []):
+        for t in recorded(spec):
             node.create_subscription(JointState, t, lambda data: None, keep_all, raw=True)
 
     else:  # plant: publishes sample k, waits for the command, publishes k + 1
         pub = node.create_publisher(JointState, F_STATE, OUTPUT_QOS)
         pub_clock = node.create_publisher(ClockMsg, '/clock', 10) if clock else None
-        pub_truth = node.create_publisher(JointState, F_TRUTH, OUTPUT_QOS) if extra else None
+        pub_truth = node.create_publisher(JointState, F_TRUTH, OUTPUT_QOS) \
+            if spec['truth'] else None
         msg, truth = JointState(name=names), JointState(name=names)
         data = serialize_message(JointState(name=names, position=[0.0, 0.0],
                                             velocity=[0.0, 0.0], effort=[0.0, 0.0]))
@@ -1137,8 +1160,8 @@ def main() -> int:
     ap.add_argument('--native-seconds', type=int, default=20,
                     help='py-spy --native time of the graph [s] (half that for each floor)')
     ap.add_argument('--floor-variants', action='store_true',
-                    help="also the 'same messages' floor without /clock, without the extra "
-                    'topics, without the recorder, and without all three')
+                    help="also the 'same messages' floor without /clock, without the true "
+                    'fault, without the recorder, and without all three')
     ap.add_argument('--role', choices=NODES, help=argparse.SUPPRESS)
     ap.add_argument('--spec', help=argparse.SUPPRESS)
     ap.add_argument('--cycles', type=int, default=0, help=argparse.SUPPRESS)

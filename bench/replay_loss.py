@@ -28,14 +28,14 @@ from ftc_common.testing import NodeProcess, node_executable, ros_context, spin_u
 
 def trial(run_dir: Path, rate: float, acked: float | None) -> tuple[int, int]:
     bag = run_dir / 'bag'
-    n = len(read_run(bag).get('/fault_observer/fault').stamp)
+    n = len(read_run(bag).get('/fault_observer/fault_estimate').stamp)
     with ros_context() as (ctx, ex), NodeProcess(
             'fault_observer', 'observer_node',
             {'use_sim_time': False, 'max_stamp_offset': 0.0},  # bag stamps on a wall clock
             params_file=str(run_dir / 'params' / 'fault_observer.yaml')):
         node = Node('probe', context=ctx)
         got = []
-        sub = node.create_subscription(JointState, '/fault_observer/fault', got.append,
+        sub = node.create_subscription(JointState, '/fault_observer/fault_estimate', got.append,
                                        LOSSLESS_QOS)
         ex.add_node(node)
         if not spin_until(ex, lambda: sub.get_publisher_count() >= 1, 20.0):

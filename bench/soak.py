@@ -6,7 +6,7 @@ queues and lost samples.
 The scenario is the paper's PDSMC loop (fault case 2, the observer's estimate, td = 0.5 s)
 repeated for --seconds of wall time. Every 5 s: each node's RSS (/proc/PID/status). At the end,
 from the bag: samples missing from the grid of /joint_states, /joint_states_delayed and
-/fault_observer/fault (one per sample, stamps k / rate: a hole is a lost sample), commands
+/fault_observer/fault_estimate (one per sample, stamps k / rate: a hole is a lost sample), commands
 recorded against the controller's own count, the relay's largest queue and the middleware's
 sample-lost counts (/diagnostics). Printed: RSS per node after --warmup and at the end with the
 growth in %, the goals (growth < 5 %, nothing lost, the queue bounded) and whether they hold.
@@ -55,7 +55,7 @@ def bag_figures(bag: Path, rate: float) -> dict:
     from ftc_analysis.bagdata import read_run
     run = read_run(bag)
     out = {t: {'recorded': run.counts.get(t, 0), 'lost': _holes(run.get(t).stamp, rate)}
-           for t in ('/joint_states', '/joint_states_delayed', '/fault_observer/fault')
+           for t in ('/joint_states', '/joint_states_delayed', '/fault_observer/fault_estimate')
            if run.get(t) is not None}
     d = run.diagnostics
     ctl = d.get('ftc_controller', {})
@@ -83,7 +83,7 @@ def loop_figures(run) -> dict:
     the 5 s start transient) and the largest |f_hat| while the true fault is 0 (all of it is
     estimation error; late commands that act off the observer's input model show up here)."""
     js, cmd = run.get('/joint_states'), run.get('/ftc_controller/command_stamped')
-    est, truth = run.get('/fault_observer/fault'), run.get('/plant/true_fault')
+    est, truth = run.get('/fault_observer/fault_estimate'), run.get('/plant/true_fault')
     out = {}
     if js is not None and cmd is not None and cmd.stamp.size > 1:
         ok = np.isfinite(cmd.position[:, 0])

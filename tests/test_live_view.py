@@ -79,7 +79,7 @@ def test_what_arrives_is_the_bag_decoded_with_the_advertised_schema(live_run):
     assert topics == set(ASKED)  # nothing from a topic not asked for
     bag = read_run(run / 'bag')
     js = bag.get('/joint_states')
-    fault = bag.get('/fault_observer/fault')
+    fault = bag.get('/fault_observer/fault_estimate')
     by_stamp = {int(round(s * 1e9)): i for i, s in enumerate(js.stamp)}
     f_by_stamp = {int(round(s * 1e9)): i for i, s in enumerate(fault.stamp)}
     N = np.array([[1.0], [1.0]])  # the scenario's fault distribution

@@ -86,7 +86,7 @@ def test_the_graph_computes_what_ftc_sim_computes(run):
     assert np.allclose(js.stamp, sim.t, atol=1e-9)
     assert np.array_equal(js.position[:, :2], sim.q)
     assert np.array_equal(js.effort[:, :2], sim.u)
-    est = data.get('/fault_observer/fault')
+    est = data.get('/fault_observer/fault_estimate')
     assert np.allclose(est.stamp, sim.extras['estimate_t'], atol=1e-9)
     assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
     # the step was estimated: within 1 % of 13.5 N m from 1.5 s after it (measured: 0.003 N m)

@@ -201,7 +201,7 @@ def test_the_observer_through_the_graph_and_ftc_sim_to_the_bit(env, tmp_path):
     assert 'compiled: ' in sim.stderr and "design 'momentum'" in sim.stderr, sim.stderr[-500:]
     ref = np.load(tmp_path / 'sim.npz')
     bag = read_run(tmp_path / 'graph' / 'momentum' / 'bag')
-    js, est = bag.get('/joint_states'), bag.get('/fault_observer/fault')
+    js, est = bag.get('/joint_states'), bag.get('/fault_observer/fault_estimate')
     assert np.array_equal(js.position[:, :2], ref['q'])
     assert np.array_equal(js.effort[:, :2], ref['u'])
     assert np.allclose(est.stamp, ref['est_t'], atol=1e-9)
@@ -260,7 +260,7 @@ def test_an_observer_that_raises_is_contained(env, tmp_path):
     bag = read_run(tmp_path / 'graph' / 'broken' / 'bag')
     # each sample answered with the estimate held (0: it never had one); the loop ran to the
     # end, and the failure is said with its reason
-    est, js = bag.get('/fault_observer/fault'), bag.get('/joint_states')
+    est, js = bag.get('/fault_observer/fault_estimate'), bag.get('/joint_states')
     assert js.stamp[-1] == pytest.approx(0.995) and len(est.stamp) == len(js.stamp) - 40
     assert np.all(est.effort[:, 0] == 0.0)
     log = (tmp_path / 'graph' / 'broken' / 'logs' / 'fault_observer.log').read_text()

@@ -53,7 +53,7 @@ def test_the_graph_computes_what_ftc_sim_computes_on_the_real_arm(run):
     assert np.array_equal(truth.velocity[:, :2], sim.dq)
     assert np.array_equal(js.effort[:, :2], sim.u)
     assert data.arm_state() is truth
-    est = data.get('/fault_observer/fault')
+    est = data.get('/fault_observer/fault_estimate')
     assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
     # and the reading is a reading: within half a count of the truth, velocities noisy
     assert np.max(np.abs(js.position[:, :2] - sim.q)) <= math.pi / 2 ** 16 + 1e-12
@@ -83,7 +83,7 @@ def test_the_learning_loop_through_the_graph_is_ftc_sims_to_the_bit(learning_run
     assert model is not None and np.array_equal(model.position, sim.extras['theta'])
     assert np.allclose(model.stamp, sim.extras['estimate_t'], atol=1e-9)
     assert model.velocity.shape == model.position.shape and np.all(model.velocity >= 0)
-    est = data.get('/fault_observer/fault')
+    est = data.get('/fault_observer/fault_estimate')
     assert np.array_equal(est.effort[:, 0], sim.extras['estimate_f'][:, 0])
     # and it learnt: the start is the paper's arm; 1.5 s of motion later, before the fault
     # (2 s), the true one within 5 % (measured: a2 3.7 %, the others 2 %; the fault's step

@@ -118,14 +118,14 @@ def test_replay_into_a_fresh_observer_reproduces_the_estimate(runs, pacing):
     # (its input history is KEEP_ALL); with acknowledgement pacing the replay waits for it
     run_dir = runs[0] / 'short_case1'
     bag = run_dir / 'bag'
-    recorded = read_run(bag).get('/fault_observer/fault')
+    recorded = read_run(bag).get('/fault_observer/fault_estimate')
     with ros_context() as (ctx, ex), NodeProcess(
             'fault_observer', 'observer_node',
             {'use_sim_time': False, 'max_stamp_offset': 0.0},  # bag stamps on a wall clock
             params_file=str(run_dir / 'params' / 'fault_observer.yaml')) as obs:
         node = Node('probe', context=ctx)
         got = []
-        sub = node.create_subscription(JointState, '/fault_observer/fault', got.append,
+        sub = node.create_subscription(JointState, '/fault_observer/fault_estimate', got.append,
                                        LOSSLESS_QOS)
         ex.add_node(node)
         assert spin_until(ex, lambda: sub.get_publisher_count() >= 1, 20.0), obs.output()

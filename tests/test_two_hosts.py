@@ -119,7 +119,7 @@ def test_lockstep_on_two_hosts_gives_the_same_numbers(tmp_path, hosts):
     msgs = {k: _messages(d / 'bag') for k, d in runs.items()}
     a, b = msgs['one host'], msgs['two hosts']
     assert len(a['/joint_states']) == len(b['/joint_states']) == 500
-    assert {'/joint_states', '/joint_states_delayed', '/fault_observer/fault',
+    assert {'/joint_states', '/joint_states_delayed', '/fault_observer/fault_estimate',
             '/ftc_controller/command_stamped', '/plant/true_fault'} <= set(a)
     assert sorted(a) == sorted(b)
     for topic in a:

@@ -19,6 +19,7 @@ fault_observer:
     input_step: 0.001
     max_stamp_offset: 10.0
     max_future_stamp: 0.1
+    lockstep: false
     fault_distribution: [1.0, 1.0]
     joint_names: [joint1, joint2]
     model_l1: 1.0

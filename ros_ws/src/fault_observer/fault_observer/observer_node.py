@@ -2,9 +2,10 @@
 
 Subscribes `/joint_states_delayed`; publishes, each stamped with the time of the sample it
 refers to (the delayed frame):
-  ~/fault_estimate  sensor_msgs/JointState: names joint1, joint2; effort = N f_hat [N m]
-  ~/fault           sensor_msgs/JointState: names fault1..p; effort = f_hat itself
-  ~/residual        sensor_msgs/JointState: names joint1, joint2; position = y - C x_hat [rad]
+  ~/fault_estimate  sensor_msgs/JointState: names joint1, joint2; effort = N f_hat [N m], the
+                    torque the fault puts on each joint; position = the residual y - C x_hat
+                    [rad]. One message a sample: f_hat itself is N^+ effort (N has full
+                    column rank), so no second topic carries it.
   ~/model           (learn_model) sensor_msgs/JointState: names a1..c2, the arm's base
                     parameters (manip_model.identification); position = theta, velocity =
                     its std, in their units
@@ -54,11 +55,7 @@ class ObserverNode(Node):
                                        self.guard(self._on_sample), LOSSLESS_QOS, raw=True,
                                        event_callbacks=self._watch.callbacks)
         self._pub_est = self.create_publisher(JointState, '~/fault_estimate', OUTPUT_QOS)
-        self._pub_f = self.create_publisher(JointState, '~/fault', OUTPUT_QOS)
-        self._pub_res = self.create_publisher(JointState, '~/residual', OUTPUT_QOS)
         self._msg_est = JointState(name=self._names)
-        self._msg_f = JointState(name=[f'fault{i + 1}' for i in range(self.N.shape[1])])
-        self._msg_res = JointState(name=self._names)
         self._pub_model = self._msg_model = self._pub_diagnosis = None
         if self.runtime.identifier is not None:
             from diagnostic_msgs.msg import DiagnosticArray
@@ -68,7 +65,8 @@ class ObserverNode(Node):
             self._pub_diagnosis = self.create_publisher(DiagnosticArray, '~/diagnosis',
                                                         OUTPUT_QOS)
             self._diagnosed = 0
-        if self.get_parameter('use_sim_time').value:
+        self._lockstep = p['lockstep']
+        if self._lockstep:
             lockstep.Participant(self, lambda: sub.get_publisher_count() >= 1)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self.get_logger().info(f"fault observer: gains {p['gains_source']}, Gamma_a "
@@ -79,7 +77,8 @@ class ObserverNode(Node):
         resets, failed = self.observer.resets, self.counters['plugin_errors']
         reason = (self.runtime.drop(parsed) if isinstance(parsed, str) else
                   self.runtime.on_sample(parsed[0] * 1e-9, parsed[1], parsed[2],
-                                         now=self.get_clock().now().nanoseconds * 1e-9))
+                                         now=None if self._lockstep else
+                                         self.get_clock().now().nanoseconds * 1e-9))
         if reason:
             self._warn_dropped(f'dropped sample: {reason}')
             if not self._said_all_dropped and (nothing := self.runtime.all_dropped()):
@@ -91,15 +90,11 @@ class ObserverNode(Node):
         if self.counters['plugin_errors'] != failed:
             self._warn_design(f"{self.counters['last_plugin_error']}; the estimate holds its "
                               f"last value ({self.counters['plugin_errors']} samples so far)")
-        f_hat, stamp = self.observer.f_hat, ns_to_stamp(parsed[0])
-        for pub, m, values in ((self._pub_est, self._msg_est, self.N @ f_hat),
-                               (self._pub_f, self._msg_f, f_hat)):
-            m.header.stamp = stamp
-            m.effort = [float(v) for v in values]
-            pub.publish(m)
-        self._msg_res.header.stamp = stamp
-        self._msg_res.position = [float(v) for v in self.observer.residual]
-        self._pub_res.publish(self._msg_res)
+        stamp, m = ns_to_stamp(parsed[0]), self._msg_est
+        m.header.stamp = stamp
+        m.effort = [float(v) for v in self.N @ self.observer.f_hat]
+        m.position = [float(v) for v in self.observer.residual]
+        self._pub_est.publish(m)
         if self._pub_model is not None:
             m = self._msg_model
             m.header.stamp = stamp

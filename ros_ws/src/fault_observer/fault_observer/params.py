@@ -105,6 +105,10 @@ SPEC = Spec('fault_observer', (
           'a sample stamped ahead of the clock by more than this is dropped and counted (clock '
           'skew between hosts, one sample period of the sim clock); 0 = no bound', 's', 0.0,
           1e10),
+    Param('lockstep', False,
+          "a participant of the plant's lockstep (ftc_common.lockstep): the samples' stamps "
+          'are its time, so it reads no /clock (run it with use_sim_time false) and bounds a '
+          'stamp only by the previous one'),
     Param('fault_distribution', [1.0, 1.0], 'N, 2 x p row-major'),
     Param('joint_names', ['joint1', 'joint2'], 'joints', check=of_length(2)),
     *model_arm_params(),

@@ -27,10 +27,9 @@ def test_estimate_is_stamped_with_the_sample_and_converges():
                                                                         value=0.0)])
         src = Node('src', context=ctx)
         pub = src.create_publisher(JointState, '/joint_states_delayed', STATE_QOS)
-        est, fault = [], []
+        est = []
         src.create_subscription(JointState, '/fault_observer/fault_estimate', est.append,
                                 STATE_QOS)
-        src.create_subscription(JointState, '/fault_observer/fault', fault.append, STATE_QOS)
         ex.add_node(obs)
         ex.add_node(src)
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10.0)
@@ -51,10 +50,12 @@ def test_estimate_is_stamped_with_the_sample_and_converges():
         assert spin_until(ex, lambda: len(est) == len(sent)
                           and obs.counters['dropped'] == 1, 20.0)
         assert [stamp_to_ns(m.header.stamp) for m in est] == sent
-        assert est[-1].name == ['joint1', 'joint2'] and fault[-1].name == ['fault1']
+        assert est[-1].name == ['joint1', 'joint2']
         # effort = N f_hat with N = [1, 1]; the 13.5 N m fault is on from t = 2 s
-        assert np.allclose(est[-1].effort, [fault[-1].effort[0]] * 2)
-        assert fault[-1].effort[0] == pytest.approx(13.5, abs=0.135)
+        assert est[-1].effort[0] == est[-1].effort[1] == pytest.approx(13.5, abs=0.135)
+        # position = the residual q - q_hat of the observer, the node's own
+        assert list(est[-1].position) == list(obs.observer.residual)
+        assert 0.0 < np.max(np.abs(est[-1].position)) < 1e-3
         # onset in sample time: stamps start at t0 = 1 s, the fault at 2 s of run time
         assert obs.observer.detection.first_onset == pytest.approx(3.0, abs=0.2)
 

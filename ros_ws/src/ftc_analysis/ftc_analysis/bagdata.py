@@ -347,9 +347,18 @@ class RunData:
         not exact (/joint_states then holds what they read), else /joint_states."""
         return self.topics.get(TRUE_STATE) or self.topics.get('/joint_states')
 
+    def estimate(self) -> Series | None:
+        """The observer's estimate as torque per joint (effort = N f_hat [N m], position = the
+        residual [rad]), beside the truth's N f on TRUE_FAULT. A bag that holds f_hat itself on
+        /fault_observer/fault instead gives that: with the default N = [1, 1]^T its effort is
+        the same per joint."""
+        return self.topics.get(ESTIMATE) or self.topics.get('/fault_observer/fault')
+
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TRUE_STATE = '/plant/true_joint_states'  # the plant's truth beside its sensors' reading
+ESTIMATE = '/fault_observer/fault_estimate'  # N f_hat per joint, and the residual
+TRUE_FAULT = '/plant/true_fault'  # N f per joint
 def decode_cdr(store, raw, msgtype: str):
     """A CDR payload decoded with the rosbags typestore `store`, as rclpy decodes it. Fast DDS
     sizes a payload by its worst case, so each empty sequence may leave up to 4 bytes, of

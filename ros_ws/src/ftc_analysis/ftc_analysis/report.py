@@ -21,7 +21,7 @@ import yaml
 
 from manip_model import SinusoidalTrajectory
 
-from .bagdata import BagReadError, RunData, read_run
+from .bagdata import TRUE_FAULT, BagReadError, RunData, read_run
 from .metrics import (PAPER_TABLE1, delay_statistics, estimation_metrics, fault_jumps,
                       jump_recovery, model_metrics, tracking_metrics)
 from .progress import Progress
@@ -82,12 +82,12 @@ def analyse(name: str, data: RunData, scn_dir: Path | None) -> dict:
                 end = int(np.searchsorted(js.stamp, stop))
         sl = slice(0, max(end, 2))
         out['tracking'] = tracking_metrics(js.stamp[sl], js.position[sl, :2], q_des[sl])
-    est, truth = data.get('/fault_observer/fault'), data.get('/plant/true_fault')
+    est, truth = data.estimate(), data.get(TRUE_FAULT)
     if js is not None and len(js.stamp) > 1 and truth is not None and len(truth.stamp):
         out['jumps'] = jump_recovery(js.stamp, js.position[:, :2], q_des,
                                      fault_jumps(truth.stamp, truth.effort[:, 0]))
     if est is not None and truth is not None and len(est.stamp) and len(truth.stamp):
-        # the observer estimates f; the truth topic carries N f (N = [1, 1]^T by default)
+        # both torques per joint, N f_hat and N f: joint 1's (N = [1, 1]^T by default: f)
         out['estimation'] = estimation_metrics(est.stamp, est.effort[:, 0], truth.stamp,
                                                truth.effort[:, 0])
     if scn is not None and js is not None and len(js.stamp) > 1:
@@ -154,7 +154,7 @@ def _plt():
 
 
 def fault_figure(data: RunData, title: str, path: Path) -> bool:
-    est, truth = data.get('/fault_observer/fault'), data.get('/plant/true_fault')
+    est, truth = data.estimate(), data.get(TRUE_FAULT)
     if est is None or truth is None:
         return False
     plt = _plt()

@@ -27,7 +27,7 @@ import numpy as np
 
 from manip_model import SinusoidalTrajectory
 
-from .bagdata import RunData
+from .bagdata import TRUE_FAULT, RunData
 
 Run = tuple[str, str, RunData, dict]  # name, title, its data, its metrics (report.analyse)
 MAX_POINTS = 3000  # per trace: the 17-run paper set makes a 13 MB page
@@ -74,8 +74,8 @@ def _series(data: RunData) -> dict[str, list[tuple[str, np.ndarray, np.ndarray, 
                               {'color': c, 'width': 1.5}))
             rows['e'].append((f'e{j + 1}', js.stamp, q_des[:, j] - js.position[:, j],
                               {'color': c, 'width': 1}))
-    truth, est = data.get('/plant/true_fault'), data.get('/fault_observer/fault')
-    # the truth topic carries N f per joint (N = [1, 1]^T by default): its joint 1 is f
+    truth, est = data.get(TRUE_FAULT), data.estimate()
+    # both carry torques per joint, N f and N f_hat (N = [1, 1]^T by default): joint 1's is f
     if truth is not None and truth.effort is not None and len(truth.stamp):
         rows['f'].append(('f (true)', truth.stamp, truth.effort[:, 0],
                           {'color': 'black', 'width': 1.5}))

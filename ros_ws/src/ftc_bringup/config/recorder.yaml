@@ -9,4 +9,5 @@ recorder:
     discovery_period: 0.2
     flush_period: 1.0
     lockstep_join: false
+    clock_topic: ''
     diagnostics_period: 1.0

@@ -32,8 +32,6 @@ import yaml
 
 SAMPLES = '/joint_states_delayed'
 ESTIMATE = '/fault_observer/fault_estimate'
-OUTPUTS = ('/fault_observer/fault_estimate', '/fault_observer/fault', '/fault_observer/residual',
-            '/diagnostics')
 TRUTH = '/plant/true_fault'
 # the replayed samples are old: the stamp bound would drop every one of them
 FORCED = {'max_stamp_offset': 0.0, 'max_future_stamp': 0.0}
@@ -172,11 +170,10 @@ class _Collector:
         self.last_rx = time.monotonic()
         self.counts = Counter()
         offered = [make_qos(reliable=True, transient_local=False, depth=OUTPUT_DEPTH)]
-        self._subs = []
-        for topic in OUTPUTS[:3]:
-            writer.add_topic(topic, 'sensor_msgs/msg/JointState', offered)
-            self._subs.append(node.create_subscription(
-                JointState, topic, partial(self._on, topic), LOSSLESS_QOS, raw=True))
+        # the observer's output (the estimate and the residual, one message a sample)
+        writer.add_topic(ESTIMATE, 'sensor_msgs/msg/JointState', offered)
+        self._subs = [node.create_subscription(
+            JointState, ESTIMATE, partial(self._on, ESTIMATE), LOSSLESS_QOS, raw=True)]
         from diagnostic_msgs.msg import DiagnosticArray
         writer.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', offered)
         self._decode_diag = partial(deserialize_message, message_type=DiagnosticArray)

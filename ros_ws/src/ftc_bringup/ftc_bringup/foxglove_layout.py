@@ -23,13 +23,12 @@ import foxglove.layouts as fl
 
 LAYOUT_FILE = Path('ros_ws/src/ftc_bringup/foxglove/ftc.json')  # under the repository
 JOINTS = 2
-FAULT_COMPONENTS = 1  # p of N (2 x p): [1, 1]^T in every scenario so far
 
 STATES = '/joint_states'
 COMMANDS = '/ftc_controller/command_stamped'  # effort u, position q_des, velocity dq_des
 DELAYED = '/joint_states_delayed'
 TRUE_FAULT = '/plant/true_fault'             # effort: N f per joint
-F_HAT = '/fault_observer/fault'              # effort: f_hat per fault component
+F_HAT = '/fault_observer/fault_estimate'     # effort: N f_hat per joint
 DIAGNOSTICS = '/diagnostics'
 OBSERVER_STATUS = 'fault_observer'           # its DiagnosticStatus name (observer_node)
 RELAY_STATUS = 'netdelay_relay: relay'       # the relay's (relay_node, node name 'relay')
@@ -162,12 +161,13 @@ def _joint_row(j: int) -> fl.SplitContainer:
 
 def _fault_row() -> fl.SplitContainer:
     series = []
-    for i in range(FAULT_COMPONENTS):
-        n = i + 1
-        # the truth topic carries N f per joint; with N = [1, 1]^T its joint n is f_n
-        series += [_series(f'{TRUE_FAULT}.effort[{i}]', f'f{n} (true)', 'black'),
-                   _series(f'{F_HAT}.effort[{i}]', f'f_hat{n}', COLOURS[1], style='dashed')]
-    fault = _plot('fault f and estimate f_hat [N m]', 'N m', series)
+    for j in range(JOINTS):
+        n = j + 1
+        # both as torque per joint, N f and N f_hat (with N = [1, 1]^T: f on each)
+        series += [_series(f'{TRUE_FAULT}.effort[{j}]', f'(N f){n} (true)', 'black'),
+                   _series(f'{F_HAT}.effort[{j}]', f'(N f_hat){n}', COLOURS[1],
+                           style='dashed')]
+    fault = _plot('fault N f and estimate N f_hat per joint [N m]', 'N m', series)
     rules = [fl.IndicatorRule(operator='=', raw_value=name, color=colour, label=name)
              for name, colour in DETECTION_STATES]
     now = fl.IndicatorPanel(title='fault detection (now)', config=fl.IndicatorConfig(

@@ -1,7 +1,9 @@
 """recorder: writes topics to a rosbag2 bag with MCAP storage, like `ros2 bag record -s mcap`.
 
 Raw subscriptions (nothing is deserialized); log time = the node's clock at receipt (sim time
-under use_sim_time), header stamps stay inside the messages. Topics are subscribed as they
+under use_sim_time), or with `clock_topic` the header stamp of the newest message on that
+topic (the plant's samples carry its time, so a lockstep recorder reads no /clock); header
+stamps stay inside the messages. Topics are subscribed as they
 appear in the graph, with the reliability and durability all their publishers offer (as
 rosbag2 adapts), and the offered profiles are stored in the bag. SIGINT / SIGTERM close the
 bag with its metadata; after a SIGKILL, `ftc-bag recover BAG` rebuilds it from the disk.
@@ -15,7 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
-from ftc_common import lockstep
+from ftc_common import cdr, lockstep
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
 from ftc_common.liveliness import PeerWatch
 from ftc_common.msgtypes import import_message_type
@@ -52,6 +54,7 @@ class RecorderNode(Node):
         except BagError as exc:
             raise ValueError(str(exc)) from exc
         self._types = dict(e.split('=') for e in p['topic_types'] if e)
+        self._clock_topic, self._log_ns = p['clock_topic'], 0
         self._subs = {}
         self._watches: dict[str, PeerWatch] = {}
         self.skipped: dict[str, str] = {}
@@ -119,8 +122,18 @@ class RecorderNode(Node):
             self.get_logger().info(f'recording {topic} [{types[0]}]')
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        if not self.bag.closed:
+        if self.bag.closed:
+            return
+        if not self._clock_topic:
             self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            return
+        if topic == self._clock_topic:
+            try:
+                sec, nanosec = cdr.header_stamp(data)
+                self._log_ns = max(self._log_ns, sec * 1_000_000_000 + nanosec)
+            except cdr.CdrError:
+                pass  # recorded as it came; the time stays where it was
+        self.bag.write(topic, self._log_ns, data)
 
     def _diagnostics(self):
         lost = sum(w.lost for w in self._watches.values())

@@ -26,5 +26,9 @@ SPEC = Spec('recorder', (
     Param('flush_period', 1.0, 'how often the bag is put on disk', 's', 0.05, 3600.0),
     Param('lockstep_join', False, "join the plant's lockstep (ftc_common.lockstep) once every "
           'topic of `topics` is subscribed, so that the run starts with the bag listening'),
+    Param('clock_topic', '',
+          "log time = the header stamp of the newest message recorded on this topic (e.g. "
+          "'/joint_states' in lockstep: the plant's time, without reading /clock); '' = the "
+          "node's clock at receipt (sim time under use_sim_time)"),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
 ))

@@ -13,11 +13,11 @@ from manip_plant.params import SPEC as PLANT_SPEC
 from ftc_analysis.scenario import Scenario, ScenarioError
 
 # What every bag of a run holds (the analysis reads these). Left out, as derived copies that
-# cost the recorder a quarter of its CPU: /clock (the sample stamps), /ftc_controller/commands
-# (the same numbers as command_stamped) and /fault_observer/fault_estimate (N f_hat).
+# cost the recorder a quarter of its CPU: /clock (the sample stamps) and
+# /ftc_controller/commands (the same numbers as command_stamped).
 RECORDED_TOPICS = (
     '/joint_states', '/joint_states_delayed', '/plant/true_fault', '/plant/true_disturbance',
-    '/fault_observer/fault', '/fault_observer/residual', '/ftc_controller/command_stamped',
+    '/fault_observer/fault_estimate', '/ftc_controller/command_stamped',
     '/diagnostics', '/plant/true_joint_states',  # (only when the sensors are not exact)
     '/fault_observer/model',  # (only when the observer learns the arm: model.learn)
     '/fault_observer/diagnosis',  # (the same)
@@ -113,17 +113,22 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep',
                                     'command_transit': WALL_CLOCK_TRANSIT})
             params['ftc_controller'].update({'command_transit': WALL_CLOCK_TRANSIT,
                                              'timed_commands': True})
+    # in lockstep only the controller reads /clock (to tell a stalled relay, ftc_common.lockstep):
+    # the relay, the observer and the recorder take their time from the samples' stamps, one
+    # message less each a cycle (/clock to four readers was 40 % of the floor's CPU a cycle:
+    # bench/lockstep.py --floor-variants)
     params['relay'].update({
-        'use_sim_time': lock, 'input_topic': '/joint_states',
+        'use_sim_time': False, 'input_topic': '/joint_states',
         'output_topic': '/joint_states_delayed', 'message_type': 'sensor_msgs/msg/JointState',
         'reference_time': 'header_stamp' if lock else 'arrival', 'lockstep': lock})
-    params['fault_observer']['use_sim_time'] = lock
+    params['fault_observer'].update({'use_sim_time': False, 'lockstep': lock})
     params['ftc_controller'].update({
         'use_sim_time': lock, 'lockstep': lock, 'time_origin': 0.0 if lock else -1.0,
         'divergence_grace': 0.0 if lock else 2.0, 'rejoin_time': 0.0 if lock else 2.0,
         # lockstep: a tick waits for its sample, which is never stale
         'stale_timeout': 3600.0 if lock else 0.1})
-    params['recorder'].update({'use_sim_time': lock, 'lockstep_join': lock})
+    params['recorder'].update({'use_sim_time': False, 'lockstep_join': lock,
+                               'clock_topic': '/joint_states' if lock else ''})
     if live_port is not None:
         params['live_view'] = {'port': live_port, 'sim_time': lock}
     return params

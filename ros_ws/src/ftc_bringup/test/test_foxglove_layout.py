@@ -39,8 +39,7 @@ def _widths() -> dict[str, int]:
     """How many entries the nodes put in each JointState topic's arrays."""
     p = OBSERVER_SPEC.resolve()
     joints = len(p['joint_names'])
-    return {**{t: joints for t in RECORDED_TOPICS if TOPIC_TYPES[t].endswith('JointState')},
-            '/fault_observer/fault': len(p['fault_distribution']) // joints}
+    return {t: joints for t in RECORDED_TOPICS if TOPIC_TYPES[t].endswith('JointState')}
 
 
 def topic_of(path: str) -> str:
@@ -156,7 +155,7 @@ def test_every_topic_is_recorded_or_a_script_output(layout):
     used = {topic_of(p) for _, p in panel_paths(layout)}
     # what the layout is for: a test that saw no paths would pass on anything
     assert {'/joint_states', '/ftc_controller/command_stamped', '/plant/true_fault',
-            '/fault_observer/fault', '/diagnostics', *outputs} <= used
+            '/fault_observer/fault_estimate', '/diagnostics', *outputs} <= used
     for topic in used:
         assert topic in RECORDED_TOPICS or topic in outputs, f'{topic}: not in the bags'
     for output, (inputs, declared, _) in outputs.items():
@@ -220,7 +219,7 @@ def _replace_first_path(layout: dict, panel_type: str, path: str) -> dict:
     ('Plot', '/joint_state.position[0]', 'not in the bags'),
     ('Plot', '/joint_states.positions[0]', 'no field'),
     ('Plot', '/joint_states.position[2]', 'holds 2 entries'),
-    ('Plot', '/fault_observer/fault.effort[1]', 'holds 1 entries'),
+    ('Plot', '/fault_observer/fault_estimate.effort[2]', 'holds 2 entries'),
     ('Plot', '/joint_states.header', 'not a value'),
     ('Plot', '/joint_states.name[0]', 'a string in a plot'),
     ('Plot', '/studio_script/tracking_error.error[0]', "not a field of the script's Output"),

@@ -3,14 +3,14 @@
 Subscribes the delayed JointState (`input_topic`), the fault estimate (the observer's, or
 the plant's true fault for oracle experiments) and, with model_source observer, the learned
 model (/fault_observer/model); publishes /ftc_controller/commands
-(std_msgs/Float64MultiArray, 2 torques [N m]) at `control_rate`, and each tick's command once
-more with the tick time on /ftc_controller/command_stamped (sensor_msgs/JointState: effort = u
-[N m], position = q_des(t) [rad], velocity = dq_des(t) [rad/s] of the reference tracked at the
-tick time t; all three empty = no command at that tick; the plant reads effort only, the
-reference is there for plots). In lockstep (ftc_common.lockstep) a tick per ready(k) of the
-relay (which answers every tick of the plant), computed when ControllerRuntime.lockstep_ready
-says its inputs are in. Behaviour is in
-ftc_controller.runtime; parameters in ftc_controller.params.
+(std_msgs/Float64MultiArray, 2 torques [N m]) at `control_rate` while anybody reads it (a
+lockstep plant does not), and each tick's command once more with the tick time on
+/ftc_controller/command_stamped (sensor_msgs/JointState: effort = u [N m], position =
+q_des(t) [rad], velocity = dq_des(t) [rad/s] of the reference tracked at the tick time t; all
+three empty = no command at that tick; the plant reads effort only, the reference is there
+for plots). In lockstep (ftc_common.lockstep) a tick per ready(k) of the relay (which answers
+every tick of the plant), computed when ControllerRuntime.lockstep_ready says its inputs are
+in. Behaviour is in ftc_controller.runtime; parameters in ftc_controller.params.
 """
 from __future__ import annotations
 
@@ -222,7 +222,8 @@ class ControllerNode(Node):
         msg.header.stamp = ns_to_stamp(t_ns)
         if out.u is not None:
             u = [float(out.u[0]), float(out.u[1])]
-            self._pub.publish(Float64MultiArray(data=u))
+            if self._pub.get_subscription_count():  # (in lockstep the plant reads the stamped)
+                self._pub.publish(Float64MultiArray(data=u))
             msg.effort = u
             # the tick keeps no desired sample (with the predictor the law's is at t_act, not
             # t): the reference it tracks, at the tick's plant time, as runtime.tick takes it
