@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job. Runs setup first, so this is the only command needed on a fresh machine.
-#   ./run.sh                  the paper's experiments through the ROS graph (13 scenarios of
+#   ./run.sh                  the paper's experiments through the ROS graph (17 scenarios of
 #                             share/ftc_bringup/scenarios/paper, each plant, relay, observer,
 #                             controller and recorder in its own process, lockstep sim time),
 #                             then ftc-report: results/<date-time>/{<scenario>/bag, metrics.json,

@@ -1089,6 +1089,11 @@ def print_graph(g: dict, stages: dict | None) -> None:
           f'{2 * cycle_ms:.3f} ms a cycle')
 
 
+def cycle_cpu_ms(cpu: dict, cycles: int) -> float:
+    """CPU [ms] a cycle of all the processes, every thread."""
+    return sum(cpu_ms(per_cycle_ms(v, cycles)) for v in cpu.values())
+
+
 def print_floor(label: str, f: dict, graph_ms: float | None) -> float | None:
     if 'error' in f:
         print(f"floor, {label}: {f['error']}")
@@ -1210,6 +1215,13 @@ def main() -> int:
     graph_ms = 1e3 * g['wall_s'] / cycles
     for kind, f in floors.items():
         print_floor(f'{kind} ({FLOOR_LABELS.get(kind, "what-if")})', f, graph_ms)
+    cpu = {'graph': cycle_cpu_ms(g['cpu'], cycles),
+           **{k: cycle_cpu_ms(f['cpu'], f['cycles']) for k, f in floors.items()
+              if 'error' not in f}}
+    if {'same', 'previous'} <= set(cpu):
+        print(f"figure: CPU a cycle: graph {cpu['graph']:.2f} ms, its floor {cpu['same']:.2f} ms "
+              f"({cpu['graph'] / cpu['same']:.2f}x); the floor of the tick before its cuts "
+              f"{cpu['previous']:.2f} ms ({cpu['previous'] / cpu['same']:.2f}x this one's)")
     if traced:
         print(f"traced run (the stage table; tracer and py-spy on): {traced['cycles']} cycles, "
               f"{1e3 * traced['wall_s'] / traced['cycles']:.3f} ms a cycle; main-thread CPU "

@@ -75,6 +75,13 @@ def test_run_is_recorded_and_reported(runs):
     sent = np.round(bag.get('/joint_states').stamp * 1e9).astype(np.int64)
     released = np.round(bag.get('/joint_states_delayed').stamp * 1e9).astype(np.int64)
     assert np.array_equal(released, sent[sent <= sent[-1] - 500_000_000])
+    # the recorder reads no /clock in lockstep: its log time is the newest /joint_states stamp
+    # (clock_topic), so each sample is logged at its own stamp and a delayed one td later (a
+    # period less, were it taken before the sample of its tick)
+    js = bag.get('/joint_states')
+    assert np.allclose(js.log, js.stamp, rtol=0.0, atol=1e-9)
+    delay = m['relay_delay']
+    assert delay['p50'] == pytest.approx(0.5, abs=1e-9) and delay['min'] >= 0.495 - 1e-9, delay
     assert m['loop']['tick_rate_hz_sim'] == pytest.approx(200.0, rel=1e-6)
     est = m['estimation']
     assert est['true_onset'] == pytest.approx(1.5, abs=0.006)

@@ -68,7 +68,10 @@ class ObserverNode(Node):
         self._lockstep = p['lockstep']
         if self._lockstep:
             lockstep.Participant(self, lambda: sub.get_publisher_count() >= 1)
-        self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
+        # in lockstep its time is the newest sample's stamp (it reads no /clock)
+        self._newest_ns = 0
+        self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'],
+                                          (lambda: self._newest_ns) if self._lockstep else None)
         self.get_logger().info(f"fault observer: gains {p['gains_source']}, Gamma_a "
                                f"{p['gamma_a']:g}, fmax {p['fmax']:g}")
 
@@ -85,6 +88,7 @@ class ObserverNode(Node):
                 self._said_all_dropped = True
                 self.get_logger().error(nothing)
             return
+        self._newest_ns = parsed[0]
         if self.observer.resets != resets:
             self.get_logger().warn('observer state went non-finite: reset to the sample')
         if self.counters['plugin_errors'] != failed:

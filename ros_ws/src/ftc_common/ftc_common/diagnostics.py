@@ -7,6 +7,8 @@ from typing import Mapping
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from .stamps import ns_to_stamp
+
 # Levels as DiagnosticStatus defines them (single bytes).
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -32,17 +34,21 @@ class DiagnosticsPublisher:
 
     Every status also carries the node process's CPU time (`process_cpu_s`, user + system,
     all threads) and a steady clock (`steady_s`), both in seconds: two of them give the
-    process's CPU share between them (ftc_analysis.bagdata.cpu_shares)."""
+    process's CPU share between them (ftc_analysis.bagdata.cpu_shares).
 
-    def __init__(self, node: Node, collect, period: float = 1.0) -> None:
+    `stamp_ns`: the time [ns] a message is stamped with, for a node whose time is not its clock
+    (a lockstep node reading no /clock: its newest sample's stamp); default the node's clock."""
+
+    def __init__(self, node: Node, collect, period: float = 1.0, stamp_ns=None) -> None:
         self._node = node
         self._collect = collect
+        self._stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
         self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._timer = node.create_timer(period, self.publish)
 
     def publish(self) -> None:
         msg = DiagnosticArray()
-        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.header.stamp = ns_to_stamp(max(int(self._stamp_ns()), 0))
         msg.status = list(self._collect())
         process = [KeyValue(key='process_cpu_s', value=f'{time.process_time():.6f}'),
                    KeyValue(key='steady_s', value=f'{time.monotonic():.6f}')]
