@@ -82,7 +82,6 @@ def test_what_arrives_is_the_bag_decoded_with_the_advertised_schema(live_run):
     fault = bag.get('/fault_observer/fault_estimate')
     by_stamp = {int(round(s * 1e9)): i for i, s in enumerate(js.stamp)}
     f_by_stamp = {int(round(s * 1e9)): i for i, s in enumerate(fault.stamp)}
-    N = np.array([[1.0], [1.0]])  # the scenario's fault distribution
     counts = dict.fromkeys(ASKED, 0)
     last_stamp = dict.fromkeys(ASKED, -1)
     decoders = {cid: _decoder(c.channels[cid]) for cid in {m[0] for m in c.messages}}
@@ -99,9 +98,11 @@ def test_what_arrives_is_the_bag_decoded_with_the_advertised_schema(live_run):
             assert np.array_equal(m.position, js.position[i])
             assert np.array_equal(m.velocity, js.velocity[i])
             assert np.array_equal(m.effort, js.effort[i])
-        else:  # N f_hat, the estimate the controller compensates, against the bag's f_hat
-            f_hat = fault.effort[f_by_stamp[stamp]][:1]
-            assert np.allclose(m.effort, N @ f_hat, rtol=1e-12, atol=0.0)
+        else:  # N f_hat and the residual, the estimate the controller compensates, as recorded
+            i = f_by_stamp[stamp]
+            assert np.array_equal(m.effort, fault.effort[i])
+            assert np.array_equal(m.position, fault.position[i])
+            assert np.array_equal(m.effort, [m.effort[0]] * 2)  # N = [1, 1]^T
         # sim time: a message is logged at the plant time it was forwarded at, never before
         # its stamp (a sample is published at its own time, the estimate at the sample's)
         assert log_time >= stamp

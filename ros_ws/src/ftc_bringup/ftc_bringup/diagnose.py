@@ -33,8 +33,9 @@ import yaml
 SAMPLES = '/joint_states_delayed'
 ESTIMATE = '/fault_observer/fault_estimate'
 TRUTH = '/plant/true_fault'
-# the replayed samples are old: the stamp bound would drop every one of them
-FORCED = {'max_stamp_offset': 0.0, 'max_future_stamp': 0.0}
+# the replayed samples are old: the stamp bound would drop every one of them; and a lockstep
+# run's observer joined its plant's lockstep, which a replay has not
+FORCED = {'max_stamp_offset': 0.0, 'max_future_stamp': 0.0, 'lockstep': False}
 IDLE_TIMEOUT = 20.0  # [s] without a new estimate once the replay is done: the observer is stuck
 CONNECT_TIMEOUT = 60.0  # [s] for the fresh observer to come up and match, each way
 FINAL_REPORT_WAIT = 1.5  # [s] at most, after the last estimate, for the observer's counters

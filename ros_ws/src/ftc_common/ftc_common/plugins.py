@@ -4,8 +4,9 @@ module:Class`): the one discovery both registries run, the control laws'
 
 A plugin whose name is not a lower-case identifier (a parameter-name prefix) or is one of the
 built-in names is ignored; one that does not load, is not a subclass of the base, or whose
-description raises is left out. Either is said on stderr, one line with the reason: the
-nodes start whatever a plugin does.
+description raises is left out; a name two packages claim for different classes is left out
+for both (which one a scenario meant cannot be told: one must be renamed). Each is said on
+stderr, one line with the reason: the nodes start whatever a plugin does.
 """
 from __future__ import annotations
 
@@ -26,9 +27,21 @@ def load_plugins(group: str, owner: str, kind: str, builtin: tuple[str, ...], ba
     if found is None:
         from importlib.metadata import entry_points
         found = entry_points(group=group)
+    found = list(found)
+    claims: dict[str, list[str]] = {}
+    for ep in found:  # (one package on two paths lists the same value twice: not a clash)
+        if ep.value not in claims.setdefault(ep.name, []):
+            claims[ep.name].append(ep.value)
     out: dict[str, tuple[type, object]] = {}
     for ep in found:
         where = f'{kind} {ep.name!r} ({ep.value})'
+        if ep.name in out:
+            continue
+        if len(claims[ep.name]) > 1:
+            if ep.value == claims[ep.name][0]:
+                print(f"{owner}: {kind} {ep.name!r} left out: claimed by "
+                      f"{' and by '.join(claims[ep.name])}; rename one", file=sys.stderr)
+            continue
         if ep.name in builtin or not NAME.match(ep.name):
             print(f'{owner}: {where} ignored: the name must be a lower-case identifier other '
                   f'than {builtin}', file=sys.stderr)

@@ -52,3 +52,14 @@ def test_bad_plugins_are_left_out_with_one_line_each(capsys):
             ('notsub', f'left out: TypeError: not a subclass of {__name__}.Base'),
             ('broken', 'left out: AttributeError'))):
         assert line.startswith(f"owner: law '{name}' (") and words in line, line
+
+
+def test_a_name_claimed_twice_is_left_out_for_both_with_one_line(capsys):
+    eps = [_ep('twice', f'{__name__}:Good'), _ep('good', f'{__name__}:Good'),
+           _ep('twice', f'{__name__}:Broken'), _ep('good', f'{__name__}:Good')]
+    found = _load(eps)
+    # the same value twice (one package seen on two paths) is one plugin, loaded once
+    assert found == {'good': (Good, {'k': 4.0})}
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == [f"owner: law 'twice' left out: claimed by {__name__}:Good and by "
+                     f"{__name__}:Broken; rename one"], lines
