@@ -52,9 +52,12 @@ class ControllerNode(Node):
         self._names = list(p['joint_names'])
         self._lockstep = p['lockstep']
         # dead writers of the samples or of the estimate are seen within the liveliness
-        # lease (ftc_common.qos); a dead estimate writer makes the estimate stale at once
+        # lease (ftc_common.qos); a dead estimate writer makes the estimate stale at once. Not
+        # in lockstep: a dead peer stalls the tick there, which lockstep_timeout reports, and a
+        # watch is a second reader taking every sample again (ftc_common.liveliness)
         self._sample_watch = PeerWatch(self, p['input_topic'])
-        self._sample_watch.watch(JointState)
+        if not self._lockstep:
+            self._sample_watch.watch(JointState)
         self._estimate_watch = None
         # raw: a sample is read from its bytes, so a flood of bad ones costs no messages
         inputs = [self.create_subscription(JointState, p['input_topic'],
@@ -63,7 +66,8 @@ class ControllerNode(Node):
         if self.runtime.fault_source in FAULT_TOPICS:
             topic = FAULT_TOPICS[self.runtime.fault_source]
             self._estimate_watch = PeerWatch(self, topic, guard(self._on_estimate_liveliness))
-            self._estimate_watch.watch(JointState)
+            if not self._lockstep:
+                self._estimate_watch.watch(JointState)
             inputs.append(self.create_subscription(
                 JointState, topic, guard(self._on_fault_torque), STATE_QOS, raw=True,
                 event_callbacks=self._estimate_watch.callbacks))

@@ -97,7 +97,8 @@ class PlantNode(Node):
         command_topic = ('/ftc_controller/command_stamped' if self._lockstep or timed
                          else '/ftc_controller/commands')
         self._command_watch = PeerWatch(self, command_topic)
-        self._command_watch.watch(JointState if self._lockstep or timed else Float64MultiArray)
+        if not self._lockstep:  # (in lockstep a dead controller stalls the round: no watch)
+            self._command_watch.watch(JointState if timed else Float64MultiArray)
         if self._lockstep:
             self._sub_command = self.create_subscription(
                 JointState, command_topic, self._on_stamped_command, COMMAND_QOS,
