@@ -56,7 +56,7 @@ class RelayNode(Node):
                 0.1, self._discover_type, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._diag = DiagnosticsPublisher(  # in lockstep stamped with its time, as _now
             self, self._diagnostics, p['diagnostics_period'],
-            (lambda: max(self.runtime.newest_in_ns, 0)) if self.runtime.lockstep else None)
+            (lambda: self.runtime.newest_in_ns) if self.runtime.lockstep else None)
         self.get_logger().info(
             f"relay {self._input} -> {self._output}: delay {p['delay']:g} s, jitter "
             f"{p['jitter']:g} s, drop {p['drop_probability']:g}, max_queue "
