@@ -1,7 +1,8 @@
 """A control law and a fault observer in a package of their own (examples/ftc_example_laws: a
-computed-torque law, the generalized-momentum observer) found by their entry points: built
-with colcon into an install space of its own, each runs in the lockstep graph and in ftc-sim
-with the same numbers to the bit, in a campaign beside the paper's; their gains and
+computed-torque law with a compiled torque, the generalized-momentum observer) found by their
+entry points: built with colcon into an install space of its own, each runs in the lockstep
+graph and in ftc-sim with the same numbers to the bit (the law in ftc-sim's compiled loop,
+equal to its interpreted loop), in a campaign beside the paper's; their gains and
 parameters are declared and checked like ours, and a law or an observer that raises is
 contained (no command, or no estimate, the reason said, nothing dies)."""
 from __future__ import annotations
@@ -61,13 +62,18 @@ def _ftc_sim(env, *args) -> subprocess.CompletedProcess:
                 'import sys; from ftc_analysis.cli import sim_main; sys.exit(sim_main())', *args)
 
 
-# then, in the same process, the compiled loop on the same scenario: its refusal on stderr
-_THEN_COMPILED = (
-    'import sys\nfrom ftc_analysis.cli import sim_main\nrc = sim_main()\n'
+# then, in the same process, the scenario through the compiled loop and through the
+# interpreted one: whether the compiled loop ran it (or its refusal), and whether the two agree
+_THEN_BOTH_LOOPS = (
+    'import sys\nimport numpy as np\nfrom ftc_analysis.cli import sim_main\nrc = sim_main()\n'
     'from ftc_analysis.scenario import load\nfrom ftc_analysis.sim import simulate\n'
-    'try:\n    simulate(load(sys.argv[1]), fast=True)\n'
+    'slow = simulate(load(sys.argv[1]), fast=False)\n'
+    'try:\n    fast = simulate(load(sys.argv[1]), fast=True)\n'
     'except ValueError as exc:\n    print(f"compiled: {exc}", file=sys.stderr)\n'
-    'else:\n    print("compiled: ran", file=sys.stderr)\nsys.exit(rc)\n')
+    'else:\n    same = all(np.array_equal(getattr(fast, k), getattr(slow, k)) '
+    'for k in ("t", "q", "dq", "u", "f_hat"))\n'
+    '    print(f"compiled: ran, same as interpreted: {same}", file=sys.stderr)\n'
+    'sys.exit(rc)\n')
 
 
 def _ftc_sim_many(env, *argvs) -> list[tuple[int, str]]:
@@ -106,11 +112,12 @@ def test_through_the_graph_and_ftc_sim_to_the_bit(env, tmp_path):
     graph = _run(env, node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
                  str(tmp_path / 'graph'), '--no-report')
     assert graph.returncode == 0, graph.stdout + graph.stderr
-    sim = _run(env, sys.executable, '-c', _THEN_COMPILED, str(scenario), '--out',
+    sim = _run(env, sys.executable, '-c', _THEN_BOTH_LOOPS, str(scenario), '--out',
                str(tmp_path / 'sim'))
     assert sim.returncode == 0, sim.stdout + sim.stderr
-    # the compiled loop does not run it, and says why; the interpreted loop did
-    assert 'compiled: ' in sim.stderr and 'no compiled torque' in sim.stderr, sim.stderr[-500:]
+    # its torque is compiled (ComputedTorque.compiled_torque): ftc-sim took the compiled loop,
+    # which gives the interpreted loop's numbers to the bit
+    assert 'compiled: ran, same as interpreted: True' in sim.stderr, sim.stderr[-500:]
     ref = np.load(tmp_path / 'sim' / 'timeseries.npz')
     js = read_run(tmp_path / 'graph' / 'computed_torque' / 'bag').get('/joint_states')
     assert np.allclose(js.stamp, ref['t'], atol=1e-9)
@@ -155,9 +162,11 @@ def test_a_law_that_raises_is_contained(env, tmp_path):
     scenario = tmp_path / 'broken.yaml'
     scenario.write_text(yaml.safe_dump({**SCENARIO, 'duration': 1.0, 'controller': {
         'type': 'broken_example', 'delay_compensation': 'predictor'}}))
-    r = _ftc_sim(env, str(scenario), '--out',
+    r = _run(env, sys.executable, '-c', _THEN_BOTH_LOOPS, str(scenario), '--out',
              str(tmp_path / 'sim'))
     assert r.returncode == 0 and 'Traceback' not in r.stderr, r.stdout + r.stderr
+    # a law in Python only: the compiled loop does not run it, and says why
+    assert 'compiled: ' in r.stderr and 'no compiled torque' in r.stderr, r.stderr[-500:]
     metrics = json.loads((tmp_path / 'sim' / 'metrics.json').read_text())
     assert metrics, metrics
     ref = np.load(tmp_path / 'sim' / 'timeseries.npz')

@@ -1,35 +1,57 @@
 """Computed-torque control (inverse dynamics with a PD outer loop) with fault compensation.
 
-    u = M(q) (ddq_des + KD th_dot + KP th) + C(q, dq) dq + g(q) - N f_hat,
+    u = M(q) (ddq_des + KD th_dot + KP th) + C(q, dq) dq + g(q) + F(dq) - N f_hat,
     th = q_des - q, th_dot = dq_des - dq
 
-With the model exact and f_hat = f the closed loop is th_ddot + KD th_dot + KP th = 0 per joint:
+F is the model's friction (zero for the paper's arm; a learned model's otherwise). With the
+model exact and f_hat = f the closed loop is th_ddot + KD th_dot + KP th = 0 per joint:
 KP = 25, KD = 10 (the defaults) put both poles at -5 1/s, critically damped. A classic of robot
 control (e.g. Spong, Hutchinson and Vidyasagar, Robot Modeling and Control, ch. 8).
+
+The torque is written once, on floats, with the model's functions that compiled code can call
+(manip_model.arm): the controller node, ftc-sim's compiled loop and campaigns all run this
+function (PluginLaw.compiled_torque).
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from ftc_controller.laws import PluginLaw
+from manip_model.arm import coriolis_coefficient, friction_terms, gravity_terms, mass_terms
+
+
+def computed_torque(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+    """(u1, u2) [N m]; G[0] = KP, G[1] = KD (GAINS' order); p the model's params; nf = N f_hat
+    (zeros without compensation). kind, corrected and D_dbar are the paper's laws' (unused)."""
+    th0, th1 = q_des[0] - q[0], q_des[1] - q[1]
+    td0, td1 = dq_des[0] - dq[0], dq_des[1] - dq[1]
+    KP, KD = G[0], G[1]
+    a0 = ddq_des[0] + KD[0, 0] * td0 + KD[0, 1] * td1 + KP[0, 0] * th0 + KP[0, 1] * th1
+    a1 = ddq_des[1] + KD[1, 0] * td0 + KD[1, 1] * td1 + KP[1, 0] * th0 + KP[1, 1] * th1
+    m11, m12, m22 = mass_terms(p, math.cos(q[1]))
+    h = coriolis_coefficient(p, math.sin(q[1]))
+    # C(q, dq) dq with C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]]
+    c0 = -h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1]
+    c1 = h * dq[0] * dq[0]
+    g0, g1 = gravity_terms(p, q[0], q[1])
+    f0, f1 = friction_terms(p, dq[0], dq[1])
+    return (m11 * a0 + m12 * a1 + c0 + g0 + f0 - nf[0],
+            m12 * a0 + m22 * a1 + c1 + g1 + f1 - nf[1])
 
 
 class ComputedTorque(PluginLaw):
-    """u = M(q) (ddq_des + KD th_dot + KP th) + C(q, dq) dq + g(q) - N f_hat."""
+    """u = M(q) (ddq_des + KD th_dot + KP th) + C(q, dq) dq + g(q) + F(dq) - N f_hat."""
 
     GAINS = {'KP': [25.0, 25.0], 'KD': [10.0, 10.0]}
-
-    def law_torque(self, q, dq, q_des, dq_des, ddq_des, f_hat) -> np.ndarray:
-        arm = self.arm
-        th, th_dot = q_des - q, dq_des - dq
-        a = ddq_des + self.KD @ th_dot + self.KP @ th
-        return (arm.mass_matrix(q) @ a + arm.coriolis_matrix(q, dq) @ dq + arm.gravity(q)
-                - self.fault_term(f_hat))
+    compiled_torque = computed_torque
 
 
 class RaisingLaw(PluginLaw):
     """A law that raises at every tick: what a buggy plugin does to the loop (the tests show
-    it is contained: no command, the reason said, no node dies)."""
+    it is contained: no command, the reason said, no node dies). Written in Python
+    (law_torque), so the compiled loop does not run it and says why."""
 
     GAINS = {'KP': [10.0, 10.0]}
 

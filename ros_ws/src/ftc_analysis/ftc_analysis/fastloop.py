@@ -26,6 +26,7 @@ pieces for progress reports. Units: s, rad, rad/s, N m; stamps int64 ns.
 """
 from __future__ import annotations
 
+import inspect
 import math
 import sys
 import time
@@ -51,7 +52,7 @@ from ftc_controller.predictor import (NON_FINITE, PREDICTED, REANCHORS, ExactPre
 from ftc_controller import runtime as controller_runtime
 from ftc_controller.runtime import ControllerRuntime, fault_from_torque
 from manip_model import PLAUSIBLE, trajectory
-from manip_model.kernels import source_key
+from manip_model.kernels import rebound, rebuilt, registered, source_key
 from manip_model.trajectory import SinusoidalTrajectory, sinusoid_sample
 from manip_plant import faults, plant, sensors as plant_sensors
 from manip_plant.faults import profile_value
@@ -466,6 +467,22 @@ _MODULES = (sys.modules[__name__], plant, faults, plant_sensors, delay_line, cer
             jump_detector, certified_observer, laws, fault_rate, predictor, trajectory,
             command_grid, controller_runtime)
 run_steps = _build(source_key(*_MODULES))
+_PLUGIN_KERNELS: dict = {}
+
+
+def kernel_for(law):
+    """run_steps, or for a plugin law with a compiled torque (laws.PluginLaw) the same
+    kernel over that torque in place of law_torque, built once per process and cached on
+    disk, keyed on the plugin's module too."""
+    law_fn = getattr(type(law), 'compiled_torque', None)
+    if law_fn is None:
+        return run_steps
+    kernel = _PLUGIN_KERNELS.get(law_fn)
+    if kernel is None:
+        tick = register_jitable(rebound(_tick, law_torque=registered(law_fn)))
+        key = source_key(*_MODULES, inspect.getmodule(law_fn))
+        kernel = _PLUGIN_KERNELS[law_fn] = rebuilt(run_steps, key, _tick=tick)
+    return kernel
 
 
 class FastLoop:
@@ -515,7 +532,7 @@ class FastLoop:
              'interpreted loop runs it)'),
             (getattr(ctl.law, 'kind', None) is not None,
              f"the law {cp['controller']!r}: it has no compiled torque (a law of another "
-             'package; the interpreted loop runs it)'),
+             'package without compiled_torque; the interpreted loop runs it)'),
         )
         for ok, what in checks:
             if not ok:
@@ -633,9 +650,10 @@ class FastLoop:
                 RT, RF, RI, Rline, rate, HT, HU, HI, MT, MX, ST, SX, PI, offset, before0,
                 f_last, OS, x_hat, obs_f, residual, N_obs, L_bar, inn_pinv, inn_S, sums, prev,
                 run, flags)
+        kernel = kernel_for(law)
         pieces = 20 if progress is not None else 1
         for i in range(1, pieces + 1):
-            status = run_steps(steps * i // pieces, *args)
+            status = kernel(steps * i // pieces, *args)
             if status < 0:
                 raise RuntimeError('compiled loop: a buffer was too small (a sizing bug)')
             if status == 1:

@@ -19,6 +19,7 @@ with g evaluated at the position (eq. (31) prints g(q_dot), DESIGN.md section 3)
 """
 from __future__ import annotations
 
+import inspect
 import math
 import sys
 from dataclasses import dataclass, field
@@ -29,11 +30,14 @@ from numba.extending import register_jitable
 
 from manip_model import ModelError, ParameterError, ShapeError, TwoLinkArm, as_vector
 from manip_model.arm import coriolis_coefficient, friction_terms, gravity_terms, mass_terms
-from manip_model.kernels import arm_params, source_key
+from manip_model.kernels import arm_params, rebuilt, registered, source_key
 
 FEEDFORWARDS = ('corrected', 'printed')
-#: the laws' codes in the compiled kernel (law_torque's `kind`)
-PD_COMP, PDSMC_LAW = 0, 1
+#: the laws' codes in the compiled kernel (law_torque's `kind`; a plugin's compiled torque
+#: is called with PLUGIN_LAW)
+PD_COMP, PDSMC_LAW, PLUGIN_LAW = 0, 1, 2
+#: the gain stack's depth: at most this many gain matrices per law
+GAIN_STACK = 5
 
 
 # -- the laws on floats: the one implementation, compiled into torque_jit ----------------------
@@ -103,6 +107,22 @@ def _build(key: int):
 
 
 torque_jit = _build(source_key(sys.modules[__name__]))
+_PLUGIN_KERNELS: dict = {}
+
+
+def torque_kernel(law_fn=None):
+    """torque_jit over `law_fn` instead of law_torque (a plugin's compiled torque: a
+    function with law_torque's arguments returning (u1, u2)), built once per process and
+    cached by numba on disk, keyed on this module's and law_fn's module's source; torque_jit
+    itself for None."""
+    if law_fn is None:
+        return torque_jit
+    kernel = _PLUGIN_KERNELS.get(law_fn)
+    if kernel is None:
+        key = source_key(sys.modules[__name__], inspect.getmodule(law_fn))
+        kernel = _PLUGIN_KERNELS[law_fn] = rebuilt(torque_jit, key,
+                                                   law_torque=registered(law_fn))
+    return kernel
 
 
 def gain_matrix(value, name: str, n: int = 2) -> np.ndarray:
@@ -145,6 +165,8 @@ class FaultCompensation:
     N: np.ndarray = field(default_factory=lambda: np.ones((2, 1)))
     D_dbar: np.ndarray = field(default_factory=lambda: np.zeros(2))
     compensate_fault: bool = True
+    #: the compiled torque the law runs (torque_kernel's)
+    _torque_jit = staticmethod(torque_jit)
 
     def _post(self) -> None:
         self.N = np.asarray(self.N, dtype=float).reshape(2, -1)
@@ -170,7 +192,7 @@ class FaultCompensation:
         """The compiled law's arguments, fixed at construction; compiled (or loaded from
         numba's cache) now, not at the first tick."""
         self.kind = kind
-        self.gain_stack = np.zeros((5, 2, 2))
+        self.gain_stack = np.zeros((GAIN_STACK, 2, 2))
         self.gain_stack[:len(gains)] = gains
         self._p = arm_params(self.arm)
         self._corrected = getattr(self, 'feedforward', '') == 'corrected'
@@ -181,8 +203,9 @@ class FaultCompensation:
         """torque() for inputs already known to be finite (2,) arrays: the hot path (the
         compiled law_torque)."""
         q_des, dq_des, ddq_des = desired
-        return torque_jit(self.kind, self._p, self.gain_stack, self._corrected, self.D_dbar,
-                          q, dq, q_des, dq_des, ddq_des, self.fault_term(f_hat))
+        return self._torque_jit(self.kind, self._p, self.gain_stack, self._corrected,
+                                self.D_dbar, q, dq, q_des, dq_des, ddq_des,
+                                self.fault_term(f_hat))
 
 
 # The diagonal gains of section 5.2, per law: the one home of these defaults (the controller's
@@ -251,19 +274,28 @@ BUILTIN_LAWS = ('pd_comp', 'pdsmc')
 
 class PluginLaw(FaultCompensation):
     """The base of a law defined in another package and found by its entry point in the
-    group 'ftc_controller.laws' (ftc_controller.registry, docs/extending.md). A subclass declares `GAINS` ({name: default per joint},
-    each declared as the controller parameter `<law>.<name>`, a list of 2) and a docstring
-    with its equation, takes them as keyword arguments of its constructor (after the
-    FaultCompensation fields), and implements `law_torque(q, dq, q_des, dq_des, ddq_des,
-    f_hat)` -> (2,) torques [N m], with the model at self.arm and the fault term at
-    self.fault_term(f_hat). It runs in the nodes, ftc-sim and campaigns; the compiled loop
-    does not run it (no compiled torque: the interpreted loop does, with the reason said).
+    group 'ftc_controller.laws' (ftc_controller.registry, docs/extending.md). A subclass
+    declares `GAINS` ({name: default per joint}, each declared as the controller parameter
+    `<law>.<name>`, a list of 2) and a docstring with its equation, takes them as keyword
+    arguments of its constructor (after the FaultCompensation fields), and gives its torque
+    in one of two ways:
+
+    - `compiled_torque`: a plain function with law_torque's arguments (kind = PLUGIN_LAW,
+      p = the model's params array, G = the gains in GAINS' order as a (5, 2, 2) stack,
+      corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf = N f_hat or zeros) returning
+      (u1, u2) [N m], written with the model's registered functions (manip_model.arm). It is
+      compiled with the paper's laws (torque_kernel): the nodes run it, and so do ftc-sim's
+      compiled loop and campaigns, with the same numbers;
+    - or `law_torque(q, dq, q_des, dq_des, ddq_des, f_hat)` -> (2,) torques [N m] in Python,
+      with the model at self.arm and the fault term at self.fault_term(f_hat): the nodes,
+      ftc-sim's interpreted loop and campaigns run it; the compiled loop does not (it says so).
 
     What the law raises is contained: the tick gives no command and says why (ModelError),
     the node goes on, and the plant's timeout policy holds the arm."""
 
     GAINS: dict = {}
-    kind = None  # no code in the compiled kernel
+    compiled_torque = None
+    kind = None  # no code in the compiled kernel, unless compiled_torque is given
 
     def __init__(self, arm=None, N=None, D_dbar=None, compensate_fault: bool = True,
                  feedforward: str = 'corrected', **gains) -> None:
@@ -276,13 +308,34 @@ class PluginLaw(FaultCompensation):
             setattr(self, name, gain_matrix(gains.pop(name, default), name))
         if gains:
             raise ParameterError(f'{type(self).__name__} has no gains {sorted(gains)}')
+        law_fn = type(self).compiled_torque
+        if law_fn is None:
+            return
+        name = type(self).__name__
+        if len(self.GAINS) > GAIN_STACK:
+            raise ParameterError(f'{name}: a compiled torque takes at most {GAIN_STACK} gains, '
+                                 f'GAINS has {len(self.GAINS)}')
+        try:
+            self._torque_jit = torque_kernel(law_fn)
+            self._kernel(PLUGIN_LAW, [getattr(self, g) for g in self.GAINS])
+        except Exception as exc:  # noqa: BLE001 - numba's typing error, said in one line
+            exc = exc.__cause__ if isinstance(exc, ModelError) and exc.__cause__ else exc
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
+            what = ('does not compile' if type(exc).__module__.startswith('numba')
+                    else 'raised at the zero state')
+            raise ParameterError(f'{name}.compiled_torque {what}: '
+                                 f'{type(exc).__name__}: {first}') from None
 
     def law_torque(self, q, dq, q_des, dq_des, ddq_des, f_hat) -> np.ndarray:
         raise NotImplementedError
 
     def torque_unchecked(self, q, dq, desired, f_hat) -> np.ndarray:
         try:
-            u = np.asarray(self.law_torque(q, dq, *desired, f_hat), dtype=float).reshape(-1)
+            if self.kind is not None:
+                u = super().torque_unchecked(q, dq, desired, f_hat)
+            else:
+                u = np.asarray(self.law_torque(q, dq, *desired, f_hat),
+                               dtype=float).reshape(-1)
         except Exception as exc:  # noqa: BLE001 - a plugin's failure, contained and said
             raise ModelError(f'the law {type(self).__name__} raised {type(exc).__name__}: '
                              f'{exc}') from exc

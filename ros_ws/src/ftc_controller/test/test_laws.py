@@ -1,11 +1,17 @@
 """The control laws of section 4 along simulated trajectories (f_hat = f, d = 0, no delay)."""
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from ftc_controller.laws import PDSMC, PDCompensation, gain_matrix, make_law
-from manip_model import ParameterError, ShapeError, SinusoidalTrajectory, TwoLinkArm
+from manip_model import (ModelError, ParameterError, ShapeError, SinusoidalTrajectory,
+                         TwoLinkArm)
+from manip_model.arm import gravity_terms
 from manip_plant.faults import fault_case
 from manip_plant.plant import PlantSimulator
 
@@ -173,3 +179,82 @@ def test_the_compiled_laws_are_the_printed_equations(seed):
     expected = M @ v - D_dbar + C @ dq + arm.gravity(q)
     assert np.allclose(law.torque(q, dq, (qd, dqd, ddqd), f), expected, rtol=1e-12,
                        atol=1e-10)
+
+
+# -- a plugin law's compiled torque (PluginLaw.compiled_torque) ------------------------------
+
+def _inverse_dynamics_pd(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+    """A PD law on floats: KP th + KD th_dot + g(q) - N f_hat (manip_model.arm's gravity)."""
+    g0, g1 = gravity_terms(p, q[0], q[1])
+    th0, th1 = q_des[0] - q[0], q_des[1] - q[1]
+    td0, td1 = dq_des[0] - dq[0], dq_des[1] - dq[1]
+    return (G[0][0, 0] * th0 + G[0][0, 1] * th1 + G[1][0, 0] * td0 + G[1][0, 1] * td1
+            + g0 - nf[0],
+            G[0][1, 0] * th0 + G[0][1, 1] * th1 + G[1][1, 0] * td0 + G[1][1, 1] * td1
+            + g1 - nf[1])
+
+
+def _untypable(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+    return {'u': q}  # a dict of arrays: no numba type
+
+
+def _divides(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+    return 1.0 / (q[0] - 1.0), 0.0  # a ZeroDivisionError at q1 = 1 rad
+
+
+def _plugin(fn, gains=None):
+    from ftc_controller.laws import PluginLaw
+    return type('Law', (PluginLaw,), {'GAINS': gains or {'KP': [9.0, 4.0], 'KD': [6.0, 4.0]},
+                                      'compiled_torque': fn})
+
+
+def test_a_plugins_compiled_torque_is_its_equation_and_follows_a_learned_model():
+    law = _plugin(_inverse_dynamics_pd)(N=np.array([[1.0], [0.5]]))
+    assert law.kind is not None  # the compiled loop runs it
+    rng = np.random.default_rng(3)
+    for arm in (TwoLinkArm(), TwoLinkArm(m2=5.0, viscous=(0.3, 0.1))):
+        law.set_arm(arm)
+        for _ in range(20):
+            q, dq, qd, dqd, ddqd = (rng.normal(size=2) for _ in range(5))
+            f = rng.normal(size=1)
+            u = law.torque(q, dq, (qd, dqd, ddqd), f)
+            ref = law.KP @ (qd - q) + law.KD @ (dqd - dq) + arm.gravity(q) - law.N @ f
+            assert np.allclose(u, ref, rtol=1e-13, atol=1e-12)
+    off = _plugin(_inverse_dynamics_pd)(compensate_fault=False)
+    u_on = _plugin(_inverse_dynamics_pd)().torque(np.ones(2), np.zeros(2),
+                                                  (np.zeros(2),) * 3, np.array([3.0]))
+    u_off = off.torque(np.ones(2), np.zeros(2), (np.zeros(2),) * 3, np.array([3.0]))
+    assert np.allclose(u_off - u_on, [3.0, 3.0])
+
+
+def test_a_compiled_torque_that_does_not_compile_or_raises_is_refused_or_contained():
+    with pytest.raises(ParameterError, match='compiled_torque does not compile'):
+        _plugin(_untypable)()
+    with pytest.raises(ParameterError, match='at most 5 gains'):
+        _plugin(_inverse_dynamics_pd, {f'K{i}': 1.0 for i in range(6)})()
+    law = _plugin(_divides)()  # fine at the zero state it is tried on at construction
+    assert law.torque(np.zeros(2), np.zeros(2), (np.zeros(2),) * 3, np.zeros(1))[0] == -1.0
+    # a tick's failure: a ModelError naming the law and the error (the tick gives no command)
+    with pytest.raises(ModelError, match='the law Law raised ZeroDivisionError'):
+        law.torque(np.array([1.0, 0.0]), np.zeros(2), (np.zeros(2),) * 3, np.zeros(1))
+
+
+def test_a_compiled_torque_loaded_from_the_cache_beside_the_papers_laws():
+    """numba names a cached kernel's code and environment by the function's name: the
+    plugin's kernel (a copy of torque_jit) must not be confused with torque_jit's when both
+    come from the cache in one process (run twice: the second loads both)."""
+    code = ('import sys, numpy as np\nsys.path.insert(0, sys.argv[1])\n'
+            'from test_laws import _inverse_dynamics_pd, _plugin\n'
+            'from ftc_controller.laws import PDSMC\n'
+            'x = (np.array([0.3, -0.2]), np.array([0.1, 0.4]),\n'
+            '     (np.array([0.5, 0.1]), np.zeros(2), np.zeros(2)), np.array([2.0]))\n'
+            'a = PDSMC().torque(*x)\nlaw = _plugin(_inverse_dynamics_pd)()\nb = law.torque(*x)\n'
+            'q, dq, (qd, dqd, _), f = x\n'
+            'ref = law.KP @ (qd - q) + law.KD @ (dqd - dq) + law.arm.gravity(q) - law.N @ f\n'
+            'assert np.allclose(b, ref, rtol=1e-13), (b, ref)\n'
+            'assert np.array_equal(a, PDSMC().torque(*x))\nprint("ok")\n')
+    here = str(Path(__file__).resolve().parent)
+    for _ in range(2):
+        r = subprocess.run([sys.executable, '-c', code, here], capture_output=True, text=True,
+                           timeout=120)
+        assert r.returncode == 0 and r.stdout.strip() == 'ok', r.stdout + r.stderr[-2000:]

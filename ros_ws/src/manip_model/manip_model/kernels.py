@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import types
 
 import numpy as np
 from numba import njit
+from numba.core.dispatcher import Dispatcher
 from numba.extending import register_jitable
 
 from . import arm as _arm
@@ -49,6 +51,59 @@ def source_key(*modules) -> int:
     """SOURCE_KEY combined with a hash of `modules`: the key of a kernel that also compiles
     registered functions of those modules (numba keys a cached kernel on its own file only)."""
     return SOURCE_KEY ^ module_key(*modules) if modules else SOURCE_KEY
+
+
+def rebound(fn, key: int | None = None, **names):
+    """A copy of the plain function `fn` (a kernel's Python function, `dispatcher.py_func`,
+    or a registered one) that calls `names` (global name -> function) instead of its own
+    globals of those names: the same kernel over another callee, e.g. a plugin's compiled
+    torque in place of the paper's laws. numba resolves a compiled function's callees
+    through its globals, but keys its cache on the code and the closure only, so a copy
+    that holds a closure constant `key` must be given a key of its own (the copy's and its
+    callees' source): two kernels over different callees never share a cache entry."""
+    missing = sorted(set(names) - set(fn.__code__.co_names))
+    if missing:
+        raise ValueError(f'{fn.__qualname__} does not call {missing}')
+    if fn.__code__.co_freevars not in ((), ('key',)):
+        raise ValueError(f'{fn.__qualname__} closes over {fn.__code__.co_freevars}, '
+                         "not over a cache key alone ('key')")
+    closure = fn.__closure__
+    if fn.__code__.co_freevars:
+        if key is None:
+            raise ValueError(f'{fn.__qualname__} is keyed: give the copy a key of its own')
+        closure = (types.CellType(key),)
+    copy = types.FunctionType(fn.__code__, {**fn.__globals__, **names}, fn.__name__,
+                              fn.__defaults__, closure)
+    # a name of its own: numba names a compiled function (and the environment a cached one
+    # is loaded with) by its qualified name and a per-process number, so a copy under the
+    # original's name could be linked to the original's code or environment
+    callees = repr(sorted((n, getattr(f, '__module__', ''), getattr(f, '__qualname__', ''))
+                          for n, f in names.items()))
+    tag = hashlib.sha256(f'{key}{callees}'.encode()).hexdigest()[:16]
+    copy.__qualname__ = f'{fn.__qualname__}_over_{tag}'
+    copy.__name__ = f'{fn.__name__}_over_{tag}'
+    copy.__module__ = fn.__module__
+    copy.__doc__, copy.__kwdefaults__ = fn.__doc__, fn.__kwdefaults__
+    return copy
+
+
+def rebuilt(kernel, key: int, **names):
+    """The compiled kernel (a numba dispatcher) rebuilt with its options over other callees
+    (`rebound`), keyed `key`, cached on disk."""
+    options = {k: v for k, v in kernel.targetoptions.items() if k != 'nopython'}
+    return njit(cache=True, **options)(rebound(kernel.py_func, key, **names))
+
+
+def registered(fn):
+    """fn callable from compiled code: a numba dispatcher as it is, a plain function
+    registered (register_jitable) once."""
+    if isinstance(fn, Dispatcher) or fn in _REGISTERED:
+        return fn
+    _REGISTERED.add(register_jitable(fn))
+    return fn
+
+
+_REGISTERED: set = set()
 
 
 def _source_key() -> int:
