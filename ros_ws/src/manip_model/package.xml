@@ -9,6 +9,8 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>example-robot-data</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
