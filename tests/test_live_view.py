@@ -17,6 +17,7 @@ from ftc_analysis.bagdata import read_run
 from ftc_analysis.scenario import from_dict
 from ftc_analysis.sim import simulate
 from ftc_bringup.foxglove_client import SUBPROTOCOLS, FoxgloveClient
+from ftc_bringup.live import ARM_TF, DESCRIPTION, GHOST_PREFIX
 from ftc_common.testing import node_executable
 
 SCENARIO = {
@@ -58,17 +59,18 @@ def live_run(tmp_path_factory):
     steady = FoxgloveClient(url, ASKED)
     leaving = FoxgloveClient(url, ('/joint_states', '/ftc_controller/command_stamped'),
                              drop_after=40)
-    steady.start()
-    leaving.start()
+    arm = FoxgloveClient(url, (ARM_TF, DESCRIPTION))
+    for c in (steady, leaving, arm):
+        c.start()
     proc = subprocess.run([node_executable('ftc_bringup', 'ftc-run'), str(scenario), '--out',
                            str(base / 'run'), '--live', str(port), '--no-report'],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    for c in (steady, leaving):
+    for c in (steady, leaving, arm):
         c.join(timeout=30)
         assert c.error is None, c.error
         assert c.subprotocol == SUBPROTOCOLS[0]
-    return {'steady': steady, 'leaving': leaving, 'run': base / 'run' / 'live_case1',
+    return {'steady': steady, 'leaving': leaving, 'arm': arm, 'run': base / 'run' / 'live_case1',
             'stdout': proc.stdout}
 
 
@@ -147,7 +149,8 @@ def test_a_client_leaving_mid_run_changes_nothing(live_run):
 
 def test_the_layout_reads_only_topics_the_run_recorded(live_run):
     """The installed Foxglove layout opens on this run's bag: every topic a panel or a user
-    script reads is in it (user-script outputs, /studio_script/..., excepted)."""
+    script reads is in it (user-script outputs, /studio_script/..., and the live view's own
+    URDF and transforms of the 3D panel excepted)."""
     import re
 
     from ament_index_python.packages import get_package_share_directory
@@ -155,8 +158,67 @@ def test_the_layout_reads_only_topics_the_run_recorded(live_run):
     from ftc_analysis.bagdata import open_bag
     text = (Path(get_package_share_directory('ftc_bringup')) / 'foxglove' / 'ftc.json').read_text()
     read = {t for t in re.findall(r'"(/[A-Za-z_][A-Za-z0-9_/]*)', text)
-            if not t.startswith('/studio_script/')}
+            if not t.startswith('/studio_script/') and t not in (ARM_TF, DESCRIPTION)}
     with open_bag(live_run['run'] / 'bag') as reader:
         recorded = {c.topic for c in reader.connections}
     assert {'/joint_states', '/ftc_controller/command_stamped', '/diagnostics'} <= read
     assert read <= recorded, read - recorded
+
+
+def test_the_arm_is_drawn_from_pinocchios_forward_kinematics_of_each_sample(live_run):
+    """The 3D panel's data: /robot_description is the paper's arm as a URDF, and each
+    /live_view/arm_tf message holds the links' placements at the positions of the /joint_states
+    sample of its stamp (the bag's), and the ghost's at q_des of that plant time. Checked
+    against Pinocchio's own forward kinematics of the URDF sent, and against the planar arm's
+    closed form (link 2 at l1 (cos q1, 0, sin q1), each link turned about -y by its angle)."""
+    import pinocchio as pin
+
+    from manip_model import SinusoidalTrajectory, TwoLinkArm
+    from manip_model.urdf_arm import two_link_urdf
+    c, run = live_run['arm'], live_run['run']
+    topics = {c.channels[cid]['topic'] for cid, _, _ in c.messages}
+    assert topics == {ARM_TF, DESCRIPTION}, topics
+    decoders = {cid: _decoder(c.channels[cid]) for cid in {m[0] for m in c.messages}}
+    decoded = [(c.channels[cid]['topic'], decoders[cid](raw)) for cid, _, raw in c.messages]
+    urdfs = {m.data for t, m in decoded if t == DESCRIPTION}
+    assert urdfs == {two_link_urdf(TwoLinkArm())}
+    model = pin.buildModelFromXML(urdfs.pop())
+    data = model.createData()
+    js = read_run(run / 'bag').get('/joint_states')
+    by_stamp = {int(round(s * 1e9)): i for i, s in enumerate(js.stamp)}
+    traj, l1 = SinusoidalTrajectory(), TwoLinkArm().l1
+    tfs = [m for t, m in decoded if t == ARM_TF]
+    assert len(tfs) >= 20, len(tfs)
+
+    def check(frames, prefix, q):
+        pin.framesForwardKinematics(model, data, q)
+        for link in ('link1', 'link2'):
+            tf = frames[prefix + link].transform
+            M = data.oMf[model.getFrameId(link)]
+            p = [tf.translation.x, tf.translation.y, tf.translation.z]
+            xyzw = [tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w]
+            assert np.allclose(p, M.translation, atol=1e-12)
+            assert np.allclose(pin.Quaternion(np.array(xyzw)).matrix(), M.rotation, atol=1e-12)
+            angle = q[0] if link == 'link1' else q[0] + q[1]
+            assert np.allclose(xyzw, [0.0, -np.sin(angle / 2), 0.0, np.cos(angle / 2)],
+                               atol=1e-12) or np.allclose(
+                xyzw, [0.0, np.sin(angle / 2), 0.0, -np.cos(angle / 2)], atol=1e-12)
+        p2 = frames[prefix + 'link2'].transform.translation
+        assert np.allclose([p2.x, p2.y, p2.z], [l1 * np.cos(q[0]), 0.0, l1 * np.sin(q[0])],
+                           atol=1e-12)
+
+    last = -1
+    for m in tfs:
+        frames = {t.child_frame_id: t for t in m.transforms}
+        stamps = {t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
+                  for t in m.transforms}
+        assert len(stamps) == 1
+        stamp = stamps.pop()
+        assert stamp > last
+        last = stamp
+        assert {t.header.frame_id for t in m.transforms} == {'base_link',
+                                                             GHOST_PREFIX + 'base_link'}
+        check(frames, '', js.position[by_stamp[stamp], :2])
+        check(frames, GHOST_PREFIX, traj.sample(stamp * 1e-9)[0])
+    wall = c.last_wall - c.first_wall
+    assert len(tfs) <= MAX_RATE * wall + 2, (len(tfs), wall)

@@ -12,3 +12,9 @@ live_view:
     message_backlog: 1024
     discovery_period: 0.5
     diagnostics_period: 1.0
+    robot: ''
+    robot_link_lengths: [1.0, 0.8]
+    robot_joint_states: /joint_states
+    robot_ghost: true
+    trajectory_amplitude: [5.4, 3.6]
+    trajectory_omega: [0.3, 0.2]

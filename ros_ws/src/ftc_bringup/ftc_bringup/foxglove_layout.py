@@ -5,9 +5,11 @@ typed layout classes and installed as share/ftc_bringup/foxglove/ftc.json.
     ftc-layout --write [--root DIR]   rewrite it
 
 DIR is the repository (default: $FTC_ROOT or the working directory). Panels, one row each:
-per joint q with q_des and the tracking error e = q_des - q (the sign of ftc_analysis.metrics);
+per joint q with q_des and the tracking error e = q_des - q (the sign of ftc_analysis.metrics),
+beside joint 1 the arm in a 3D panel with its desired pose as a ghost (live runs only: the live
+view's URDF and transforms);
 the fault f against f_hat with the observer's detection status; the relay's delay and the
-commands u. Every topic is one the runs' bags hold (ftc_bringup.system.RECORDED_TOPICS); the
+commands u. Every other topic is one the runs' bags hold (ftc_bringup.system.RECORDED_TOPICS); the
 two user scripts compute e and the delay inside Foxglove. JointState series are placed at their
 header stamps (the sample's time: f_hat then lines up with f, not td behind it).
 """
@@ -21,6 +23,8 @@ from pathlib import Path
 
 import foxglove.layouts as fl
 
+from .live import DESCRIPTION, GHOST_PREFIX
+
 LAYOUT_FILE = Path('ros_ws/src/ftc_bringup/foxglove/ftc.json')  # under the repository
 JOINTS = 2
 
@@ -28,6 +32,7 @@ STATES = '/joint_states'
 COMMANDS = '/ftc_controller/command_stamped'  # effort u, position q_des, velocity dq_des
 DELAYED = '/joint_states_delayed'
 TRUE_FAULT = '/plant/true_fault'             # effort: N f per joint
+ARM_ROOT = 'base_link'  # the two-link URDF's root link (manip_model.urdf_arm.two_link_urdf)
 F_HAT = '/fault_observer/fault_estimate'     # effort: N f_hat per joint
 DIAGNOSTICS = '/diagnostics'
 OBSERVER_STATUS = 'fault_observer'           # its DiagnosticStatus name (observer_node)
@@ -194,9 +199,28 @@ def _network_row() -> fl.SplitContainer:
     return _row(delay, commands)
 
 
+def _arm_panel() -> fl.ThreeDeePanel:
+    """The arm (solid) and its desired pose (a ghost) from the live view's URDF and
+    transforms (ftc_bringup.live_view, `robot`): on a live run only, the bags hold neither."""
+    def urdf(instance: str, label: str, prefix: str, opacity: float, colour: str):
+        return fl.BaseRendererUrdfLayerSettings(
+            visible=True, instance_id=instance, layer_id='foxglove.Urdf', label=label,
+            source_type='topic', topic=DESCRIPTION, frame_prefix=prefix,
+            control_mode='transforms', display_mode='auto', fallback_color=colour,
+            opacity=opacity)
+    return fl.ThreeDeePanel(title='the arm (live view): q solid, q_des ghost',
+                            config=fl.ThreeDeeConfig(
+                                follow_tf=ARM_ROOT, layers={
+                                    'arm': urdf('arm', 'arm (q)', '', 1.0, COLOURS[0]),
+                                    'ghost': urdf('ghost', 'desired (q_des)', GHOST_PREFIX,
+                                                  0.35, COLOURS[1])}))
+
+
 def layout() -> fl.Layout:
-    """The layout: a column of rows (joint 1, joint 2, fault, delay and commands)."""
-    rows = [_joint_row(j) for j in range(JOINTS)] + [_fault_row(), _network_row()]
+    """The layout: a column of rows (joint 1 beside the arm in 3D, joint 2, fault, delay and
+    commands)."""
+    rows = [_row(_joint_row(0), _arm_panel(), proportions=(2, 1))] + [
+        _joint_row(j) for j in range(1, JOINTS)] + [_fault_row(), _network_row()]
     return fl.Layout(
         content=fl.SplitContainer(direction='column', items=[
             fl.SplitItem(proportion=1, content=r) for r in rows]),

@@ -10,7 +10,11 @@ writer back (lockstep runs stay what they are). A topic with a rate limit (`max_
 (KEEP_LAST 1, on a node that is never spun, as rclpy's wait_for_message does) and a timer
 takes it at that rate, so the cost follows the rate forwarded, not the rate published; a topic
 without a limit (0) is forwarded whole from a callback. With `sim_time`, /clock is the server's
-time (taken the same way): Foxglove's timeline follows the plant. Parameters in ftc_bringup.live_view_params.
+time (taken the same way): Foxglove's timeline follows the plant. With `robot`, it also offers
+the arm's URDF on /robot_description and its links' transforms on /live_view/arm_tf
+(tf2_msgs/TFMessage, from the forward kinematics of each forwarded JointState, and the
+desired pose under ghost/: ftc_bringup.live.ArmView), for the layout's 3D panel. Parameters
+in ftc_bringup.live_view_params.
 
     ros2 run ftc_bringup live_view --ros-args -p port:=8765
     then Foxglove: Open connection > Foxglove WebSocket > ws://localhost:8765
@@ -25,17 +29,21 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from ftc_common import cdr
 from ftc_common.diagnostics import OK, WARN, DiagnosticsPublisher, status
+from ftc_common.lockstep import JOIN_QOS
 from ftc_common.msgtypes import import_message_type
 from ftc_common.params import declare_spec
 from ftc_common.spin import run_node
 from ftc_common.stamps import stamp_to_ns
+from ftc_common.throttle import Throttled
 
 from .bag import ros2msg_schema, typestore
-from .live import RateLimit, offered, parse_topic_rates
+from .live import ARM_TF, DESCRIPTION, ArmView, RateLimit, load_robot, offered, parse_topic_rates
 from .live_view_params import SPEC
 
 TIME_RATE = 30.0  # [Hz] of server-time broadcasts: a timeline needs no more
+DESCRIPTION_PERIOD = 2.0  # [s] between repeats of the URDF to the clients that asked for it
 
 
 class _Listener:
@@ -105,6 +113,7 @@ class LiveViewNode(Node):
         # twice the highest limit: a topic is taken at most at its rate, and about at it
         fastest = max([TIME_RATE, self._rate, *self._rates.values()])
         self.create_timer(0.5 / fastest, self._poll, clock=wall)
+        self._arm_setup(p)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self._discover()
         self.get_logger().info(
@@ -112,11 +121,81 @@ class LiveViewNode(Node):
             f"({', '.join(self._wanted) if self._wanted else 'every topic'}; at most "
             f"{self._rate:g} Hz each{', sim time from /clock' if self._sim_time else ''})")
 
+    # -- the arm in 3D -----------------------------------------------------------------------
+    def _arm_setup(self, p) -> None:
+        self._arm = None
+        self._arm_channels: dict[str, object] = {}
+        self._arm_js = self._arm_origin = None
+        self._origin_ns = 0
+        self._description_due = 0.0
+        if not p['robot']:
+            return
+        from manip_model import SinusoidalTrajectory
+        arm = load_robot(p['robot'], p['robot_link_lengths'])
+        desired = None
+        if p['robot_ghost'] and arm.n == 2:
+            traj = SinusoidalTrajectory(tuple(p['trajectory_amplitude']),
+                                        tuple(p['trajectory_omega']))
+            desired = lambda t: traj.sample(t)[0]  # noqa: E731
+        self._arm = ArmView(arm, self._store, desired)
+        self._warn_arm = Throttled(self.get_logger().error)
+        self._arm_topic = p['robot_joint_states']
+        for topic, msgtype in ((ARM_TF, 'tf2_msgs/msg/TFMessage'),
+                               (DESCRIPTION, 'std_msgs/msg/String')):
+            self._arm_channels[topic] = self._foxglove.Channel(
+                topic, message_encoding='cdr', context=self._fox,
+                schema=self._foxglove.Schema(
+                    name=msgtype, encoding='ros2msg',
+                    data=ros2msg_schema(self._store, msgtype).encode()))
+        self.limits[ARM_TF] = RateLimit(self._rates.get(ARM_TF, self._rate))
+
+    def _arm_subscriptions(self, wanted: set) -> None:
+        if self._arm is None:
+            return
+        from sensor_msgs.msg import JointState, TimeReference
+        if (ARM_TF in wanted) != (self._arm_js is not None):
+            if self._arm_js is None:
+                self._arm_js = self._poll_node.create_subscription(
+                    JointState, self._arm_topic, lambda data: None, self._newest_qos,
+                    raw=True)
+                self._arm_origin = self._poll_node.create_subscription(
+                    TimeReference, '/plant/origin', lambda msg: None, JOIN_QOS)
+            else:
+                self._poll_node.destroy_subscription(self._arm_js)
+                self._poll_node.destroy_subscription(self._arm_origin)
+                self._arm_js = self._arm_origin = None
+        if DESCRIPTION in wanted:
+            self._description_due = 0.0  # a new client: send it now
+        else:
+            self._description_due = float('inf')
+
+    def _arm_poll(self, now: float, log_time: int) -> None:
+        if now >= self._description_due:
+            self._description_due = now + DESCRIPTION_PERIOD
+            self._arm_channels[DESCRIPTION].log(self._arm.description, log_time=log_time)
+        if self._arm_js is None or now < self.limits[ARM_TF].next_allowed:
+            return
+        origin = _take(self._arm_origin)
+        if origin is not None:
+            self._origin_ns = stamp_to_ns(origin.time_ref)
+        data = _take(self._arm_js)
+        if data is None:
+            return
+        try:
+            fields = cdr.joint_state(data)
+        except cdr.CdrError:
+            self._arm.bad += 1
+            return
+        q = self._arm.positions(fields.name, fields.position)
+        if q is not None and self.limits[ARM_TF].allow(now):
+            self._arm_channels[ARM_TF].log(
+                self._arm.tf_message(fields.stamp_ns, q, self._origin_ns), log_time=log_time)
+
     # -- channels -------------------------------------------------------------------------
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.channels or topic in self.skipped or not offered(topic,
-                                                                               self._wanted):
+            if topic in self.channels or topic in self.skipped or topic in \
+                    self._arm_channels or not offered(topic, self._wanted):
                 continue
             if len(types) != 1:
                 continue  # several types on one name: wait (a stray publisher may go away)
@@ -140,6 +219,7 @@ class LiveViewNode(Node):
                 return
             self._listener.changed = False
             wanted = {t for t, ids in self._listener.subscribers.items() if ids}
+        self._arm_subscriptions(wanted)
         for topic in wanted - set(self._subs):
             if topic not in self.channels:
                 continue
@@ -157,8 +237,9 @@ class LiveViewNode(Node):
                 self._poll_node.destroy_subscription(sub)
             else:
                 self.destroy_subscription(sub)
-        if self._sim_time and bool(self._subs) != (self._clock_sub is not None):
-            if self._subs:
+        active = bool(self._subs) or self._arm_js is not None
+        if self._sim_time and active != (self._clock_sub is not None):
+            if active:
                 self._clock_sub = self._poll_node.create_subscription(
                     ClockMsg, '/clock', lambda msg: None, self._newest_qos)
             else:
@@ -189,10 +270,18 @@ class LiveViewNode(Node):
         log_time = self._sim_ns if self._sim_time else time.time_ns()
         for topic, data in taken:
             self.channels[topic].log(data, log_time=log_time)
+        if self._arm is not None:
+            try:
+                self._arm_poll(now, log_time)
+            except Exception as exc:  # noqa: BLE001 - the arm's drawing never stops the rest
+                self._arm.bad += 1
+                self._warn_arm(f'arm view: {type(exc).__name__}: {exc}')
 
     # -- reporting ------------------------------------------------------------------------
     def _diagnostics(self):
         forwarded = {f'forwarded {t}': lim.passed for t, lim in self.limits.items()}
+        if self._arm is not None:
+            forwarded['arm joint states not shown'] = self._arm.bad
         yield status('ftc_bringup: live_view', WARN if self.skipped else OK,
                      f'{len(self.channels)} channels, {len(self._subs)} subscribed by clients',
                      {'port': self.server.port, 'channels': len(self.channels),

@@ -1,7 +1,8 @@
 """The live view's parameters, once (ftc_common.paramspec)."""
 from __future__ import annotations
 
-from ftc_common.paramspec import Param, Spec
+from ftc_common.paramspec import Param, Spec, of_length
+from manip_model import SinusoidalTrajectory, TwoLinkArm
 
 from .live import parse_topic_rates
 
@@ -34,4 +35,19 @@ SPEC = Spec('live_view', (
     Param('discovery_period', 0.5, 'graph polling period (new topics are offered to clients)',
           's', 0.01, 60.0),
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
+    Param('robot', '', "the arm to show in a 3D panel: '' = none, two_link = the paper's arm, "
+          'a name of example-robot-data (panda, ur5) or a URDF path; offers /robot_description '
+          'and ~/arm_tf (tf2_msgs/TFMessage: the links from the forward kinematics of '
+          'robot_joint_states, and the desired pose under ghost/)'),
+    Param('robot_link_lengths', [TwoLinkArm.l1, TwoLinkArm.l2],
+          'two_link: the link lengths l1, l2', 'm', check=of_length(2)),
+    Param('robot_joint_states', '/joint_states', 'the JointState topic the arm is drawn from'),
+    Param('robot_ghost', True, 'also show the desired pose q_des(t) (the controller\'s '
+          'sinusoids, at the sample\'s plant time) under the frame prefix ghost/'),
+    Param('trajectory_amplitude', list(SinusoidalTrajectory.amplitude),
+          "the ghost's q_des amplitudes (the controller's trajectory_amplitude)", 'rad',
+          check=of_length(2)),
+    Param('trajectory_omega', list(SinusoidalTrajectory.omega),
+          "the ghost's q_des frequencies (the controller's trajectory_omega)", 'rad/s',
+          check=of_length(2)),
 ))

@@ -130,7 +130,12 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep',
     params['recorder'].update({'use_sim_time': False, 'lockstep_join': lock,
                                'clock_topic': '/joint_states' if lock else ''})
     if live_port is not None:
-        params['live_view'] = {'port': live_port, 'sim_time': lock}
+        ctl = params['ftc_controller']
+        params['live_view'] = {
+            'port': live_port, 'sim_time': lock, 'robot': 'two_link',
+            'robot_link_lengths': [params['plant']['l1'], params['plant']['l2']],
+            'trajectory_amplitude': list(ctl['trajectory_amplitude']),
+            'trajectory_omega': list(ctl['trajectory_omega'])}
     return params
 
 

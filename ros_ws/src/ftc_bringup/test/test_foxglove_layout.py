@@ -22,6 +22,7 @@ from fault_observer.observer import FAULT_DETECTED, NO_FAULT, SATURATED
 from fault_observer.observer_node import ObserverNode
 from fault_observer.params import SPEC as OBSERVER_SPEC
 from ftc_bringup import foxglove_layout as fx
+from ftc_bringup.live import DESCRIPTION, GHOST_PREFIX
 from ftc_bringup.system import RECORDED_TOPICS, TOPIC_TYPES
 from ftc_common.testing import ros_context
 from netdelay_relay.relay_node import RelayNode
@@ -64,6 +65,12 @@ def panel_paths(layout: dict) -> list[tuple[str, str]]:
 
     walk(layout['content'], '')
     return out
+
+
+def recorded_paths(layout: dict) -> list[tuple[str, str]]:
+    """panel_paths but the 3D panel's (ThreeDee): it draws the live view's own channels (the
+    URDF and the transforms of ftc_bringup.live_view), which no bag holds."""
+    return [(panel, path) for panel, path in panel_paths(layout) if panel != 'ThreeDee']
 
 
 def scripts(layout: dict) -> dict[str, tuple[list[str], str, str]]:
@@ -150,9 +157,31 @@ def test_the_checked_in_layout_is_layouts_output(layout):
     assert layout['version'] == 1 and layout['content']['type'] == 'split'
 
 
+def test_the_3d_panel_reads_the_live_views_arm_only(layout):
+    three_d = {p for panel, p in panel_paths(layout) if panel == 'ThreeDee'}
+    assert three_d == {DESCRIPTION}  # its two URDF layers; the transforms come as TF
+    found = []
+
+    def walk(node):
+        if isinstance(node, dict):
+            if node.get('panelType') == 'ThreeDee':
+                found.append(node['config'])
+            for v in node.values():
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+
+    walk(layout['content'])
+    assert len(found) == 1
+    layers = found[0]['layers'].values()
+    assert sorted(layer['framePrefix'] for layer in layers) == ['', GHOST_PREFIX]
+    assert {layer['controlMode'] for layer in layers} == {'transforms'}
+
+
 def test_every_topic_is_recorded_or_a_script_output(layout):
     outputs = scripts(layout)
-    used = {topic_of(p) for _, p in panel_paths(layout)}
+    used = {topic_of(p) for _, p in recorded_paths(layout)}
     # what the layout is for: a test that saw no paths would pass on anything
     assert {'/joint_states', '/ftc_controller/command_stamped', '/plant/true_fault',
             '/fault_observer/fault_estimate', '/diagnostics', *outputs} <= used
@@ -173,7 +202,7 @@ def test_every_field_exists_in_the_recorded_types(layout, statuses):
     widths = _widths()
     outputs = scripts(layout)
     checked = 0
-    for panel, path in panel_paths(layout):
+    for panel, path in recorded_paths(layout):
         if topic_of(path) in outputs:
             continue
         # a diagnostics filter: a status the nodes report, then one of that status's keys

@@ -141,6 +141,11 @@ class UrdfArm:
         self.velocity_limit = np.array(m.velocityLimit, dtype=float)
         self.lower = np.array(m.lowerPositionLimit, dtype=float)
         self.upper = np.array(m.upperPositionLimit, dtype=float)
+        root = ET.fromstring(self.urdf)
+        children = {j.find('child').get('link') for j in root.findall('joint')}
+        roots = [link.get('name') for link in root.findall('link')
+                 if link.get('name') not in children]
+        self.root_link = roots[0]  # Pinocchio's universe frame is this link's
 
     def _vec(self, x, name: str) -> np.ndarray:
         v = np.asarray(x, dtype=float).reshape(-1)
@@ -208,6 +213,15 @@ class UrdfArm:
             if frame.type == pin.FrameType.BODY:
                 M = self.data.oMf[i]
                 out[frame.name] = (M.rotation.copy(), M.translation.copy())
+        return out
+
+    def transforms(self, q) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """[(link, p (3,) [m], unit quaternion (x, y, z, w))] of every link but the root, each
+        in the root link's frame: what a TF tree of the arm at q holds."""
+        out = []
+        for name, (R, p) in self.link_placements(q).items():
+            if name != self.root_link:
+                out.append((name, p, self._pin.Quaternion(R).coeffs().copy()))
         return out
 
     def middle(self) -> np.ndarray:
