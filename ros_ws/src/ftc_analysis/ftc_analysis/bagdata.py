@@ -352,12 +352,13 @@ class RunData:
         residual [rad]), beside the truth's N f on TRUE_FAULT. A bag that holds f_hat itself on
         /fault_observer/fault instead gives that: with the default N = [1, 1]^T its effort is
         the same per joint."""
-        return self.topics.get(ESTIMATE) or self.topics.get('/fault_observer/fault')
+        return self.topics.get(ESTIMATE) or self.topics.get(OLD_ESTIMATE)
 
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TRUE_STATE = '/plant/true_joint_states'  # the plant's truth beside its sensors' reading
 ESTIMATE = '/fault_observer/fault_estimate'  # N f_hat per joint, and the residual
+OLD_ESTIMATE = '/fault_observer/fault'  # f_hat itself, in bags recorded before ESTIMATE
 TRUE_FAULT = '/plant/true_fault'  # N f per joint
 def decode_cdr(store, raw, msgtype: str):
     """A CDR payload decoded with the rosbags typestore `store`, as rclpy decodes it. Fast DDS

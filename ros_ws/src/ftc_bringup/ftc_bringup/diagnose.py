@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ftc_analysis.bagdata import ESTIMATE, OLD_ESTIMATE, TRUE_FAULT
+
 SAMPLES = '/joint_states_delayed'
-ESTIMATE = '/fault_observer/fault_estimate'
-TRUTH = '/plant/true_fault'
 # the replayed samples are old: the stamp bound would drop every one of them; and a lockstep
 # run's observer joined its plant's lockstep, which a replay has not
 FORCED = {'max_stamp_offset': 0.0, 'max_future_stamp': 0.0, 'lockstep': False}
@@ -123,12 +123,13 @@ def _series(reader, topic: str) -> tuple[np.ndarray, np.ndarray] | None:
 
 def _recorded_estimate(reader, params: dict) -> tuple[np.ndarray, np.ndarray] | None:
     """The run's N f_hat per joint: its fault_estimate topic, or N times its /fault_observer/
-    fault (f_hat; recorded whenever the observer ran, also beside another fault source)."""
+    fault in an older bag (f_hat; recorded whenever the observer ran, also beside another
+    fault source)."""
     from fault_observer.params import SPEC
     series = _series(reader, ESTIMATE)
     if series is not None:
         return series
-    series = _series(reader, '/fault_observer/fault')
+    series = _series(reader, OLD_ESTIMATE)
     if series is None:
         return None
     N = np.reshape(SPEC.resolve(params)['fault_distribution'], (2, -1))
@@ -241,7 +242,7 @@ def run(args) -> int:
         raise DiagnoseError(f'not in the bag: {exc}') from exc
     try:
         samples = [bytes(raw) for _, _, raw in reader.messages(connections=conns)]
-        recorded, truth = _recorded_estimate(reader, params), _series(reader, TRUTH)
+        recorded, truth = _recorded_estimate(reader, params), _series(reader, TRUE_FAULT)
     except BagReadError as exc:
         reader.close()
         raise DiagnoseError(f'cannot read {exc}', 1) from exc
