@@ -122,6 +122,16 @@ def main(argv=None) -> int:
               f"restart; estimate back within {BACK} N m "
               f"{r['estimate_back_after_restart_s']:.2f} s after the restart; largest command "
               f"step after it {r['largest_command_step_after_restart_Nm']:.2f} N m")
+    for policy in dict.fromkeys(r['policy'] for r in runs):
+        mine = [r for r in runs if r['policy'] == policy]
+
+        def span(key: str, unit: str) -> str:
+            values = [r[key] for r in mine]
+            return f'{min(values):.2f}-{max(values):.2f} {unit}'
+        print(f"figure: {policy}, {len(mine)} run(s): max |e| while dead "
+              f"{span('max_error_while_dead_rad', 'rad')}, after the restart "
+              f"{span('max_error_after_restart_rad', 'rad')}; estimate back "
+              f"{span('estimate_back_after_restart_s', 's')} after the restart")
     if args.json:
         args.json.write_text(json.dumps(runs, indent=2))
     return 0

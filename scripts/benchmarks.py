@@ -78,9 +78,12 @@ BENCHES = (
     Bench('floods', 'python bench/flood.py --runs 1 --seconds 10 --qos lease,default',
           'per input topic flooded at 1 kHz in turn, the graph\'s tracking RMS flooded / '
           'undisturbed and the share of control ticks commanded'),
-    Bench('dead observer', 'python bench/dead_observer.py',
-          "the observer SIGKILLed during case 3's ramp and restarted 8 s later: tracking "
-          'error while dead and after, when the new estimate is back'),
+    Bench('dead observer', 'python bench/dead_observer.py --policies hold,hold,hold,hold',
+          "the observer SIGKILLed during case 3's ramp and restarted 8 s later, four times: "
+          'tracking error while dead and after, when the new estimate is back'),
+    Bench('urdf arm', 'python bench/urdf_arm.py',
+          "Pinocchio's calls on the Panda and the UR5 from Python beside the two-link arm's "
+          'compiled RK4 step, and the real-time factors they allow a plant and a predictor'),
     Bench('live view', 'python bench/live_view.py --seconds 30 --reps 3',
           "a lockstep run without the live view, with it and no client, with one client: wall "
           "time and the live view's CPU share"),
