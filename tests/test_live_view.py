@@ -207,7 +207,7 @@ def test_the_arm_is_drawn_from_pinocchios_forward_kinematics_of_each_sample(live
         assert np.allclose([p2.x, p2.y, p2.z], [l1 * np.cos(q[0]), 0.0, l1 * np.sin(q[0])],
                            atol=1e-12)
 
-    last = -1
+    last, with_ghost = -1, 0
     for m in tfs:
         frames = {t.child_frame_id: t for t in m.transforms}
         stamps = {t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
@@ -216,9 +216,14 @@ def test_the_arm_is_drawn_from_pinocchios_forward_kinematics_of_each_sample(live
         stamp = stamps.pop()
         assert stamp > last
         last = stamp
-        assert {t.header.frame_id for t in m.transforms} == {'base_link',
-                                                             GHOST_PREFIX + 'base_link'}
+        # the ghost once the live view has heard the plant's time origin (/plant/origin)
+        ghost = GHOST_PREFIX + 'link1' in frames
+        with_ghost += ghost
+        assert {t.header.frame_id for t in m.transforms} == (
+            {'base_link', GHOST_PREFIX + 'base_link'} if ghost else {'base_link'})
         check(frames, '', js.position[by_stamp[stamp], :2])
-        check(frames, GHOST_PREFIX, traj.sample(stamp * 1e-9)[0])
+        if ghost:
+            check(frames, GHOST_PREFIX, traj.sample(stamp * 1e-9)[0])
+    assert with_ghost >= 0.9 * len(tfs), (with_ghost, len(tfs))
     wall = c.last_wall - c.first_wall
     assert len(tfs) <= MAX_RATE * wall + 2, (len(tfs), wall)

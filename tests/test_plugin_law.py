@@ -274,3 +274,35 @@ def test_an_observer_that_raises_is_contained(env, tmp_path):
     assert np.all(est.effort[:, 0] == 0.0)
     log = (tmp_path / 'graph' / 'broken' / 'logs' / 'fault_observer.log').read_text()
     assert 'this example observer always fails' in log and 'Traceback' not in log, log[-2000:]
+
+
+# ftc-sim on the scenario (its compiled loop hands a failing plugin to the interpreted one),
+# then the compiled loop's refusal and the interpreted loop's commands, in the same process
+_FAILING = (
+    'import sys\nimport numpy as np\nfrom ftc_analysis.cli import sim_main\nrc = sim_main()\n'
+    'from ftc_analysis.scenario import load\nfrom ftc_analysis.sim import simulate\n'
+    'try:\n    simulate(load(sys.argv[1]), fast=True)\n'
+    'except ValueError as exc:\n    print(f"compiled: {exc}", file=sys.stderr)\n'
+    'r = simulate(load(sys.argv[1]))\nslow = simulate(load(sys.argv[1]), fast=False)\n'
+    'same = all(np.array_equal(getattr(r, k), getattr(slow, k)) for k in ("q", "u"))\n'
+    'print(f"commands: {len(r.extras[\'commands\'])} of {len(r.t) - 1} ticks, same: {same}", '
+    'file=sys.stderr)\nsys.exit(rc)\n')
+
+
+def test_a_compiled_torque_that_fails_mid_run_is_contained(env, tmp_path):
+    """broken_compiled_example raises in its compiled torque once q1 is beyond 0.5 rad (about
+    0.3 s in): the compiled loop says so and ftc-sim's run is the interpreted loop's, where
+    those ticks give no command, as in the nodes; nothing dies, no traceback."""
+    scenario = tmp_path / 'failing.yaml'
+    scenario.write_text(yaml.safe_dump({**SCENARIO, 'duration': 2.0, 'name': 'failing',
+                                        'controller': {'type': 'broken_compiled_example',
+                                                       'delay_compensation': 'predictor'}}))
+    r = _run(env, sys.executable, '-c', _FAILING, str(scenario), '--out', str(tmp_path / 'sim'))
+    assert r.returncode == 0 and 'Traceback' not in r.stderr, r.stdout + r.stderr[-2000:]
+    assert ("compiled: the law 'broken_compiled_example': its compiled torque raised "
+            'ValueError in the compiled loop') in r.stderr, r.stderr[-1000:]
+    line = next(x for x in r.stderr.splitlines() if x.startswith('commands: '))
+    sent, ticks = (int(v) for v in line.split()[1:4:2])
+    assert 0 < sent < ticks, line  # commands before q1 passed 0.5 rad, none at some after
+    assert line.endswith('same: True'), line
+    assert (tmp_path / 'sim' / 'metrics.json').exists()

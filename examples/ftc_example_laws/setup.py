@@ -22,6 +22,7 @@ setup(
         'ftc_controller.laws': [
             'computed_torque = ftc_example_laws.computed_torque:ComputedTorque',
             'broken_example = ftc_example_laws.computed_torque:RaisingLaw',
+            'broken_compiled_example = ftc_example_laws.computed_torque:FailingCompiledLaw',
         ],
         # the observer node, ftc-sim and campaigns find the design by this name
         'fault_observer.designs': [

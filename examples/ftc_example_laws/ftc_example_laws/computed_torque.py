@@ -57,3 +57,22 @@ class RaisingLaw(PluginLaw):
 
     def law_torque(self, q, dq, q_des, dq_des, ddq_des, f_hat) -> np.ndarray:
         raise RuntimeError('this example law always fails')
+
+
+def failing_torque(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+    """PD with gravity compensation (diagonal gains) until q1 leaves 0.5 rad, then a raise
+    at every tick."""
+    if abs(q[0]) > 0.5:
+        raise ValueError('this example compiled law fails beyond 0.5 rad')
+    g0, g1 = gravity_terms(p, q[0], q[1])
+    return (G[0][0, 0] * (q_des[0] - q[0]) + G[1][0, 0] * (dq_des[0] - dq[0]) + g0 - nf[0],
+            G[0][1, 1] * (q_des[1] - q[1]) + G[1][1, 1] * (dq_des[1] - dq[1]) + g1 - nf[1])
+
+
+class FailingCompiledLaw(PluginLaw):
+    """A compiled law that fails mid-run (beyond q1 = 0.5 rad): the nodes and the interpreted
+    loop give no command at those ticks and say why; ftc-sim's compiled loop hands the run
+    to the interpreted one (the tests show both)."""
+
+    GAINS = {'KP': [25.0, 25.0], 'KD': [10.0, 10.0]}
+    compiled_torque = failing_torque

@@ -26,7 +26,6 @@ pieces for progress reports. Units: s, rad, rad/s, N m; stamps int64 ns.
 """
 from __future__ import annotations
 
-import inspect
 import math
 import sys
 import time
@@ -52,7 +51,7 @@ from ftc_controller.predictor import (NON_FINITE, PREDICTED, REANCHORS, ExactPre
 from ftc_controller import runtime as controller_runtime
 from ftc_controller.runtime import ControllerRuntime, fault_from_torque
 from manip_model import PLAUSIBLE, trajectory
-from manip_model.kernels import rebound, rebuilt, registered, source_key
+from manip_model.kernels import callee_key, rebound, rebuilt, registered, source_key
 from manip_model.trajectory import SinusoidalTrajectory, sinusoid_sample
 from manip_plant import faults, plant, sensors as plant_sensors
 from manip_plant.faults import profile_value
@@ -480,9 +479,14 @@ def kernel_for(law):
     kernel = _PLUGIN_KERNELS.get(law_fn)
     if kernel is None:
         tick = register_jitable(rebound(_tick, law_torque=registered(law_fn)))
-        key = source_key(*_MODULES, inspect.getmodule(law_fn))
+        key = source_key(*_MODULES) ^ callee_key(law_fn)
         kernel = _PLUGIN_KERNELS[law_fn] = rebuilt(run_steps, key, _tick=tick)
     return kernel
+
+
+class PluginTorqueError(ValueError):
+    """A plugin law's compiled torque failed in the compiled loop: sim.simulate then runs the
+    scenario again in the interpreted loop, which contains the failure as the nodes do."""
 
 
 class FastLoop:
@@ -651,15 +655,29 @@ class FastLoop:
                 f_last, OS, x_hat, obs_f, residual, N_obs, L_bar, inn_pinv, inn_S, sums, prev,
                 run, flags)
         kernel = kernel_for(law)
+        plugin = kernel is not run_steps
         pieces = 20 if progress is not None else 1
         for i in range(1, pieces + 1):
-            status = kernel(steps * i // pieces, *args)
+            try:
+                status = kernel(steps * i // pieces, *args)
+            except Exception as exc:  # noqa: BLE001 - only a plugin's torque can raise here
+                if not plugin:
+                    raise
+                raise PluginTorqueError(
+                    f"the law {cp['controller']!r}: its compiled torque raised "
+                    f'{type(exc).__name__} in the compiled loop ({exc})') from exc
             if status < 0:
                 raise RuntimeError('compiled loop: a buffer was too small (a sizing bug)')
             if status == 1:
                 break
             if progress is not None:
                 progress(LI[K] / steps)
+        if plugin and LI[MODEL_ERRORS]:
+            # the nodes' torque (numba's Python error model) raises where this kernel's (NumPy's)
+            # gives inf: only the interpreted loop fails a plugin's tick as the nodes do
+            raise PluginTorqueError(
+                f"the law {cp['controller']!r}: its compiled torque failed at "
+                f'{int(LI[MODEL_ERRORS])} ticks in the compiled loop')
         j, n_est, n_cmd = LI[J], LI[N_EST], LI[N_COMMANDS]
         diverged_at = None if math.isnan(LS[SIM_DIVERGED_AT]) else float(LS[SIM_DIVERGED_AT])
         t_end = LI[K] * h

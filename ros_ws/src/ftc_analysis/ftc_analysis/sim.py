@@ -47,7 +47,8 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
     step it would reach it on the grid; commands keep their order.
     fast: run the compiled loop (ftc_analysis.fastloop), which computes the same numbers to
     the bit, some 20x faster; None (the default) = when it runs the scenario, True = or say
-    why not (ValueError), False = this interpreted loop.
+    why not (ValueError), False = this interpreted loop. A plugin law's compiled torque that
+    fails in the compiled loop (fastloop.PluginTorqueError) sends the run to this loop.
     """
     params = component_parameters(scn)
     plant = PlantRuntime(params['plant'])
@@ -62,7 +63,14 @@ def simulate(scn: Scenario, progress=None, record_predictions: bool = False,
         if command_lateness is not None and loop.reason is None:
             loop.reason = 'the compiled loop does not model late commands'
         if loop.reason is None:
-            return loop.run(progress)
+            from .fastloop import PluginTorqueError
+            try:
+                return loop.run(progress)
+            except PluginTorqueError:
+                if fast:
+                    raise
+                # the runtimes' state is the failed run's: the interpreted loop starts afresh
+                return simulate(scn, progress, record_predictions, command_lateness, fast=False)
         if fast:
             raise ValueError(loop.reason)
     sim, N = plant.sim, plant.sim.N

@@ -15,6 +15,7 @@ live_view:
     robot: ''
     robot_link_lengths: [1.0, 0.8]
     robot_joint_states: /joint_states
+    robot_joint_names: [joint1, joint2]
     robot_ghost: true
     trajectory_amplitude: [5.4, 3.6]
     trajectory_omega: [0.3, 0.2]

@@ -110,13 +110,14 @@ class ArmView:
             return None
         return q
 
-    def tf_message(self, stamp_ns: int, q: np.ndarray, origin_ns: int = 0) -> bytes:
-        """The TFMessage (CDR) of the arm at q and of the ghost at desired(t), stamped."""
+    def tf_message(self, stamp_ns: int, q: np.ndarray, origin_ns: int | None = 0) -> bytes:
+        """The TFMessage (CDR) of the arm at q and of the ghost at desired(t), stamped; no
+        ghost while the plant's time origin is not known (None)."""
         stamp = self._time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
         root = self.arm.root_link
         out = [self._transform(stamp, root, link, p, xyzw)
                for link, p, xyzw in self.arm.transforms(q)]
-        if self.desired is not None:
+        if self.desired is not None and origin_ns is not None:
             q_des = np.asarray(self.desired((stamp_ns - origin_ns) * 1e-9), dtype=float)
             if q_des.shape == (self.arm.n,) and np.all(np.isfinite(q_des)):
                 ghost = GHOST_PREFIX + root
@@ -128,16 +129,19 @@ class ArmView:
                                               'tf2_msgs/msg/TFMessage'))
 
 
-def load_robot(robot: str, link_lengths, gravity: float = 9.81):
-    """The arm the live view shows: 'two_link' (the paper's arm with these link lengths [m]),
-    a name of manip_model.urdf_arm.ROBOTS or a URDF path; raises ValueError with one line."""
+def load_robot(robot: str, link_lengths, joint_names=('joint1', 'joint2'),
+               gravity: float = 9.81):
+    """The arm the live view shows: 'two_link' (the paper's arm with these link lengths [m]
+    and joint names), a name of manip_model.urdf_arm.ROBOTS or a URDF path; raises ValueError
+    with one line."""
     from manip_model import ParameterError, TwoLinkArm
     from manip_model.urdf_arm import arm_from_urdf_text, load_arm, two_link_urdf
     try:
         if robot == 'two_link':
             l1, l2 = (float(v) for v in link_lengths)
-            return arm_from_urdf_text(two_link_urdf(TwoLinkArm(l1=l1, l2=l2)), 'two_link',
-                                      gravity)
+            return arm_from_urdf_text(two_link_urdf(TwoLinkArm(l1=l1, l2=l2),
+                                                    joint_names=tuple(joint_names)),
+                                      'two_link', gravity)
         return load_arm(robot)
     except (ParameterError, ValueError, TypeError) as exc:
         raise ValueError(f'robot {robot!r}: {exc}') from None

@@ -126,12 +126,12 @@ class LiveViewNode(Node):
         self._arm = None
         self._arm_channels: dict[str, object] = {}
         self._arm_js = self._arm_origin = None
-        self._origin_ns = 0
+        self._origin_ns = None  # the plant's time origin [ns], once /plant/origin is heard
         self._description_due = 0.0
         if not p['robot']:
             return
         from manip_model import SinusoidalTrajectory
-        arm = load_robot(p['robot'], p['robot_link_lengths'])
+        arm = load_robot(p['robot'], p['robot_link_lengths'], p['robot_joint_names'])
         desired = None
         if p['robot_ghost'] and arm.n == 2:
             traj = SinusoidalTrajectory(tuple(p['trajectory_amplitude']),
@@ -150,8 +150,6 @@ class LiveViewNode(Node):
         self.limits[ARM_TF] = RateLimit(self._rates.get(ARM_TF, self._rate))
 
     def _arm_subscriptions(self, wanted: set) -> None:
-        if self._arm is None:
-            return
         from sensor_msgs.msg import JointState, TimeReference
         if (ARM_TF in wanted) != (self._arm_js is not None):
             if self._arm_js is None:
@@ -177,7 +175,7 @@ class LiveViewNode(Node):
             return
         origin = _take(self._arm_origin)
         if origin is not None:
-            self._origin_ns = stamp_to_ns(origin.time_ref)
+            self._origin_ns = stamp_to_ns(origin.time_ref)  # None until then: no ghost
         data = _take(self._arm_js)
         if data is None:
             return
@@ -219,7 +217,12 @@ class LiveViewNode(Node):
                 return
             self._listener.changed = False
             wanted = {t for t, ids in self._listener.subscribers.items() if ids}
-        self._arm_subscriptions(wanted)
+        if self._arm is not None:
+            try:
+                self._arm_subscriptions(wanted)
+            except Exception as exc:  # noqa: BLE001 - e.g. a bad topic name: said, not fatal
+                self._arm.bad += 1
+                self._warn_arm(f'arm view: {type(exc).__name__}: {exc}')
         for topic in wanted - set(self._subs):
             if topic not in self.channels:
                 continue

@@ -37,11 +37,13 @@ SPEC = Spec('live_view', (
     Param('diagnostics_period', 1.0, '/diagnostics period', 's', 0.01, 3600.0),
     Param('robot', '', "the arm to show in a 3D panel: '' = none, two_link = the paper's arm, "
           'a name of example-robot-data (panda, ur5) or a URDF path; offers /robot_description '
-          'and ~/arm_tf (tf2_msgs/TFMessage: the links from the forward kinematics of '
-          'robot_joint_states, and the desired pose under ghost/)'),
+          'and /live_view/arm_tf (tf2_msgs/TFMessage: the links from the forward kinematics '
+          'of robot_joint_states, and the desired pose under ghost/)'),
     Param('robot_link_lengths', [TwoLinkArm.l1, TwoLinkArm.l2],
           'two_link: the link lengths l1, l2', 'm', check=of_length(2)),
     Param('robot_joint_states', '/joint_states', 'the JointState topic the arm is drawn from'),
+    Param('robot_joint_names', ['joint1', 'joint2'],
+          "two_link: its joints' names (the plant's joint_names)", check=of_length(2)),
     Param('robot_ghost', True, 'also show the desired pose q_des(t) (the controller\'s '
           'sinusoids, at the sample\'s plant time) under the frame prefix ghost/'),
     Param('trajectory_amplitude', list(SinusoidalTrajectory.amplitude),

@@ -134,6 +134,7 @@ def node_parameters(scn: Scenario, bag_dir: str, mode: str = 'lockstep',
         params['live_view'] = {
             'port': live_port, 'sim_time': lock, 'robot': 'two_link',
             'robot_link_lengths': [params['plant']['l1'], params['plant']['l2']],
+            'robot_joint_names': list(params['plant']['joint_names']),
             'trajectory_amplitude': list(ctl['trajectory_amplitude']),
             'trajectory_omega': list(ctl['trajectory_omega'])}
     return params

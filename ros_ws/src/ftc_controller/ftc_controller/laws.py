@@ -19,7 +19,6 @@ with g evaluated at the position (eq. (31) prints g(q_dot), DESIGN.md section 3)
 """
 from __future__ import annotations
 
-import inspect
 import math
 import sys
 from dataclasses import dataclass, field
@@ -30,7 +29,7 @@ from numba.extending import register_jitable
 
 from manip_model import ModelError, ParameterError, ShapeError, TwoLinkArm, as_vector
 from manip_model.arm import coriolis_coefficient, friction_terms, gravity_terms, mass_terms
-from manip_model.kernels import arm_params, rebuilt, registered, source_key
+from manip_model.kernels import arm_params, callee_key, rebuilt, registered, source_key
 
 FEEDFORWARDS = ('corrected', 'printed')
 #: the laws' codes in the compiled kernel (law_torque's `kind`; a plugin's compiled torque
@@ -119,10 +118,28 @@ def torque_kernel(law_fn=None):
         return torque_jit
     kernel = _PLUGIN_KERNELS.get(law_fn)
     if kernel is None:
-        key = source_key(sys.modules[__name__], inspect.getmodule(law_fn))
+        key = source_key(sys.modules[__name__]) ^ callee_key(law_fn)
         kernel = _PLUGIN_KERNELS[law_fn] = rebuilt(torque_jit, key,
                                                    law_torque=registered(law_fn))
     return kernel
+
+
+def compiled_torque_problem(cls) -> str | None:
+    """Why a PluginLaw class's compiled_torque cannot be compiled here, or None: not a
+    function, more gains than the stack holds, or nothing to key numba's cache on
+    (manip_model.kernels.callee_key)."""
+    law_fn = cls.compiled_torque
+    if law_fn is None:
+        return None
+    if not callable(law_fn):
+        return f'compiled_torque is not a function: {law_fn!r}'
+    if len(cls.GAINS) > GAIN_STACK:
+        return f'a compiled torque takes at most {GAIN_STACK} gains, GAINS has {len(cls.GAINS)}'
+    try:
+        callee_key(law_fn)
+    except ValueError as exc:
+        return f'compiled_torque: {exc}'
+    return None
 
 
 def gain_matrix(value, name: str, n: int = 2) -> np.ndarray:
@@ -312,9 +329,9 @@ class PluginLaw(FaultCompensation):
         if law_fn is None:
             return
         name = type(self).__name__
-        if len(self.GAINS) > GAIN_STACK:
-            raise ParameterError(f'{name}: a compiled torque takes at most {GAIN_STACK} gains, '
-                                 f'GAINS has {len(self.GAINS)}')
+        problem = compiled_torque_problem(type(self))
+        if problem is not None:
+            raise ParameterError(f'{name}: {problem}')
         try:
             self._torque_jit = torque_kernel(law_fn)
             self._kernel(PLUGIN_LAW, [getattr(self, g) for g in self.GAINS])

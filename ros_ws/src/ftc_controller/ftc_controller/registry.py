@@ -7,8 +7,8 @@ Discovery (ftc_common.plugins.load_plugins) happens when this module is first im
 ftc_controller.params, the scenario checks, make_law), not by ftc_controller.laws, so a
 plugin's own module imports the laws without triggering it. A plugin that does not load, is
 not a PluginLaw, has a name that is not a parameter-name prefix, gains that are not one
-value or one per joint, or a compiled_torque that is not a function (or with more gains
-than the compiled stack holds) is left out with its reason on stderr: the nodes start
+value or one per joint, or a compiled_torque that cannot be compiled
+(laws.compiled_torque_problem) is left out with its reason on stderr: the nodes start
 whatever a plugin does.
 """
 from __future__ import annotations
@@ -18,20 +18,16 @@ import numpy as np
 
 from ftc_common.plugins import PARAM_NAME, load_plugins
 
-from .laws import BUILTIN_LAWS, GAIN_STACK, PAPER_GAINS, PluginLaw
+from .laws import BUILTIN_LAWS, PAPER_GAINS, PluginLaw, compiled_torque_problem
 
 LAW_GROUP = 'ftc_controller.laws'
 
 
 def _gain_defaults(cls: type) -> dict[str, list[float]]:
     """{gain: [value per joint]} of a plugin's GAINS (a number, or one per joint)."""
-    compiled = cls.compiled_torque
-    if compiled is not None:
-        if not callable(compiled):
-            raise ValueError(f'compiled_torque is not a function: {compiled!r}')
-        if len(cls.GAINS) > GAIN_STACK:
-            raise ValueError(f'a compiled torque takes at most {GAIN_STACK} gains, GAINS has '
-                             f'{len(cls.GAINS)}')
+    problem = compiled_torque_problem(cls)
+    if problem is not None:
+        raise ValueError(problem)
     out = {}
     for name, value in cls.GAINS.items():
         if not PARAM_NAME.match(str(name)):

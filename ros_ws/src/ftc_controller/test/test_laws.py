@@ -252,9 +252,26 @@ def test_a_compiled_torque_loaded_from_the_cache_beside_the_papers_laws():
             'q, dq, (qd, dqd, _), f = x\n'
             'ref = law.KP @ (qd - q) + law.KD @ (dqd - dq) + law.arm.gravity(q) - law.N @ f\n'
             'assert np.allclose(b, ref, rtol=1e-13), (b, ref)\n'
-            'assert np.array_equal(a, PDSMC().torque(*x))\nprint("ok")\n')
+            'assert np.array_equal(a, PDSMC().torque(*x))\n'
+            'print("ok", sum(law._torque_jit.stats.cache_hits.values()))\n')
     here = str(Path(__file__).resolve().parent)
+    hits = []
     for _ in range(2):
         r = subprocess.run([sys.executable, '-c', code, here], capture_output=True, text=True,
                            timeout=120)
-        assert r.returncode == 0 and r.stdout.strip() == 'ok', r.stdout + r.stderr[-2000:]
+        assert r.returncode == 0 and r.stdout.startswith('ok'), r.stdout + r.stderr[-2000:]
+        hits.append(int(r.stdout.split()[1]))
+    assert hits[1] == 1, hits  # the second process loaded the plugin's kernel from the cache
+
+
+def test_a_compiled_torque_the_cache_cannot_key_is_refused():
+    """A lambda or a closure: numba's cache keys a kernel on source, which does not hold what
+    they capture (two of them would load each other's code), so they are refused."""
+    def make(c):
+        def law(kind, p, G, corrected, D_dbar, q, dq, q_des, dq_des, ddq_des, nf):
+            return c, c
+        return law
+    with pytest.raises(ParameterError, match='a closure or defined inside a function'):
+        _plugin(make(1.0))()
+    with pytest.raises(ParameterError, match='is a lambda'):
+        _plugin(lambda *args: (0.0, 0.0))()

@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import sys
 import types
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -33,8 +35,8 @@ from .integrators import rk4_arm_hold_scalar, rk4_arm_step_scalar
 
 #: the plain functions the kernels are compiled from, callees first
 SOURCE_FUNCTIONS = (_arm.mass_terms, _arm.coriolis_coefficient, _arm.gravity_terms,
-                    _arm.friction_terms, _arm.mass_solve_scalar, forward_dynamics_scalar, rk4_arm_step_scalar,
-                    rk4_arm_hold_scalar)
+                    _arm.friction_terms, _arm.mass_solve_scalar, forward_dynamics_scalar,
+                    rk4_arm_step_scalar, rk4_arm_hold_scalar)
 for _f in SOURCE_FUNCTIONS:
     register_jitable(_f)
 
@@ -59,8 +61,9 @@ def rebound(fn, key: int | None = None, **names):
     globals of those names: the same kernel over another callee, e.g. a plugin's compiled
     torque in place of the paper's laws. numba resolves a compiled function's callees
     through its globals, but keys its cache on the code and the closure only, so a copy
-    that holds a closure constant `key` must be given a key of its own (the copy's and its
-    callees' source): two kernels over different callees never share a cache entry."""
+    that holds a closure constant `key` must be given a key of its own (its own modules'
+    source_key combined with callee_key of each callee): two kernels over different callees
+    never share a cache entry."""
     missing = sorted(set(names) - set(fn.__code__.co_names))
     if missing:
         raise ValueError(f'{fn.__qualname__} does not call {missing}')
@@ -85,6 +88,34 @@ def rebound(fn, key: int | None = None, **names):
     copy.__module__ = fn.__module__
     copy.__doc__, copy.__kwdefaults__ = fn.__doc__, fn.__kwdefaults__
     return copy
+
+
+def callee_key(fn) -> int:
+    """The cache key a kernel that calls `fn` (a plugin's function, plain or a numba
+    dispatcher) must add to its own: the source of every module of fn's top-level package
+    (or of its module alone), with fn's module and qualified name, so that an edit anywhere in
+    that package, or another function, is another kernel. Raises ValueError saying why fn
+    cannot be keyed: a lambda, a closure or a function defined inside another (their code
+    and captured values are not in any source numba could key on), or no source file."""
+    py = getattr(fn, 'py_func', fn)
+    name = getattr(py, '__qualname__', repr(py))
+    if not isinstance(py, types.FunctionType):
+        raise ValueError(f'{name} is not a function')
+    if py.__name__ == '<lambda>' or '<locals>' in py.__qualname__ or py.__code__.co_freevars:
+        raise ValueError(f'{name} is a lambda, a closure or defined inside a function: '
+                         'give it a def of its own at module level')
+    module = inspect.getmodule(py)
+    path = getattr(module, '__file__', None)
+    if module is None or not path:
+        raise ValueError(f'{name} has no source file to key the cache on (defined in '
+                         '__main__ or interactively?): put it in a module')
+    top = sys.modules.get(module.__name__.split('.')[0])
+    roots = [Path(p) for p in getattr(top, '__path__', [])]
+    files = sorted({f for r in roots for f in r.rglob('*.py')}) or [Path(path)]
+    digest = hashlib.sha256(f'{module.__name__}:{py.__qualname__}'.encode())
+    for f in files:
+        digest.update(f.read_bytes())
+    return int.from_bytes(digest.digest()[:8], 'little') >> 1
 
 
 def rebuilt(kernel, key: int, **names):

@@ -112,9 +112,10 @@ def check_urdf(text: str, source: str, locked=()) -> list[str]:
         if not float(limit.get('lower')) < float(limit.get('upper')):
             raise UrdfError(f'URDF {source}: joint {name!r} has lower >= upper')
         actuated.append(name)
-    unknown = sorted(set(locked) - {j.get('name') for j in root.findall('joint')})
+    movable = {j.get('name') for j in root.findall('joint') if j.get('type') in ACTUATED}
+    unknown = sorted(set(locked) - movable)
     if unknown:
-        raise UrdfError(f'URDF {source}: no joints {unknown} to lock')
+        raise UrdfError(f'URDF {source}: no revolute or prismatic joints {unknown} to lock')
     if not actuated:
         raise UrdfError(f'URDF {source}: no actuated joint')
     return actuated
@@ -229,15 +230,27 @@ class UrdfArm:
         return 0.5 * (self.lower + self.upper)
 
 
+def _pinocchio_model(text: str, source: str):
+    """Pinocchio's model of checked URDF text; UrdfError in one line if it refuses it."""
+    import pinocchio as pin
+    try:
+        return pin.buildModelFromXML(text)
+    except (RuntimeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UrdfError(f'URDF {source}: Pinocchio refuses it: {first}') from None
+
+
 def two_link_urdf(arm, effort: float = 300.0, velocity: float = 50.0,
                   joint_names=('joint1', 'joint2')) -> str:
     """The paper's two-link arm (a TwoLinkArm: link i of length l_i along its x, its mass
     m_i at its end, no rotational inertia) as a URDF: both joints about -y, so that q = 0 is
-    horizontal and q1 > 0 raises the arm against gravity along -z (section 5's g(q)). The
-    limits are what the plant enforces (effort [N m], velocity [rad/s]) and +-pi; friction is
-    not in it (the URDF's <dynamics> is not read). What a viewer draws, and Pinocchio's
-    model of the same arm."""
+    horizontal and q1 > 0 raises the arm against gravity along -z (section 5's g(q)).
+    Friction is not in it (the URDF's <dynamics> is not read). The paper's arm has no joint
+    limits: the URDF's are +-2 pi (its trajectory reaches 5.4 rad), `effort` [N m] (the
+    plant's default saturation) and `velocity` [rad/s], bounds for viewers and planners that
+    nothing here enforces. What a viewer draws, and Pinocchio's model of the same arm."""
     def link(name, length, mass):
+        length, mass = float(length), float(mass)  # numpy floats would print as np.float64(..)
         box = (f'<visual><origin xyz="{length / 2!r} 0 0"/><geometry><box size="{length!r} '
                '0.04 0.04"/></geometry></visual>') if length else ''
         inertial = (f'<inertial><origin xyz="{length!r} 0 0"/><mass value="{mass!r}"/>'
@@ -247,9 +260,9 @@ def two_link_urdf(arm, effort: float = 300.0, velocity: float = 50.0,
 
     def joint(name, parent, child, x):
         return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
-                f'<child link="{child}"/><origin xyz="{x!r} 0 0"/><axis xyz="0 -1 0"/>'
-                f'<limit effort="{effort!r}" velocity="{velocity!r}" lower="{-math.pi!r}" '
-                f'upper="{math.pi!r}"/></joint>')
+                f'<child link="{child}"/><origin xyz="{float(x)!r} 0 0"/><axis xyz="0 -1 0"/>'
+                f'<limit effort="{float(effort)!r}" velocity="{float(velocity)!r}" '
+                f'lower="{-2 * math.pi!r}" upper="{2 * math.pi!r}"/></joint>')
 
     return ('<?xml version="1.0"?>\n<robot name="two_link">'
             + link('base_link', 0.0, 0.0) + link('link1', arm.l1, arm.m1)
@@ -262,12 +275,7 @@ def arm_from_urdf_text(text: str, source: str, gravity: float | None = None) -> 
     """An UrdfArm of URDF text (no joints locked); `gravity` [m/s^2] along -z if given
     (Pinocchio's default is 9.81)."""
     check_urdf(text, source)
-    import pinocchio as pin
-    try:
-        model = pin.buildModelFromXML(text)
-    except (RuntimeError, ValueError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UrdfError(f'URDF {source}: Pinocchio refuses it: {first}') from None
+    model = _pinocchio_model(text, source)
     if gravity is not None:
         model.gravity.linear = np.array([0.0, 0.0, -float(gravity)])
     return UrdfArm(model, text, source)
@@ -285,11 +293,7 @@ def load_arm(spec: str, locked=None, locked_at=None) -> UrdfArm:
         raise UrdfError(f'URDF {spec!r}: cannot be read: {exc}') from None
     check_urdf(text, repr(spec), locked)
     import pinocchio as pin
-    try:
-        model = pin.buildModelFromXML(text)
-    except (RuntimeError, ValueError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UrdfError(f'URDF {spec!r}: Pinocchio refuses it: {first}') from None
+    model = _pinocchio_model(text, repr(spec))
     at = np.zeros(len(locked)) if locked_at is None else np.asarray(locked_at, dtype=float)
     if at.shape != (len(locked),):
         raise ShapeError(f'locked_at must have {len(locked)} entries, got {at.size}')

@@ -173,8 +173,11 @@ def test_a_file_that_does_not_parse_or_is_missing_is_refused(tmp_path):
         load_arm(str(bad))
     with pytest.raises(UrdfError, match='no such file'):
         load_arm(str(tmp_path / 'none.urdf'))
-    with pytest.raises(UrdfError, match="no joints \\['nope'\\] to lock"):
+    with pytest.raises(UrdfError, match="no revolute or prismatic joints \\['nope'\\] to lock"):
         load_arm('ur5', locked=['nope'])
+    # a fixed joint is not one to lock either (the UR5's flange is fixed)
+    with pytest.raises(UrdfError, match='to lock'):
+        load_arm('ur5', locked=['ee_fixed_joint'])
 
 
 # -- the paper's arm as a URDF ------------------------------------------------------------------
@@ -185,7 +188,7 @@ def test_the_two_link_urdf_is_the_papers_arm_in_pinocchio(params):
     two_link_urdf: the same arm to rounding, on random states."""
     from manip_model import TwoLinkArm
     from manip_model.urdf_arm import arm_from_urdf_text, two_link_urdf
-    paper = TwoLinkArm(**params)
+    paper = TwoLinkArm(**{k: np.float64(v) for k, v in params.items()})  # numpy floats too
     arm = arm_from_urdf_text(two_link_urdf(paper), 'two_link', gravity=paper.g)
     assert arm.n == 2 and arm.joint_names == ['joint1', 'joint2']
     rng = np.random.default_rng(5)
