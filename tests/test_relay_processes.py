@@ -69,3 +69,39 @@ def test_plant_and_relay_processes_sim_time():
         d = np.array([recv - stamp_to_ns(m.header.stamp) for recv, m in delayed[-1000:]]) * 1e-9
         print(f'\nprobe: stamp to receive on its sim clock, median {np.median(d):.4f} s; relay '
               f"released up to {float(relay_status['release_late_max_s']) * 1e3:.2f} ms late")
+
+
+def test_a_stopped_relay_sends_what_it_holds_at_its_times():
+    """SIGINT to a wall-clock relay (td = 0.5 s) right after the last of 40 samples: it
+    still releases every one, none before its time, then exits 0 (a normal shutdown loses
+    no message it took)."""
+    import signal
+    import time
+
+    with ros_context() as (ctx, ex), \
+            NodeProcess('netdelay_relay', 'relay_node', {'delay': 0.5, 'message_type':
+                                                         'sensor_msgs/msg/JointState'}) as relay:
+        node = Node('probe', context=ctx)
+        pub = node.create_publisher(JointState, '/joint_states', QOS)
+        got = []
+        node.create_subscription(JointState, '/joint_states_delayed',
+                                 lambda m: got.append((time.monotonic(), m)), QOS)
+        ex.add_node(node)
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                          and node.count_publishers('/joint_states_delayed') > 0, 60.0), \
+            relay.output()
+        spin_until(ex, lambda: False, 0.5)  # both ends matched, and settled
+        sent = {}
+        for k in range(40):
+            msg = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0],
+                             velocity=[0.0, 0.0], effort=[0.0, 0.0])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k
+            sent[k] = time.monotonic()
+            pub.publish(msg)
+            spin_until(ex, lambda: False, 0.005)
+        relay.proc.send_signal(signal.SIGINT)
+        assert spin_until(ex, lambda: len(got) == 40, 10.0), (len(got), relay.output())
+        assert relay.proc.wait(10.0) == 0, relay.output()
+        assert sorted(m.header.stamp.nanosec for _, m in got) == list(range(40))
+        early = [t - sent[m.header.stamp.nanosec] for t, m in got]
+        assert min(early) >= 0.5 - 1e-3, min(early)  # each released at its time, none early

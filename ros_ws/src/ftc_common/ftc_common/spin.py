@@ -61,6 +61,20 @@ def drain(executor, taken: Callable[[], int], quiet: float, limit: float) -> Non
 #: a stopped node that reads its input to the end (its `taken()`): until 0.1 s without a
 #: message, at most 1 s (a live input would otherwise keep it running)
 DRAIN_QUIET, DRAIN_LIMIT = 0.1, 1.0
+#: a stopped node that holds messages for later (its `pending()`): at most this long [s]
+PENDING_LIMIT = 5.0
+
+
+def release_pending(executor, pending: Callable[[], float | None], limit: float) -> None:
+    """Spin until `pending()` (seconds until the last message the node holds is due, or None
+    when it holds none) is None, or past the time it first gave (at most `limit` s) and a
+    margin: a stopped relay sends what it holds at its times instead of dropping it."""
+    first = pending()
+    if first is None:
+        return
+    end = time.monotonic() + min(first, limit) + 0.5
+    while pending() is not None and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
 
 
 def run_node(make_node: Callable[[], Node], args=None) -> int:
@@ -72,7 +86,10 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
     readers' acknowledgements (flush_publishers) and shuts down. A node with a `taken()`
     method (how many messages it has read) first reads what its inputs already hold
     (`drain`): the observer's last estimates of a run then reach the recorder even when the
-    observer, off the control path, lags the plant's end. A constructor that raises
+    observer, off the control path, lags the plant's end. A node with a `pending()` method
+    (the relay: messages it holds for a later time) then takes no more input (`stop_input()`)
+    and spins until it has sent them, at their times (`release_pending`). A constructor that
+    raises
     ValueError (a rejected parameter) exits with status 2 and the reason on stderr, rather
     than a traceback.
     """
@@ -98,6 +115,12 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
         taken = getattr(node, 'taken', None)
         if stop and taken is not None and rclpy.ok():
             drain(executor, taken, DRAIN_QUIET, DRAIN_LIMIT)
+        pending = getattr(node, 'pending', None)
+        if stop and pending is not None and rclpy.ok():
+            stop_input = getattr(node, 'stop_input', None)
+            if stop_input is not None:
+                stop_input()  # what came before the stop was drained above; nothing after
+            release_pending(executor, pending, PENDING_LIMIT)
         if rclpy.ok():
             diagnostics = getattr(node, '_diag', None)  # a DiagnosticsPublisher
             if diagnostics is not None:

@@ -75,6 +75,10 @@ class DelayLine:
         """Release time [s] of the next message due, or None when empty."""
         return self._heap[0][0] if self._heap else None
 
+    def last_release(self) -> float | None:
+        """Release time [s] of the last message held, or None when empty."""
+        return max(entry[0] for entry in self._heap) if self._heap else None
+
     def draw_releases(self, arrivals) -> np.ndarray:
         """The release times [s] of messages arriving at `arrivals` [s] (in arrival order),
         NaN for those the model drops: the model's draws in the order push makes them (the

@@ -38,6 +38,8 @@ class RelayNode(Node):
         self._type_name = p['message_type']
         self._clock = (Clock(clock_type=ClockType.SYSTEM_TIME) if p['use_wall_clock']
                        else self.get_clock())
+        self._wall = p['use_wall_clock'] or not self.get_parameter('use_sim_time').value
+        self._stopping = False
         self._qos = QoSProfile(depth=p['qos_depth'], reliability=ReliabilityPolicy.RELIABLE)
         self._pub = self._sub = None
         self._resets_seen = 0
@@ -100,6 +102,20 @@ class RelayNode(Node):
     def connected(self) -> bool:
         return self._sub is not None
 
+    def stop_input(self) -> None:
+        """Take no more messages (a stopping relay sends what it holds, nothing newer)."""
+        self._stopping = True
+
+    def pending(self) -> float | None:
+        """Seconds until the last message the relay holds is due (0 when it is already), or
+        None when it holds none, or holds them for a clock that stops with the graph
+        (lockstep, sim time): what a stopped relay waits for, so that a normal shutdown on
+        the wall clock still releases every message it took, each at its time
+        (ftc_common.spin.run_node)."""
+        if not len(self.line) or self.runtime.lockstep or not self._wall:
+            return None
+        return max(self.line.last_release() - self._now(), 0.0)
+
     # -- data path ------------------------------------------------------------------------
     def _now(self) -> float:
         if self.runtime.lockstep:  # the tick of the newest sample
@@ -114,6 +130,8 @@ class RelayNode(Node):
             self._ready.publish(ready.tick_ns, ready.released_through_ns)
 
     def _on_message(self, data: bytes) -> None:
+        if self._stopping:
+            return  # arrived after the stop: not taken, as after the node's exit
         was_empty = len(self.line) == 0
         head = self.line.next_release()
         release = self.runtime.push(data, self._now())
