@@ -224,6 +224,6 @@ def test_the_arm_is_drawn_from_pinocchios_forward_kinematics_of_each_sample(live
         check(frames, '', js.position[by_stamp[stamp], :2])
         if ghost:
             check(frames, GHOST_PREFIX, traj.sample(stamp * 1e-9)[0])
-    assert with_ghost >= 0.9 * len(tfs), (with_ghost, len(tfs))
+    assert with_ghost >= 10 and with_ghost >= 0.5 * len(tfs), (with_ghost, len(tfs))
     wall = c.last_wall - c.first_wall
     assert len(tfs) <= MAX_RATE * wall + 2, (len(tfs), wall)

@@ -94,7 +94,7 @@ ZERO_SOURCE, ORACLE, OBSERVER = 0, 1, 2
 # last sample stamp, estimate stamp, counters
 (K, J, RELEASE_NEXT, N_EST, N_COMMANDS, LAST_STAMP_NS, F_STAMP_NS, TICKS, HORIZON_REJECTED,
  MODEL_ERRORS, STALE_ESTIMATE_TICKS, ESTIMATES_DROPPED, COMMANDS_REJECTED, OBS_JUMPS,
- OBS_RESETS, OBS_DROPPED, N_LI) = range(17)
+ OBS_RESETS, OBS_DROPPED, TORQUE_ERRORS, N_LI) = range(18)
 
 
 @register_jitable
@@ -294,6 +294,7 @@ def _tick(CF, CI, LS, LI, P, N, G, D_dbar, traj, now, f_hat, rate, HT, HU, HI, M
         return NO_ROOM_TICK
     if not finite:
         LI[MODEL_ERRORS] += 1  # never publish what the plant would have to reject
+        LI[TORQUE_ERRORS] += 1  # the law's own (a plugin's: PluginTorqueError)
         return NO_COMMAND
     return COMMAND
 
@@ -661,8 +662,8 @@ class FastLoop:
             try:
                 status = kernel(steps * i // pieces, *args)
             except Exception as exc:  # noqa: BLE001 - only a plugin's torque can raise here
-                if not plugin:
-                    raise
+                if not plugin or type(exc).__module__.startswith('numba'):
+                    raise  # a compile error is a bug to see, not a tick's failure
                 raise PluginTorqueError(
                     f"the law {cp['controller']!r}: its compiled torque raised "
                     f'{type(exc).__name__} in the compiled loop ({exc})') from exc
@@ -672,12 +673,12 @@ class FastLoop:
                 break
             if progress is not None:
                 progress(LI[K] / steps)
-        if plugin and LI[MODEL_ERRORS]:
+        if plugin and LI[TORQUE_ERRORS]:
             # the nodes' torque (numba's Python error model) raises where this kernel's (NumPy's)
             # gives inf: only the interpreted loop fails a plugin's tick as the nodes do
             raise PluginTorqueError(
                 f"the law {cp['controller']!r}: its compiled torque failed at "
-                f'{int(LI[MODEL_ERRORS])} ticks in the compiled loop')
+                f'{int(LI[TORQUE_ERRORS])} ticks in the compiled loop')
         j, n_est, n_cmd = LI[J], LI[N_EST], LI[N_COMMANDS]
         diverged_at = None if math.isnan(LS[SIM_DIVERGED_AT]) else float(LS[SIM_DIVERGED_AT])
         t_end = LI[K] * h

@@ -111,10 +111,15 @@ def callee_key(fn) -> int:
                          '__main__ or interactively?): put it in a module')
     top = sys.modules.get(module.__name__.split('.')[0])
     roots = [Path(p) for p in getattr(top, '__path__', [])]
-    files = sorted({f for r in roots for f in r.rglob('*.py')}) or [Path(path)]
+    files = sorted({f for r in roots for f in r.rglob('*.py')
+                    if not f.name.startswith('.') and f.is_file()}) or [Path(path)]
     digest = hashlib.sha256(f'{module.__name__}:{py.__qualname__}'.encode())
-    for f in files:
-        digest.update(f.read_bytes())
+    try:
+        for f in files:
+            digest.update(f'{f.relative_to(f.anchor)}\0'.encode())
+            digest.update(f.read_bytes())
+    except OSError as exc:
+        raise ValueError(f'{name}: cannot read its package source ({exc})') from None
     return int.from_bytes(digest.digest()[:8], 'little') >> 1
 
 
