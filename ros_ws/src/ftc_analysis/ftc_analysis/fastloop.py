@@ -473,7 +473,7 @@ _PLUGIN_KERNELS: dict = {}
 def kernel_for(law):
     """run_steps, or for a plugin law with a compiled torque (laws.PluginLaw) the same
     kernel over that torque in place of law_torque, built once per process and cached on
-    disk, keyed on the plugin's module too."""
+    disk, keyed on the plugin's package too (manip_model.kernels.callee_key)."""
     law_fn = getattr(type(law), 'compiled_torque', None)
     if law_fn is None:
         return run_steps

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import foxglove.layouts as fl
 
+from manip_model.urdf_arm import TWO_LINK_ROOT
+
 from .live import DESCRIPTION, GHOST_PREFIX
 
 LAYOUT_FILE = Path('ros_ws/src/ftc_bringup/foxglove/ftc.json')  # under the repository
@@ -32,7 +34,6 @@ STATES = '/joint_states'
 COMMANDS = '/ftc_controller/command_stamped'  # effort u, position q_des, velocity dq_des
 DELAYED = '/joint_states_delayed'
 TRUE_FAULT = '/plant/true_fault'             # effort: N f per joint
-ARM_ROOT = 'base_link'  # the two-link URDF's root link (manip_model.urdf_arm.two_link_urdf)
 F_HAT = '/fault_observer/fault_estimate'     # effort: N f_hat per joint
 DIAGNOSTICS = '/diagnostics'
 OBSERVER_STATUS = 'fault_observer'           # its DiagnosticStatus name (observer_node)
@@ -210,7 +211,7 @@ def _arm_panel() -> fl.ThreeDeePanel:
             opacity=opacity)
     return fl.ThreeDeePanel(title='the arm (live view): q solid, q_des ghost',
                             config=fl.ThreeDeeConfig(
-                                follow_tf=ARM_ROOT, layers={
+                                follow_tf=TWO_LINK_ROOT, layers={
                                     'arm': urdf('arm', 'arm (q)', '', 1.0, COLOURS[0]),
                                     'ghost': urdf('ghost', 'desired (q_des)', GHOST_PREFIX,
                                                   0.35, COLOURS[1])}))

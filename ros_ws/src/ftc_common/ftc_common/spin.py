@@ -89,9 +89,8 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
     observer, off the control path, lags the plant's end. A node with a `pending()` method
     (the relay: messages it holds for a later time) then takes no more input (`stop_input()`)
     and spins until it has sent them, at their times (`release_pending`). A constructor that
-    raises
-    ValueError (a rejected parameter) exits with status 2 and the reason on stderr, rather
-    than a traceback.
+    raises ValueError (a rejected parameter) exits with status 2 and the reason on stderr,
+    rather than a traceback.
     """
     import signal
 

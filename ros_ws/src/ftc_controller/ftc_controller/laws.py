@@ -112,8 +112,8 @@ _PLUGIN_KERNELS: dict = {}
 def torque_kernel(law_fn=None):
     """torque_jit over `law_fn` instead of law_torque (a plugin's compiled torque: a
     function with law_torque's arguments returning (u1, u2)), built once per process and
-    cached by numba on disk, keyed on this module's and law_fn's module's source; torque_jit
-    itself for None."""
+    cached by numba on disk, keyed on this module's source and law_fn's package
+    (manip_model.kernels.callee_key); torque_jit itself for None."""
     if law_fn is None:
         return torque_jit
     kernel = _PLUGIN_KERNELS.get(law_fn)

@@ -35,6 +35,7 @@ ROBOTS = {
     'ur5': ('ur_description/urdf/ur5_robot.urdf', ()),
 }
 ACTUATED = ('revolute', 'prismatic')
+TWO_LINK_ROOT = 'base_link'  # the root link of two_link_urdf
 UNACTUATED = ('fixed',)
 
 
@@ -265,9 +266,9 @@ def two_link_urdf(arm, effort: float = 300.0, velocity: float = 50.0,
                 f'lower="{-2 * math.pi!r}" upper="{2 * math.pi!r}"/></joint>')
 
     return ('<?xml version="1.0"?>\n<robot name="two_link">'
-            + link('base_link', 0.0, 0.0) + link('link1', arm.l1, arm.m1)
+            + link(TWO_LINK_ROOT, 0.0, 0.0) + link('link1', arm.l1, arm.m1)
             + link('link2', arm.l2, arm.m2)
-            + joint(joint_names[0], 'base_link', 'link1', 0.0)
+            + joint(joint_names[0], TWO_LINK_ROOT, 'link1', 0.0)
             + joint(joint_names[1], 'link1', 'link2', arm.l1) + '</robot>\n')
 
 

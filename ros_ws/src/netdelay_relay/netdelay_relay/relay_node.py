@@ -39,7 +39,7 @@ class RelayNode(Node):
         self._clock = (Clock(clock_type=ClockType.SYSTEM_TIME) if p['use_wall_clock']
                        else self.get_clock())
         self._wall = p['use_wall_clock'] or not self.get_parameter('use_sim_time').value
-        self._stopping, self._taken = False, 0
+        self._stopping = False
         self._qos = QoSProfile(depth=p['qos_depth'], reliability=ReliabilityPolicy.RELIABLE)
         self._pub = self._sub = None
         self._resets_seen = 0
@@ -104,8 +104,8 @@ class RelayNode(Node):
 
     def taken(self) -> int:
         """How many messages the relay has taken (ftc_common.spin.drain reads the rest of what
-        its input holds on a stop before stop_input)."""
-        return self._taken
+        its input holds on a stop before stop_input): the delay line's and the bad ones."""
+        return self.line.counters.received + self.runtime.bad_messages
 
     def stop_input(self) -> None:
         """Take no more messages (a stopping relay sends what it holds, nothing newer)."""
@@ -137,7 +137,6 @@ class RelayNode(Node):
     def _on_message(self, data: bytes) -> None:
         if self._stopping:
             return  # arrived after the stop and its drain: not taken, as after the exit
-        self._taken += 1
         was_empty = len(self.line) == 0
         head = self.line.next_release()
         release = self.runtime.push(data, self._now())
